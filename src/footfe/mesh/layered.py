@@ -344,7 +344,7 @@ class _Builder:
         if x_cut is not None:
             on_cut_node = np.abs(points[:, 0] - x_cut) < 1e-9 * max(1.0, abs(x_cut))
         if self.pillow_bones:
-            points, cells, cls, on_cut_node = self._pillow_bones(points, cells, cls, on_cut_node)
+            points, cells, cls, on_cut_node = self._pillow_manifold(points, cells, cls, on_cut_node)
         facets, owner, _ = boundary_facets(cells, ct)
         if x_cut is not None:
             cut_facet = on_cut_node[facets].all(axis=1)
@@ -405,12 +405,89 @@ class _Builder:
 
         points = self._improve(points, all_cells, cls, surfaces)
         points = self._untangle(points, all_cells, cls, surfaces)
+        points = self._optimise(points, all_cells, cls, surfaces)
         self.before = (points.copy(), all_cells, cls.copy())
         if smooth:
             points = self._relax(points, all_cells, cls, surfaces, rounds, interfaces=True)
             points = self._improve(points, all_cells, cls, surfaces)
             points = self._untangle(points, all_cells, cls, surfaces)
+            points = self._optimise(points, all_cells, cls, surfaces)
+        keep = self._skin_to_drop(points, all_cells, cls)
+        self.dropped = int(np.sum(~keep))
+        if not keep.all():
+            all_cells, cls = all_cells[keep], cls[keep]
+            used = np.unique(all_cells)
+            new_id = np.full(len(points), -1)
+            new_id[used] = np.arange(len(used))
+            points, planar, all_cells = points[used], planar[used], new_id[all_cells]
+            outer_facets = boundary_facets(all_cells, ct)[0]
         return points, all_cells, cls, outer_facets, planar
+
+    def _skin_to_drop(self, points, cells, cls):
+        """Mask of the cells to keep: skin cells still below ``min_quality`` (or folded at a
+        Gauss point) after optimisation are dropped -- they sit in web spaces where the
+        skin layers of two toes compete for a gap thinner than a cell -- together with
+        skin cells that would then hang on to the rest by an edge only (so the outer
+        surface stays manifold). Their outer facet is then the rim (toe) tissue."""
+        from .untangle import point_jacobians
+
+        keep = np.ones(len(cells), bool)
+        if not self.skin:
+            return keep
+        q = scaled_jacobian(points, cells, self.ct)
+        det = np.linalg.det(point_jacobians(points, cells)).min(axis=1)
+        is_skin = cls == self.skin
+        drop = is_skin & ((q < self.min_quality) | (det <= 0))
+        if not drop.any():
+            return keep
+        keep &= ~drop
+        k = 4 if self.ct == "hexahedron" else 2
+        for _ in range(20):
+            facets, _, _ = boundary_facets(cells[keep], self.ct)
+            edges = np.sort(np.concatenate([facets[:, [i, (i + 1) % k]] for i in range(k)]), axis=1) if k == 4 \
+                else facets.reshape(-1, 1)
+            ue, count = np.unique(edges, axis=0, return_counts=True)
+            bad_nodes = np.unique(ue[count > 2])
+            if not len(bad_nodes):
+                break
+            hang = keep & is_skin & np.isin(cells, bad_nodes).any(axis=1)
+            if not hang.any():
+                break
+            keep &= ~hang
+        return keep
+
+    def _pillow_manifold(self, points, cells, cls, planar, tries=8):
+        """:meth:`_pillow_bones`, first turning into soft tissue the bone cells around any
+        grid node where the pillowed core boundary would be non-manifold (a bone corner
+        on the outer surface: the pillow edge there has four boundary facets, and the rim
+        layer on it could not be valid, whatever the node positions)."""
+        bone_ids = [self.f.class_id(b) for b in BONES if self.f.class_id(b)]
+        soft = [c for c in self.core_ids if c not in bone_ids]
+        n0 = len(points)
+        if not bone_ids or not soft:
+            return self._pillow_bones(points, cells, cls, planar)
+        for _ in range(tries):
+            out = self._pillow_bones(points, cells, cls, planar)
+            p1, c1, _, pl1 = out
+            if len(p1) == n0:  # nothing pillowed
+                return out
+            facets, _, _ = boundary_facets(c1, self.ct)
+            facets = facets[~pl1[facets].all(axis=1)]
+            k = facets.shape[1]
+            edges = np.sort(np.concatenate([facets[:, [i, (i + 1) % k]] for i in range(k)]), axis=1)
+            ue, count = np.unique(edges, axis=0, return_counts=True)
+            nodes = np.unique(ue[count > 2])
+            nodes = np.unique(np.where(nodes >= n0, self._pillow_src[np.maximum(nodes - n0, 0)], nodes))
+            if not len(nodes):
+                return out
+            around = np.flatnonzero(np.isin(cls, bone_ids) & np.isin(cells, nodes).any(axis=1))
+            if not len(around):
+                return out
+            cls = cls.copy()
+            cls[around] = _majority(self.f, points, cells[around], self.dim, self.sub, soft,
+                                    np.full(len(around), soft[0]))
+            cls = self._manifold_bones(cls)
+        return self._pillow_bones(points, cells, cls, planar)
 
     def _pillow_bones(self, points, cells, cls, planar):
         """Insert a layer of bone cells inside every bone / soft-tissue interface.
@@ -435,6 +512,7 @@ class _Builder:
         if not len(facets):
             return points, cells, cls, planar
         nodes = np.unique(facets)
+        self._pillow_src = nodes
         nrm = _node_normals(points, facets, len(points), planar)
         new_of = np.arange(len(points))
         new_of[nodes] = len(points) + np.arange(len(nodes))
@@ -636,6 +714,62 @@ class _Builder:
                         break
             if not improved:
                 break
+        return points
+
+    def _optimise(self, points, cells, cls, surfaces, rings=2, w_surface=10.0, w_iface=10.0, w_fixed=10.0):
+        """Untangle / optimise patches around the cells below ``min_quality`` (or with a
+        non-positive Jacobian at a Gauss point) with :func:`.untangle.untangle_patch`."""
+        from .untangle import point_jacobians, untangle_patch
+
+        f, ct, planar = self.f, self.ct, self.planar
+        n, dim = points.shape
+        q = scaled_jacobian(points, cells, ct)
+        det = np.linalg.det(point_jacobians(points, cells))
+        bad = (q < self.min_quality) | (det.min(axis=1) <= 0)
+        if not bad.any():
+            return points
+        adj = node_adjacency(cells, ct, n)
+        free = np.zeros(n, bool)
+        free[cells[bad].ravel()] = True
+        for _ in range(rings):
+            free |= (adj @ free.astype(float)) > 0
+        k = len(f.names) + 1
+        inc = np.zeros((n, k), dtype=bool)
+        inc[cells.ravel(), np.repeat(cls, cells.shape[1])] = True
+        if self.skin:
+            inc[:, self.skin] = False
+        ncls = inc.sum(axis=1)
+        normals = np.zeros((n, dim))
+        weights = np.zeros(n)
+        on_surf = np.zeros(n, bool)
+        for nodes, names, _, _ in surfaces:
+            sel = nodes[free[nodes]]
+            on_surf[nodes] = True
+            if len(sel):
+                normals[sel] = f.phi_grad(names, points[sel])[1]
+                weights[sel] = w_surface
+        names = [None] + f.names
+        two = np.flatnonzero(free & ~on_surf & (ncls == 2))
+        if len(two):
+            pair = np.argwhere(inc[two])[:, 1].reshape(-1, 2)
+            for a, b in np.unique(pair, axis=0):
+                sel = two[(pair[:, 0] == a) & (pair[:, 1] == b)]
+                normals[sel] = f.phi_grad([names[a]], points[sel])[1] - f.phi_grad([names[b]], points[sel])[1]
+            weights[two] = w_iface
+        nrm = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.where(nrm > 1e-12, normals / np.maximum(nrm, 1e-300), 0.0)
+        many = free & ~on_surf & (ncls >= 3)
+        normals[many] = np.nan
+        weights[many] = w_fixed
+        patch = np.flatnonzero(free[cells].any(axis=1))
+        new = untangle_patch(points, cells[patch], free, normals, weights, planar, h=self.h)
+        # keep the result only if the patch got better (worst corner and Gauss point)
+        q_new = scaled_jacobian(new, cells[patch], ct)
+        det_new = np.linalg.det(point_jacobians(new, cells[patch])).min(axis=1)
+        old_key = (min(q[patch].min(), self.min_quality), int(np.sum(det[patch].min(axis=1) <= 0)))
+        if det_new.min() > 0 or np.sum(det_new <= 0) < old_key[1]:
+            if min(q_new.min(), self.min_quality) >= old_key[0] or np.sum(det_new <= 0) < old_key[1]:
+                return new
         return points
 
     def _relax(self, points, cells, cls, surfaces, rounds, interfaces=False):
