@@ -220,21 +220,47 @@ class LabelField:
         """Signed distance (mm, negative inside) to the union of the named classes."""
         phi, lo = self._field(self._ids(names))
         pts = np.atleast_2d(np.asarray(points, float))
-        idx = (pts - self.origin) / self.spacing - lo
-        return ndimage.map_coordinates(phi, idx.T, order=1, mode="nearest")
+        return _multilinear(phi, (pts - self.origin) / self.spacing - lo, None)[0]
 
     def phi_grad(self, names, points) -> tuple[np.ndarray, np.ndarray]:
-        """Signed distance and its gradient (central differences of the trilinear field)."""
+        """Signed distance (mm) and its gradient: the multilinear interpolant of the voxel
+        values and its exact derivative (one pass over the 2^dim voxel corners)."""
+        phi, lo = self._field(self._ids(names))
         pts = np.atleast_2d(np.asarray(points, float))
-        eps = 0.5 * float(self.spacing.min())
-        val = self.phi(names, pts)
-        grad = np.empty_like(pts)
-        for a in range(self.dim):
-            d = np.zeros(self.dim)
-            d[a] = eps
-            both = self.phi(names, np.concatenate([pts + d, pts - d]))
-            grad[:, a] = (both[: len(pts)] - both[len(pts):]) / (2 * eps)
-        return val, grad
+        return _multilinear(phi, (pts - self.origin) / self.spacing - lo, self.spacing)
+
+
+def _multilinear(values: np.ndarray, idx: np.ndarray, spacing) -> tuple[np.ndarray, np.ndarray | None]:
+    """Multilinear interpolation of ``values`` at fractional voxel indices ``idx`` (n, d),
+    clamped to the array like ``map_coordinates(order=1, mode="nearest")``; with
+    ``spacing`` also the gradient (per mm). Written out (not ``map_coordinates``) so the
+    value and all ``d`` derivatives come from one gather of the corner values."""
+    shape = np.array(values.shape)
+    dim = len(shape)
+    x = np.clip(idx, 0.0, shape - 1.0)
+    i0 = np.minimum(np.floor(x).astype(np.int64), np.maximum(shape - 2, 0))
+    t = x - i0
+    flat = values.ravel()
+    strides = np.array([int(np.prod(shape[a + 1:])) for a in range(dim)])
+    base = i0 @ strides
+    val = np.zeros(len(idx))
+    grad = np.zeros((len(idx), dim)) if spacing is not None else None
+    for corner in range(2 ** dim):
+        bits = [(corner >> (dim - 1 - a)) & 1 for a in range(dim)]
+        off = int(sum(b * st for b, st in zip(bits, strides)))
+        v = flat[np.minimum(base + off, flat.size - 1)].astype(float)
+        w = [t[:, a] if b else 1.0 - t[:, a] for a, b in enumerate(bits)]
+        val += v * np.prod(w, axis=0)
+        if grad is not None:
+            for a in range(dim):
+                others = [w[c] for c in range(dim) if c != a]
+                wa = np.prod(others, axis=0) if others else 1.0
+                grad[:, a] += (1.0 if bits[a] else -1.0) * wa * v
+    if grad is not None:
+        # a singleton axis (shape 1) has no derivative
+        grad[:, shape < 2] = 0.0
+        grad /= np.asarray(spacing, float)
+    return val, grad
 
 
 def _axis_align(arr: np.ndarray, labels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

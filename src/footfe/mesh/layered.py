@@ -11,7 +11,11 @@ the measured accuracy)
    majority class of ``s^d`` (s = 3..5, odd) nearest-voxel samples (supersampling).
 2. **Bone pillow.** Bone cells where the union of bones is non-manifold become soft tissue;
    then a layer of bone cells is inserted inside every bone / soft-tissue interface, so
-   fitting that interface cannot flatten bone cells at staircase corners.
+   fitting that interface cannot flatten bone cells at staircase corners. Where a bone
+   corner reaches the outer boundary of the core grid the pillowed boundary would be
+   non-manifold (a pillow edge with four boundary facets, so four rim cells on one facet:
+   no node placement makes them valid); the bone cells around such a grid node become
+   soft tissue and the pillow is redone (the rim samples the bone back).
 3. **Staircase relaxation** of the core grid's outer facets (surface Laplacian, kept
    0.3 h inside the core surface; single-tissue inner nodes follow).
 4. **Rim layer (pillow).** On every outer facet of the core grid (not on the cut plane) a
@@ -28,11 +32,17 @@ the measured accuracy)
    projected onto the interface ``(phi_A - phi_B) / 2 = 0`` (core-surface nodes slide
    along the surface) and single-class interior nodes are Laplacian-smoothed; moving a
    single-class node cannot change any tissue volume.
-7. **Repair.** Cells still below ``min_quality``: Laplacian / surface moves of their
-   nodes, then node-wise ascent of the worst scaled Jacobian, each kept only where the
-   worst cell around the node improves.
+7. **Repair** (:mod:`.untangle`). Around every cell below ``min_quality`` at a corner
+   or with a non-positive Jacobian at a Gauss point, the nodes within 2 rings are moved
+   to minimise the shortfall ``sum max(0, 0.3 - s)^2`` of the scaled Jacobians ``s`` at
+   all corners and Gauss points of the patch (L-BFGS), with surface / interface nodes
+   penalised for leaving their tangent plane and three-tissue nodes for moving at all;
+   each independent patch is kept only if it got better; then wider and looser patches
+   (3 rings, 4 rings) for what is left. Done after the surface fit and after smoothing.
+   Skin cells that still fold (web spaces where the skin layers of two toes meet in a
+   gap thinner than a cell) are dropped, with any skin cell left hanging by an edge.
 
-Every node move is checked: the scaled Jacobian of each cell at its corners must stay
+Every relaxation move (steps 3-6) is checked: the scaled Jacobian of each cell at its corners must stay
 >= ``min_quality`` (0.2) or not drop below its value before the move; offending nodes are
 backed off by halving their step (at most 8 times, then not moved).
 
@@ -403,14 +413,10 @@ class _Builder:
                 surfaces.append((s2, self.body_names, new2[sk_facets], s1s))
                 points = self._relax(points, all_cells, cls, surfaces, rounds)
 
-        points = self._improve(points, all_cells, cls, surfaces)
-        points = self._untangle(points, all_cells, cls, surfaces)
         points = self._optimise(points, all_cells, cls, surfaces)
         self.before = (points.copy(), all_cells, cls.copy())
         if smooth:
             points = self._relax(points, all_cells, cls, surfaces, rounds, interfaces=True)
-            points = self._improve(points, all_cells, cls, surfaces)
-            points = self._untangle(points, all_cells, cls, surfaces)
             points = self._optimise(points, all_cells, cls, surfaces)
         keep = self._skin_to_drop(points, all_cells, cls)
         self.dropped = int(np.sum(~keep))
@@ -567,158 +573,19 @@ class _Builder:
             points = _backoff(points, target, cells, self.ct, moved, self.min_quality)
         return points
 
-    def _improve(self, points, cells, cls, surfaces, rounds=12):
-        """Raise cells below ``min_quality``: move their single-tissue inner nodes to the
-        Laplacian average and their surface nodes along the surface, keeping each move
-        only where the worst cell around that node gets better."""
-        import scipy.sparse as sps
-
-        f, h, ct, planar = self.f, self.h, self.ct, self.planar
-        n = len(points)
-        k = len(f.names) + 1
-        inc = np.zeros((n, k), dtype=bool)
-        inc[cells.ravel(), np.repeat(cls, cells.shape[1])] = True
-        surf_of = np.full(n, -1)
-        sadj = []
-        for g, (nodes, names, facets, _) in enumerate(surfaces):
-            surf_of[nodes] = g
-            e = facets[:, np.r_[np.arange(facets.shape[1]), 0]]
-            pairs = np.concatenate([e[:, [c, c + 1]] for c in range(facets.shape[1])])
-            a = sps.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
-            a = a + a.T
-            a.data[:] = 1.0
-            sadj.append((a, np.asarray(a.sum(axis=1)).ravel(), names))
-        single = (inc.sum(axis=1) == 1) & (surf_of < 0)
-        adj = node_adjacency(cells, ct, n)
-        deg = np.asarray(adj.sum(axis=1)).ravel()
-        for _ in range(rounds):
-            q = scaled_jacobian(points, cells, ct)
-            bad = q < self.min_quality
-            if not bad.any():
-                break
-            cand = np.zeros(n, bool)
-            cand[cells[bad].ravel()] = True
-            cand &= single | (surf_of >= 0)
-            if not cand.any():
-                break
-            target = points.copy()
-            lap = adj @ points / np.maximum(deg, 1)[:, None]
-            sel = cand & single
-            target[sel] = lap[sel]
-            for g, (a, d, names) in enumerate(sadj):
-                sel = np.flatnonzero(cand & (surf_of == g))
-                if len(sel):
-                    ls = a @ points / np.maximum(d, 1)[:, None]
-                    target[sel] = _project(f, names, ls[sel], planar[sel], h, iters=4)
-            target[planar, 0] = points[planar, 0]
-            trial = np.where(cand[:, None], target, points)
-            q_new = scaled_jacobian(trial, cells, ct)
-            worst_old = np.full(n, np.inf)
-            worst_new = np.full(n, np.inf)
-            np.minimum.at(worst_old, cells.ravel(), np.repeat(q, cells.shape[1]))
-            np.minimum.at(worst_new, cells.ravel(), np.repeat(q_new, cells.shape[1]))
-            accept = cand & (worst_new > worst_old + 1e-6)
-            if not accept.any():
-                break
-            moved = np.where(accept[:, None], target, points)
-            # keep the accepted set only if the mesh's worst cell around them improved
-            q2 = scaled_jacobian(moved, cells, ct)
-            touched = accept[cells].any(axis=1)
-            if q2[touched].min() >= q[touched].min() - 1e-9:
-                points = moved
-            else:
-                ok = np.ones(n, bool)
-                ok[cells[touched & (q2 < np.minimum(q, self.min_quality))].ravel()] = False
-                points = np.where((accept & ok)[:, None], target, points)
-        return points
-
-    def _untangle(self, points, cells, cls, surfaces, sweeps=6):
-        """Node-by-node ascent of the worst scaled Jacobian around the nodes of cells
-        below ``min_quality`` (finite-difference gradient, line search). Surface nodes
-        move in their surface's tangent plane, two-tissue nodes in their interface's,
-        nodes of three or more tissues stay; a move is kept only if the worst cell around
-        the node improves and no cell drops below ``min_quality``."""
-        import scipy.sparse as sps
-
-        f, h, ct, planar = self.f, self.h, self.ct, self.planar
-        n, dim = points.shape
-        k = len(f.names) + 1
-        inc = np.zeros((n, k), dtype=bool)
-        inc[cells.ravel(), np.repeat(cls, cells.shape[1])] = True
-        if self.skin:
-            inc[:, self.skin] = False
-        surf_of = np.full(n, -1)
-        for g, (nodes, _, _, _) in enumerate(surfaces):
-            surf_of[nodes] = g
-        ncls = inc.sum(axis=1)
-        node_cells = sps.csr_matrix(
-            (np.ones(cells.size, dtype=np.int8), (cells.ravel(), np.repeat(np.arange(len(cells)), cells.shape[1]))),
-            shape=(n, len(cells)),
-        )
-        names = [None] + f.names
-        points = points.copy()
-        thr = self.min_quality
-        eps = 0.02 * h
-        for _ in range(sweeps):
-            q = scaled_jacobian(points, cells, ct)
-            bad = np.flatnonzero(q < thr)
-            if not len(bad):
-                break
-            cand = np.unique(cells[bad])
-            movable = (surf_of[cand] >= 0) | (ncls[cand] <= 2)
-            cand = cand[movable]
-            # constraint normals (surface or interface), one field evaluation per group
-            normal = np.zeros((len(cand), dim))
-            for g, (_, snames, _, _) in enumerate(surfaces):
-                sel = surf_of[cand] == g
-                if sel.any():
-                    normal[sel] = f.phi_grad(snames, points[cand[sel]])[1]
-            two = (surf_of[cand] < 0) & (ncls[cand] == 2)
-            for j in np.flatnonzero(two):
-                a, b = np.flatnonzero(inc[cand[j]])
-                normal[j] = f.phi_grad([names[a]], points[cand[j]][None])[1][0] - f.phi_grad([names[b]], points[cand[j]][None])[1][0]
-            normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-            improved = 0
-            for j, i in enumerate(cand):
-                sub = cells[node_cells[i].indices]
-                p0 = points[i].copy()
-
-                def quality(x):
-                    points[i] = x
-                    v = scaled_jacobian(points, sub, ct)
-                    points[i] = p0
-                    return v
-
-                q0 = quality(p0)
-                w0 = q0.min()
-                if w0 >= thr:
-                    continue
-                good = q0 >= thr
-                grad = np.zeros(dim)
-                for a in range(dim):
-                    d = np.zeros(dim)
-                    d[a] = eps
-                    grad[a] = (quality(p0 + d).min() - quality(p0 - d).min()) / (2 * eps)
-                grad -= np.dot(grad, normal[j]) * normal[j]
-                if planar[i]:
-                    grad[0] = 0.0
-                gn = np.linalg.norm(grad)
-                if gn < 1e-12:
-                    continue
-                for step in (0.3, 0.15, 0.07, 0.03):
-                    x = p0 + step * h * grad / gn
-                    qx = quality(x)
-                    if qx.min() > w0 + 1e-6 and np.all(qx[good] >= thr):
-                        points[i] = x
-                        improved += 1
-                        break
-            if not improved:
-                break
-        return points
-
-    def _optimise(self, points, cells, cls, surfaces, rings=2, w_surface=10.0, w_iface=10.0, w_fixed=10.0):
+    def _optimise(self, points, cells, cls, surfaces, tries=((2, 10.0), (3, 1.0), (4, 0.1))):
         """Untangle / optimise patches around the cells below ``min_quality`` (or with a
-        non-positive Jacobian at a Gauss point) with :func:`.untangle.untangle_patch`."""
+        non-positive Jacobian at a Gauss point) with :func:`.untangle.untangle_patch`;
+        ``tries`` of (rings of free nodes around them, penalty weight), each on the cells
+        the previous one left, while any are left (wider and looser each time)."""
+        for rings, w in tries:
+            new = self._optimise_once(points, cells, cls, surfaces, rings, w, w, w)
+            if new is None:  # nothing left to repair
+                break
+            points = new
+        return points
+
+    def _optimise_once(self, points, cells, cls, surfaces, rings, w_surface, w_iface, w_fixed):
         from .untangle import point_jacobians, untangle_patch
 
         f, ct, planar = self.f, self.ct, self.planar
@@ -727,7 +594,7 @@ class _Builder:
         det = np.linalg.det(point_jacobians(points, cells))
         bad = (q < self.min_quality) | (det.min(axis=1) <= 0)
         if not bad.any():
-            return points
+            return None
         adj = node_adjacency(cells, ct, n)
         free = np.zeros(n, bool)
         free[cells[bad].ravel()] = True
@@ -761,16 +628,37 @@ class _Builder:
         many = free & ~on_surf & (ncls >= 3)
         normals[many] = np.nan
         weights[many] = w_fixed
+        # independent patches (free nodes sharing a cell), each optimised and kept only
+        # if it got better (fewer folded cells, or none and a worse cell not worse)
+        import scipy.sparse as sps
+        from scipy.sparse.csgraph import connected_components
+
         patch = np.flatnonzero(free[cells].any(axis=1))
-        new = untangle_patch(points, cells[patch], free, normals, weights, planar, h=self.h)
-        # keep the result only if the patch got better (worst corner and Gauss point)
-        q_new = scaled_jacobian(new, cells[patch], ct)
-        det_new = np.linalg.det(point_jacobians(new, cells[patch])).min(axis=1)
-        old_key = (min(q[patch].min(), self.min_quality), int(np.sum(det[patch].min(axis=1) <= 0)))
-        if det_new.min() > 0 or np.sum(det_new <= 0) < old_key[1]:
-            if min(q_new.min(), self.min_quality) >= old_key[0] or np.sum(det_new <= 0) < old_key[1]:
-                return new
-        return points
+        fid = np.full(n, -1)
+        fids = np.flatnonzero(free)
+        fid[fids] = np.arange(len(fids))
+        pc = fid[cells[patch]]
+        rows = np.repeat(np.arange(len(patch)), cells.shape[1])
+        ok = pc.ravel() >= 0
+        inc_pc = sps.csr_matrix((np.ones(ok.sum()), (pc.ravel()[ok], rows[ok])), shape=(len(fids), len(patch)))
+        n_comp, comp = connected_components(inc_pc @ inc_pc.T, directed=False)
+        first_free = pc[np.arange(len(pc)), np.argmax(pc >= 0, axis=1)]  # every patch cell has one
+        cell_comp = comp[first_free]
+        out = points.copy()
+        changed = False
+        for c in range(n_comp):
+            sub = patch[cell_comp == c]
+            fr = np.zeros(n, bool)
+            fr[fids[comp == c]] = True
+            new = untangle_patch(out, cells[sub], fr, normals, weights, planar, h=self.h, stop=self.min_quality)
+            q_new = scaled_jacobian(new, cells[sub], ct)
+            fold_new = int(np.sum(np.linalg.det(point_jacobians(new, cells[sub])).min(axis=1) <= 0))
+            fold_old = int(np.sum(det[sub].min(axis=1) <= 0))
+            if fold_new < fold_old or (fold_new == 0 and min(q_new.min(), self.min_quality)
+                                       >= min(q[sub].min(), self.min_quality)):
+                out = new
+                changed = True
+        return out if changed else points
 
     def _relax(self, points, cells, cls, surfaces, rounds, interfaces=False):
         """Fit surfaces (tangential Laplacian + projection), relax single-tissue nodes
@@ -860,6 +748,19 @@ class _Builder:
         return points
 
 
+def _blas_single_thread():
+    """Limit BLAS to one thread while meshing (if ``threadpoolctl`` is installed): the
+    mesher does many tiny matrix products (L-BFGS updates, 3x3 batches) for which a
+    threaded OpenBLAS spins; measured 3x faster optimisation on 2 shared cores."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # optional: only a speed-up
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(1, user_api="blas")
+
+
 def _to_footmesh(field: LabelField, points, cells, cls, dim) -> FootMesh:
     names = np.array([""] + field.names, dtype=object)
     cname = names[cls]
@@ -879,7 +780,8 @@ def build_mesh(field: LabelField, element_size: float, smooth: bool = True, land
     from .quality import tissue_volumes
 
     b = _Builder(field, element_size, min_quality=min_quality, min_skin=min_skin)
-    points, cells, cls, outer, planar = b.build(smooth=smooth)
+    with _blas_single_thread():
+        points, cells, cls, outer, planar = b.build(smooth=smooth)
     # drop nodes no cell uses (none expected) and flip nothing: cells are positively oriented
     mesh = _to_footmesh(field, points, cells, cls, field.dim)
     p0, c0, k0 = b.before

@@ -119,7 +119,7 @@ def _sj_energy(points, cells, target, eps=1e-3):
     """``sum max(0, target - s)^2`` over the corner and Gauss-point scaled Jacobians ``s``
     (determinant of the Jacobian over the product of its column lengths, each length
     floored by ``eps`` in the units of ``points``) and its gradient with respect to
-    ``points``; also returns the smallest ``s``."""
+    ``points``; also returns the smallest ``s`` at the corners and at the Gauss points."""
     dn = _D[_cell_type(cells)]
     dim = points.shape[1]
     a = _jac(points, cells, dn)
@@ -137,11 +137,12 @@ def _sj_energy(points, cells, target, eps=1e-3):
     grad = np.zeros_like(points)
     for k in range(dim):
         grad[:, k] = np.bincount(cells.ravel(), weights=grad_cells[..., k].ravel(), minlength=len(points))
-    return e, grad, float(s.min())
+    nc = dn.shape[0] // 2
+    return e, grad, (float(s[:, :nc].min()), float(s[:, nc:].min()))
 
 
 def untangle_patch(points, cells, free, normals=None, weights=None, planar=None, h=None, target=0.3,
-                   maxiter=300):
+                   maxiter=300, stop=None):
     """Raise every corner / Gauss-point scaled Jacobian of ``cells`` towards ``target``
     by moving the ``free`` nodes (minimises :func:`_sj_energy` plus the penalties).
 
@@ -166,6 +167,10 @@ def untangle_patch(points, cells, free, normals=None, weights=None, planar=None,
         Scaled Jacobian below which a point is penalised (``(target - s)^2``).
     maxiter : int
         L-BFGS iterations at most.
+    stop : float, optional
+        Stop as soon as every corner's scaled Jacobian is at least ``stop`` and every
+        Gauss point's is positive; the iterate with the best worst corner is returned
+        (default: run to convergence).
 
     Returns
     -------
@@ -201,10 +206,15 @@ def untangle_patch(points, cells, free, normals=None, weights=None, planar=None,
     w = np.full(len(used), 10.0) if weights is None else np.asarray(weights, float)[used]
     idx = np.flatnonzero(mask.ravel())
 
+    best = {"s": -np.inf, "z": x0.ravel()[idx].copy()}
+
     def fun(z):
         x = x0.copy()
         x.ravel()[idx] = z
-        e, g, _ = _sj_energy(x, lc, target)
+        e, g, (s_corner, s_gauss) = _sj_energy(x, lc, target)
+        smin = s_corner if s_gauss > 0 else min(s_corner, s_gauss)
+        if smin > best["s"]:
+            best.update(s=smin, z=z.copy())
         dx = x - x0
         dn = np.sum(dx * nrm, axis=1)
         e += float(np.sum(w * dn * dn) + np.sum(w[full, None] * dx[full] ** 2))
@@ -212,8 +222,13 @@ def untangle_patch(points, cells, free, normals=None, weights=None, planar=None,
         g[full] += 2.0 * w[full, None] * dx[full]
         return e, g.ravel()[idx]
 
-    res = minimize(fun, x0.ravel()[idx], jac=True, method="L-BFGS-B", options={"maxiter": maxiter})
+    def callback(intermediate_result):
+        if stop is not None and best["s"] >= stop:
+            raise StopIteration
+
+    res = minimize(fun, x0.ravel()[idx], jac=True, method="L-BFGS-B", callback=callback,
+                   options={"maxiter": maxiter})
     x = x0.copy()
-    x.ravel()[idx] = res.x
+    x.ravel()[idx] = best["z"] if stop is not None else res.x
     out[used[fr]] = x[fr] * h
     return out
