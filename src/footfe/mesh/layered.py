@@ -306,9 +306,11 @@ class _Builder:
         self.grid_index, self.grid_shape = idx, tuple(n)
         return points, cells
 
-    def _manifold_bones(self, cls):
+    def _manifold_bones(self, cls, whole_blocks=False):
         """Turn bone cells into soft tissue where the union of bone cells touches itself
-        only along an edge or at a vertex (pillowing needs a manifold interface)."""
+        only along an edge or at a vertex (pillowing needs a manifold interface): one
+        cell per offending vertex and round, or (``whole_blocks``) every bone cell of
+        the vertex's 2^dim block."""
         bone_ids = [self.f.class_id(b) for b in BONES if self.f.class_id(b)]
         if not bone_ids:
             return cls
@@ -318,7 +320,8 @@ class _Builder:
         grid_cell = np.full(shape, -1)
         grid_cell[tuple(idx.T)] = np.arange(len(idx))
         soft = [c for c in self.core_ids if c not in bone_ids]
-        for _ in range(50):
+        size = np.bincount(cls, minlength=len(self.f.names) + 1)
+        for _ in range(200):
             mask = np.zeros(shape, bool)
             mask[tuple(idx.T)] = np.isin(cls, bone_ids)
             p = np.pad(mask, 1)
@@ -333,10 +336,16 @@ class _Builder:
                 ids = [grid_cell[b] for b in block if all(0 <= b[a] < shape[a] for a in range(dim)) and grid_cell[b] >= 0]
                 around = [cls[i] for i in ids if cls[i] in soft]
                 new = max(set(around), key=around.count) if around else (soft[0] if soft else cls[ids[0]])
-                # convert the smaller bone part of the block (all its bone cells, simplest)
-                for i in ids:
-                    if cls[i] in bone_ids:
-                        cls[i] = new
+                # convert one bone cell of the block per round (of the bone with most
+                # cells: the smallest relative loss), until the vertex is manifold
+                bone_cells = [i for i in ids if cls[i] in bone_ids]
+                if bone_cells and not whole_blocks:
+                    bone_cells = [max(bone_cells, key=lambda c: size[cls[c]])]
+                for i in bone_cells:
+                    cls[i] = new
+        else:
+            if not whole_blocks:  # single conversions did not converge: clear whole blocks
+                return self._manifold_bones(cls, whole_blocks=True)
         return cls
 
     def build(self, smooth=True, rounds=20):
