@@ -1,9 +1,14 @@
 """The mesher on the anatomical phantom (footfe.phantom, written independently of it)."""
 
+import warnings
+
+import felupe as fem
 import numpy as np
 import pytest
 
-from footfe.mesh import from_labels, sagittal_section, scaled_jacobian
+from footfe.anatomy import BONES, LabelTable
+from footfe.mesh import cell_volumes, element_size_for, from_labels, sagittal_section, scaled_jacobian
+from footfe.mesh.topology import HEX_FACES, boundary_facets
 from footfe.phantom import Forefoot
 
 
@@ -44,11 +49,121 @@ def test_3d_phantom_mesh(phantom):
     assert np.argmin(m.points[:, 2]) in set(m.node_sets["plantar"].tolist())
 
 
+# ---------------------------------------------------------------- validity and volumes
+def _label_volumes(labels):
+    """Volume (mm^3) per tissue / bone counted from the label voxels (not via footfe)."""
+    table = LabelTable.default()
+    arr = np.asarray(labels.array)
+    voxel = float(np.prod(labels.spacing))
+    out = {}
+    for value in np.unique(arr[arr > 0]):
+        tissue, bone = table.labels[int(value)]
+        out[bone if tissue == "bone" else tissue] = out.get(bone if tissue == "bone" else tissue, 0.0) + \
+            np.count_nonzero(arr == value) * voxel
+    out["bone"] = sum(v for k, v in out.items() if k in BONES)
+    return out
+
+
+def _check_valid(mesh):
+    """No cell below 0.2 at a corner, none folded at a Gauss point (FElupe's own check)."""
+    assert scaled_jacobian(mesh.points, mesh.cells).min() >= 0.2 - 1e-9
+    assert mesh.quality.n_below == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # FElupe warns about non-positive volumes
+        region = fem.RegionHexahedron(fem.Mesh(mesh.points, mesh.cells, "hexahedron"))
+    assert region.dV.min() > 0
+    # conforming, manifold: every facet in one or two cells, boundary edges in two facets
+    keys = np.sort(mesh.cells[:, HEX_FACES].reshape(-1, 4), axis=1)
+    _, count = np.unique(keys, axis=0, return_counts=True)
+    assert count.max() == 2
+    f = mesh.surface_sets["surface"]
+    edges = np.sort(np.concatenate([f[:, [i, (i + 1) % 4]] for i in range(4)]), axis=1)
+    _, ecount = np.unique(edges, axis=0, return_counts=True)
+    assert np.all(ecount == 2)
+    # every node is used (no free nodes for the solver)
+    assert len(np.unique(mesh.cells)) == mesh.n_points
+
+
+def _volume_errors(mesh, labels):
+    ref = _label_volumes(labels)
+    vol = cell_volumes(mesh.points, mesh.cells)
+    got = {t: vol[mesh.tissue == t].sum() for t in set(mesh.tissue)}
+    got.update({b: vol[mesh.bone == b].sum() for b in set(mesh.bone) if b})
+    return {k: (got.get(k, 0.0) - v) / v for k, v in ref.items()}
+
+
+def _check_sets(mesh):
+    n = mesh.surface_sets
+    assert len(n["surface"]) == len(n["plantar"]) + len(n["dorsal"]) + len(n["proximal"])
+    assert len(n["plantar"]) > 100 and len(n["dorsal"]) > 100 and len(n["proximal"]) > 10
+    assert {f"bone:{b}" for b in BONES} <= set(mesh.node_sets)
+    assert len(mesh.node_sets["toe"]) > 0
+    # skin is one element thick: every skin cell has a facet on the outer surface
+    skin = np.flatnonzero(mesh.tissue == "skin")
+    assert len(skin) > 0.1 * mesh.n_cells
+    _, owner, _ = boundary_facets(mesh.cells, "hexahedron")
+    assert np.isin(skin, owner).all()
+
+
+def test_3d_phantom_coarse_is_valid(phantom):
+    """The fast check at 3.5 mm (1 mm labels): validity everywhere; at this size the toes
+    are thinner than two cells, so only the bulk tissues are held to volume."""
+    labels, lm = phantom
+    m = from_labels(labels, element_size=3.5, landmarks=lm)
+    _check_valid(m)
+    _check_sets(m)
+    err = _volume_errors(m, labels)
+    for k in ("fat", "muscle", "MT1", "MT4"):
+        assert abs(err[k]) < 0.03, (k, err)
+    assert abs(err["bone"]) < 0.06, err
+    # the report agrees with the independent count
+    for k, v in m.quality.volume_error().items():
+        assert v == pytest.approx(err[k], abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def fine_labels():
+    ff = Forefoot()
+    return ff.rasterize(spacing=(0.5, 0.5, 0.5)), ff.landmarks()
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(reason="known weak: ~1 % of cells in the toes / web spaces stay below 0.2, the toe tissue "
-                   "is 5-9 % short and small phalanges 4-16 % short at h = 1.8-2.4 mm", strict=False)
-def test_3d_phantom_meets_quality_and_volume_targets(phantom):
+@pytest.mark.parametrize("target", [26_000, 40_000])
+def test_3d_phantom_study_sizes_are_valid(fine_labels, target):
+    """The two study meshes (default_mesh's labels and sizes): no cell below 0.2, no
+    folded Gauss point; fat, muscle and the large metatarsals within 2 %."""
+    labels, lm = fine_labels
+    h = element_size_for(labels, None, target)
+    m = from_labels(labels, element_size=h, landmarks=lm)
+    assert abs(m.n_cells - target) < 0.05 * target
+    _check_valid(m)
+    _check_sets(m)
+    err = _volume_errors(m, labels)
+    for k in ("fat", "muscle", "MT1", "MT2", "MT4"):
+        assert abs(err[k]) < 0.02, (k, err)
+    # measured: skin -0.4 / -2.4 %, toe -4.5 / -6.5 % (26k / 40k); the 2 % target for
+    # every tissue is the xfail test below
+    assert abs(err["skin"]) < 0.03, err
+    for k in ("toe", "bone", "MT3", "MT5"):
+        assert abs(err[k]) < 0.07, (k, err)
+
+
+@pytest.mark.slow
+def test_3d_phantom_at_2_4_mm_is_valid(phantom):
     labels, lm = phantom
     m = from_labels(labels, element_size=2.4, landmarks=lm)
-    assert m.quality.min_scaled_jacobian >= 0.2
-    assert all(abs(v) < 0.02 for v in m.quality.volume_error().values())
+    _check_valid(m)
+    _check_sets(m)
+    err = _volume_errors(m, labels)
+    for k in ("skin", "fat", "muscle", "MT1", "MT3"):
+        assert abs(err[k]) < 0.02, (k, err)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="known weak: toe tissue and the phalanges (thinner than two cells) stay 3-15 % short "
+                   "at h = 1.7-2.4 mm", strict=False)
+def test_3d_phantom_meets_volume_target_for_every_tissue(phantom):
+    labels, lm = phantom
+    m = from_labels(labels, element_size=2.4, landmarks=lm)
+    err = _volume_errors(m, labels)
+    assert all(abs(v) < 0.02 for v in err.values()), err

@@ -55,6 +55,7 @@ layered hexahedral meshes from label volumes (pygalmesh / CGAL and Gmsh make tet
 
 from __future__ import annotations
 
+import time
 from itertools import product
 
 import numpy as np
@@ -350,11 +351,14 @@ class _Builder:
 
     def build(self, smooth=True, rounds=20):
         f, h, dim, ct = self.f, self.h, self.dim, self.ct
+        self.timings, self._t = {}, time.perf_counter()
         points, cells = self.core_grid()
+        self._lap("core_grid")
         fallback = np.full(len(cells), self.core_ids[0])
         if f.class_id("muscle"):
             fallback[:] = f.class_id("muscle")
         cls = _majority(f, points, cells, dim, self.sub, self.core_ids, fallback)
+        self._lap("classes")
         if self.pillow_bones:
             cls = self._manifold_bones(cls)
 
@@ -364,6 +368,7 @@ class _Builder:
             on_cut_node = np.abs(points[:, 0] - x_cut) < 1e-9 * max(1.0, abs(x_cut))
         if self.pillow_bones:
             points, cells, cls, on_cut_node = self._pillow_manifold(points, cells, cls, on_cut_node)
+        self._lap("bone_pillow")
         facets, owner, _ = boundary_facets(cells, ct)
         if x_cut is not None:
             cut_facet = on_cut_node[facets].all(axis=1)
@@ -373,6 +378,7 @@ class _Builder:
         # kept >= 0.3 h inside the core surface; the interior follows
         s0 = np.unique(facets)
         points = self._relax_staircase(points, cells, facets, s0, on_cut_node, self.relax_rounds, cls)
+        self._lap("staircase")
 
         # --- rim layer on the core grid's outer facets, fitted to the core surface
         nrm = _node_normals(points, facets, len(points), on_cut_node)
@@ -388,6 +394,7 @@ class _Builder:
         self.planar = planar
         surf1 = (s1, self.core_names, rim_top, None)
         points = self._relax(points, all_cells, cls, [surf1], rounds)
+        self._lap("rim_fit")
         cls[len(cells):] = _majority(f, points, rim, dim, self.sub, self.core_ids, cls[owner])
 
         # --- skin layer where the skin is thicker than min_skin
@@ -421,12 +428,15 @@ class _Builder:
                 points = _backoff(points, target, all_cells, ct, moved, self.min_quality)
                 surfaces.append((s2, self.body_names, new2[sk_facets], s1s))
                 points = self._relax(points, all_cells, cls, surfaces, rounds)
-
+        self._lap("skin_fit")
         points = self._optimise(points, all_cells, cls, surfaces)
+        self._lap("repair")
         self.before = (points.copy(), all_cells, cls.copy())
         if smooth:
             points = self._relax(points, all_cells, cls, surfaces, rounds, interfaces=True)
+            self._lap("smoothing")
             points = self._optimise(points, all_cells, cls, surfaces)
+            self._lap("repair_after_smoothing")
         keep = self._skin_to_drop(points, all_cells, cls)
         self.dropped = int(np.sum(~keep))
         if not keep.all():
@@ -436,7 +446,14 @@ class _Builder:
             new_id[used] = np.arange(len(used))
             points, planar, all_cells = points[used], planar[used], new_id[all_cells]
             outer_facets = boundary_facets(all_cells, ct)[0]
+        self._lap("drop_folded_skin")
         return points, all_cells, cls, outer_facets, planar
+
+    def _lap(self, stage):
+        """Record the wall time (s) since the previous stage under ``stage``."""
+        now = time.perf_counter()
+        self.timings[stage] = round(self.timings.get(stage, 0.0) + now - self._t, 4)
+        self._t = now
 
     def _skin_to_drop(self, points, cells, cls):
         """Mask of the cells to keep: skin cells still below ``min_quality`` (or folded at a
@@ -795,9 +812,11 @@ def build_mesh(field: LabelField, element_size: float, smooth: bool = True, land
     mesh = _to_footmesh(field, points, cells, cls, field.dim)
     p0, c0, k0 = b.before
     before = tissue_volumes(_to_footmesh(field, p0, c0, k0, field.dim))
+    b._t = time.perf_counter()
     add_standard_sets(mesh, x_cut=field.x_cut, landmarks=landmarks)
+    b._lap("sets")
     quality = MeshQuality.of(
         mesh, threshold=min_quality, label_volume=dict(field.label_volume), volume_before=before,
-        element_size=float(element_size),
+        element_size=float(element_size), timings=dict(b.timings), n_dropped=b.dropped,
     )
     return mesh, quality

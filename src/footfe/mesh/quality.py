@@ -71,24 +71,30 @@ def scaled_jacobian(points: np.ndarray, cells: np.ndarray, cell_type: str | None
 
 def cell_volumes(points: np.ndarray, cells: np.ndarray, cell_type: str | None = None) -> np.ndarray:
     """Volume (mm^3) of trilinear hexahedra or area (mm^2) of bilinear quads; signed."""
+    return gauss_determinants(points, cells, cell_type).sum(axis=1)
+
+
+def gauss_determinants(points: np.ndarray, cells: np.ndarray, cell_type: str | None = None) -> np.ndarray:
+    """Jacobian determinant (mm^3 per unit parametric volume) at the 2x2x2 Gauss points
+    of each hexahedron, shape ``(m, 8)`` (Gauss weights are 1, so a row sums to the
+    cell volume); for quads the signed area (shoelace), shape ``(m, 1)``."""
     points = np.asarray(points, dtype=float)
     cells = np.asarray(cells, dtype=np.int64)
     ct = _cell_type(cells, cell_type)
     p = points[cells]
     if ct == "quad":
         x, y = p[..., 0], p[..., 1]
-        return 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
-    vol = np.zeros(len(cells))
-    for g in _GAUSS:
+        return (0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))[:, None]
+    out = np.empty((len(cells), len(_GAUSS)))
+    for q, g in enumerate(_GAUSS):
         # dN/dxi of the 8 trilinear shape functions at g: (8, 3)
         t = 1.0 + _HEX_XI * g
         dn = np.empty((8, 3))
         dn[:, 0] = _HEX_XI[:, 0] * t[:, 1] * t[:, 2] / 8.0
         dn[:, 1] = _HEX_XI[:, 1] * t[:, 0] * t[:, 2] / 8.0
         dn[:, 2] = _HEX_XI[:, 2] * t[:, 0] * t[:, 1] / 8.0
-        jac = np.einsum("mni,nj->mij", p, dn)
-        vol += np.linalg.det(jac)
-    return vol
+        out[:, q] = np.linalg.det(np.einsum("mni,nj->mij", p, dn))
+    return out
 
 
 def tissue_volumes(mesh) -> dict[str, float]:
@@ -120,6 +126,12 @@ class MeshQuality:
         Target element size (mm).
     bad_cells : (k,) int array
         Indices of the cells below ``threshold`` (empty for a valid mesh).
+    n_folded : int
+        Cells with a non-positive Jacobian determinant at one of their Gauss points.
+    timings : dict
+        Wall time (s) of each meshing stage (empty for an imported mesh).
+    n_dropped : int
+        Skin cells the mesher dropped because they stayed folded (web spaces).
 
     Example
     -------
@@ -142,6 +154,9 @@ class MeshQuality:
     volume_after: dict[str, float] = field(default_factory=dict)
     element_size: float = float("nan")
     bad_cells: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    n_folded: int = 0
+    timings: dict[str, float] = field(default_factory=dict)
+    n_dropped: int = 0
 
     @classmethod
     def of(cls, mesh, threshold: float = 0.2, **kwargs) -> "MeshQuality":
@@ -155,6 +170,7 @@ class MeshQuality:
             n_below=int(np.sum(sj < threshold)),
             threshold=threshold,
             bad_cells=np.flatnonzero(sj < threshold),
+            n_folded=int(np.sum(gauss_determinants(mesh.points, mesh.cells, mesh.cell_type).min(axis=1) <= 0)),
             volume_after=tissue_volumes(mesh),
             **kwargs,
         )
@@ -174,7 +190,8 @@ class MeshQuality:
         lines = [
             f"{self.n_cells} cells, {self.n_points} nodes, element size {self.element_size:.3g} mm",
             f"scaled Jacobian min {self.min_scaled_jacobian:.3f} mean {self.mean_scaled_jacobian:.3f}"
-            f" ({self.n_below} below {self.threshold})",
+            f" ({self.n_below} below {self.threshold}, {self.n_folded} folded at a Gauss point,"
+            f" {self.n_dropped} folded skin cells dropped)",
             f"{'set':<8} {'labels':>12} {'before':>12} {'after':>12} {'err %':>7}",
         ]
         err = self.volume_error()

@@ -168,9 +168,8 @@ def untangle_patch(points, cells, free, normals=None, weights=None, planar=None,
     maxiter : int
         L-BFGS iterations at most.
     stop : float, optional
-        Stop as soon as every corner's scaled Jacobian is at least ``stop`` and every
-        Gauss point's is positive; the iterate with the best worst corner is returned
-        (default: run to convergence).
+        Stop at the first iterate where every corner's scaled Jacobian is at least
+        ``stop`` and every Gauss point's is positive (default: run to convergence).
 
     Returns
     -------
@@ -206,15 +205,10 @@ def untangle_patch(points, cells, free, normals=None, weights=None, planar=None,
     w = np.full(len(used), 10.0) if weights is None else np.asarray(weights, float)[used]
     idx = np.flatnonzero(mask.ravel())
 
-    best = {"s": -np.inf, "z": x0.ravel()[idx].copy()}
-
     def fun(z):
         x = x0.copy()
         x.ravel()[idx] = z
-        e, g, (s_corner, s_gauss) = _sj_energy(x, lc, target)
-        smin = s_corner if s_gauss > 0 else min(s_corner, s_gauss)
-        if smin > best["s"]:
-            best.update(s=smin, z=z.copy())
+        e, g, _ = _sj_energy(x, lc, target)
         dx = x - x0
         dn = np.sum(dx * nrm, axis=1)
         e += float(np.sum(w * dn * dn) + np.sum(w[full, None] * dx[full] ** 2))
@@ -223,12 +217,17 @@ def untangle_patch(points, cells, free, normals=None, weights=None, planar=None,
         return e, g.ravel()[idx]
 
     def callback(intermediate_result):
-        if stop is not None and best["s"] >= stop:
+        if stop is None:
+            return
+        x = x0.copy()
+        x.ravel()[idx] = intermediate_result.x
+        s_corner, s_gauss = _sj_energy(x, lc, target)[2]
+        if s_corner >= stop and s_gauss > 0:
             raise StopIteration
 
     res = minimize(fun, x0.ravel()[idx], jac=True, method="L-BFGS-B", callback=callback,
                    options={"maxiter": maxiter})
     x = x0.copy()
-    x.ravel()[idx] = best["z"] if stop is not None else res.x
+    x.ravel()[idx] = res.x
     out[used[fr]] = x[fr] * h
     return out
