@@ -131,7 +131,7 @@ def fine_labels():
 @pytest.mark.parametrize("target", [26_000, 40_000])
 def test_3d_phantom_study_sizes_are_valid(fine_labels, target):
     """The two study meshes (default_mesh's labels and sizes): no cell below 0.2, no
-    folded Gauss point; fat, muscle and the large metatarsals within 2 %."""
+    folded Gauss point, every tissue and every bone within 2 % of its voxel volume."""
     labels, lm = fine_labels
     h = element_size_for(labels, None, target)
     m = from_labels(labels, element_size=h, landmarks=lm)
@@ -139,31 +139,20 @@ def test_3d_phantom_study_sizes_are_valid(fine_labels, target):
     _check_valid(m)
     _check_sets(m)
     err = _volume_errors(m, labels)
-    for k in ("fat", "muscle", "MT1", "MT2", "MT4"):
-        assert abs(err[k]) < 0.02, (k, err)
-    # measured: skin -0.4 / -2.4 %, toe -4.5 / -6.5 % (26k / 40k); the 2 % target for
-    # every tissue is the xfail test below
-    assert abs(err["skin"]) < 0.03, err
-    for k in ("toe", "bone", "MT3", "MT5"):
-        assert abs(err[k]) < 0.07, (k, err)
+    assert set(err) == {"skin", "fat", "muscle", "toe", "bone", *BONES}
+    assert all(abs(v) < 0.02 for v in err.values()), err
 
 
 @pytest.mark.slow
 def test_3d_phantom_at_2_4_mm_is_valid(phantom):
+    """2.4 mm on 1 mm labels: valid; every tissue within 2 % but the two smallest
+    phalanges (PH4, PH5: ~1000 mm^3, a few cells across)."""
     labels, lm = phantom
     m = from_labels(labels, element_size=2.4, landmarks=lm)
     _check_valid(m)
     _check_sets(m)
     err = _volume_errors(m, labels)
-    for k in ("skin", "fat", "muscle", "MT1", "MT3"):
-        assert abs(err[k]) < 0.02, (k, err)
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(reason="known weak: toe tissue and the phalanges (thinner than two cells) stay 3-15 % short "
-                   "at h = 1.7-2.4 mm", strict=False)
-def test_3d_phantom_meets_volume_target_for_every_tissue(phantom):
-    labels, lm = phantom
-    m = from_labels(labels, element_size=2.4, landmarks=lm)
-    err = _volume_errors(m, labels)
-    assert all(abs(v) < 0.02 for v in err.values()), err
+    assert all(abs(v) < 0.02 for k, v in err.items() if k not in ("PH4", "PH5")), err
+    assert abs(err["PH4"]) < 0.03 and abs(err["PH5"]) < 0.03, err
+    # the volume restoring offsets keep the plantar surface on the plate plane z >= 0
+    assert m.points[:, 2].min() >= -1e-9

@@ -64,8 +64,8 @@ from scipy import ndimage
 from ..anatomy import BONES
 from .core import FootMesh
 from .fields import LabelField
-from .quality import MeshQuality, scaled_jacobian
-from .topology import boundary_facets, cell_type_of_dim, facet_normals, node_adjacency
+from .quality import MeshQuality, cell_volumes, scaled_jacobian
+from .topology import boundary_facets, cell_type_of_dim, facet_areas, facet_normals, node_adjacency
 
 MIN_QUALITY = 0.2
 
@@ -272,6 +272,7 @@ class _Builder:
         self.relax_rounds = 25  # staircase relaxation rounds before the rim layer
         self.core_depth = 1.0  # core grid cells lie deeper than this (in h) inside the core
         self.pillow_bones = True
+        self.restore_volumes = True
         # odd number of samples per axis (>= 3) so majority ties are rare
         self.sub = sub or int(np.clip(2 * np.ceil(0.5 * h / field.spacing.min()) + 1, 3, 5))
         self.skin = field.class_id("skin")
@@ -349,7 +350,14 @@ class _Builder:
                 return self._manifold_bones(cls, whole_blocks=True)
         return cls
 
-    def build(self, smooth=True, rounds=20):
+    def count(self, rounds=3):
+        """Number of cells :meth:`build` would make, from a quick build (few fitting
+        rounds, no repair or smoothing): the skin layer's extent depends on where the rim
+        ends, which a few rounds place well enough."""
+        with _blas_single_thread():
+            return len(self.build(smooth=False, rounds=rounds, quick=True)[1])
+
+    def build(self, smooth=True, rounds=20, quick=False):
         f, h, dim, ct = self.f, self.h, self.dim, self.ct
         self.timings, self._t = {}, time.perf_counter()
         points, cells = self.core_grid()
@@ -377,7 +385,8 @@ class _Builder:
         # --- relax the staircase of the core grid's outer facets (surface Laplacian),
         # kept >= 0.3 h inside the core surface; the interior follows
         s0 = np.unique(facets)
-        points = self._relax_staircase(points, cells, facets, s0, on_cut_node, self.relax_rounds, cls)
+        points = self._relax_staircase(points, cells, facets, s0, on_cut_node,
+                                       rounds if quick else self.relax_rounds, cls)
         self._lap("staircase")
 
         # --- rim layer on the core grid's outer facets, fitted to the core surface
@@ -427,8 +436,11 @@ class _Builder:
                 target[s2] = _project(f, self.body_names, start2, planar[s2], h, direction=nrm1[s1s])
                 points = _backoff(points, target, all_cells, ct, moved, self.min_quality)
                 surfaces.append((s2, self.body_names, new2[sk_facets], s1s))
-                points = self._relax(points, all_cells, cls, surfaces, rounds)
+                if not quick:
+                    points = self._relax(points, all_cells, cls, surfaces, rounds)
         self._lap("skin_fit")
+        if quick:
+            return points, all_cells, cls, outer_facets, planar
         points = self._optimise(points, all_cells, cls, surfaces)
         self._lap("repair")
         self.before = (points.copy(), all_cells, cls.copy())
@@ -437,6 +449,9 @@ class _Builder:
             self._lap("smoothing")
             points = self._optimise(points, all_cells, cls, surfaces)
             self._lap("repair_after_smoothing")
+            if self.restore_volumes:
+                points = self._restore_volumes(points, all_cells, cls)
+                self._lap("volume_restore")
         keep = self._skin_to_drop(points, all_cells, cls)
         self.dropped = int(np.sum(~keep))
         if not keep.all():
@@ -597,6 +612,45 @@ class _Builder:
             x[planar[s0], 0] = points[s0][planar[s0], 0]
             target[s0] = x
             points = _backoff(points, target, cells, self.ct, moved, self.min_quality)
+        return points
+
+    def _restore_volumes(self, points, cells, cls, sweeps=4):
+        """Offset boundaries along their normals by the uniform distance that gives back
+        the label volume they enclose: the whole foot, the core (all but skin), then each
+        core tissue and bone (Gauss-Seidel over ``sweeps``). Flat facets through points on a convex surface cut inside it (chord
+        error ~ h^2 / 8R, a few per cent of a toe's volume at h = 2 mm); this restores the
+        volumes without moving any node by more than a fraction of a millimetre. Moves
+        are quality-checked (:func:`_backoff`); cut-plane nodes keep their x and no node
+        goes below the lowest voxel face (z; the plate plane of a loaded foot)."""
+        f, ct, planar = self.f, self.ct, self.planar
+        lv = f.label_volume
+        z_low = float(f.bbox[0][-1])
+        groups = [(np.ones(len(cells), bool), sum(lv[n] for n in f.names))]
+        core = np.isin(cls, self.core_ids)
+        groups.append((core, sum(lv[n] for n in self.core_names)))
+        for name in self.core_names:  # soft tissues first, bones last (as listed)
+            groups.append((cls == f.class_id(name), lv[name]))
+        for _ in range(sweeps):
+            for sel, target in groups:
+                if not sel.any() or sel.all() and len(groups) == 1:
+                    continue
+                facets, _, _ = boundary_facets(cells[sel], ct)
+                facets = facets[~planar[facets].all(axis=1)]
+                if not len(facets):
+                    continue
+                vol = cell_volumes(points, cells[sel], ct).sum()
+                area = facet_areas(points, facets).sum()
+                delta = (target - vol) / area
+                delta = float(np.clip(delta, -0.15 * self.h, 0.15 * self.h))
+                nodes = np.unique(facets)
+                nrm = _node_normals(points, facets, len(points), planar)
+                goal = points.copy()
+                goal[nodes] += delta * nrm[nodes]
+                # nothing below the lowest voxel face (the plate plane z = 0 of the phantom)
+                goal[:, -1] = np.maximum(goal[:, -1], np.minimum(points[:, -1], z_low))
+                moved = np.zeros(len(points), bool)
+                moved[nodes] = True
+                points = _backoff(points, goal, cells, ct, moved, self.min_quality)
         return points
 
     def _optimise(self, points, cells, cls, surfaces, tries=((2, 10.0), (3, 1.0), (4, 0.1))):
