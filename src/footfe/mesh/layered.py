@@ -153,12 +153,14 @@ def _majority(field: LabelField, points, cells, dim, sub, allowed, fallback) -> 
 
 
 # ---------------------------------------------------------------------- node motion
-def _backoff(points0, target, cells, cell_type, moved, min_quality, iters=8):
+def _backoff(points0, target, cells, cell_type, moved, min_quality, iters=8, cache=None):
     """Blend each moved node from ``points0`` to ``target`` as far as quality allows.
 
     A cell may not end below ``min(min_quality, its quality at points0)``; the nodes of
     offending cells have their step halved (``iters`` times, then they stay put). Only
-    the cells around changed nodes are re-evaluated.
+    the cells around changed nodes are re-evaluated. ``cache`` (a dict kept by a caller
+    that calls again with the same ``moved`` and the returned points) carries the
+    quality of the touched cells over, so each round evaluates the mesh once, not twice.
     """
     import scipy.sparse as sps
 
@@ -167,11 +169,17 @@ def _backoff(points0, target, cells, cell_type, moved, min_quality, iters=8):
     mark[moved_ids] = True
     touch = np.flatnonzero(mark[cells].any(axis=1))
     sub = cells[touch]
-    need = np.minimum(scaled_jacobian(points0, sub, cell_type), min_quality) - 1e-9
+    if cache is not None and cache.get("points") is points0 and len(cache["q"]) == len(sub):
+        q0 = cache["q"]
+    else:
+        q0 = scaled_jacobian(points0, sub, cell_type)
+    need = np.minimum(q0, min_quality) - 1e-9
     alpha = np.where(moved, 1.0, 0.0)
     pts = points0 + alpha[:, None] * (target - points0)
     sj = scaled_jacobian(pts, sub, cell_type)
     bad = sj < need
+    if cache is not None:
+        cache.update(points=pts, q=sj)
     if not bad.any():
         return pts
     inc = sps.csr_matrix(
@@ -273,6 +281,7 @@ class _Builder:
         self.core_depth = 1.0  # core grid cells lie deeper than this (in h) inside the core
         self.pillow_bones = True
         self.restore_volumes = True
+        self.smooth_rounds = None  # interface smoothing rounds (None: as the surface fit)
         # odd number of samples per axis (>= 3) so majority ties are rare
         self.sub = sub or int(np.clip(2 * np.ceil(0.5 * h / field.spacing.min()) + 1, 3, 5))
         self.skin = field.class_id("skin")
@@ -445,7 +454,7 @@ class _Builder:
         self._lap("repair")
         self.before = (points.copy(), all_cells, cls.copy())
         if smooth:
-            points = self._relax(points, all_cells, cls, surfaces, rounds, interfaces=True)
+            points = self._relax(points, all_cells, cls, surfaces, self.smooth_rounds or rounds, interfaces=True)
             self._lap("smoothing")
             points = self._optimise(points, all_cells, cls, surfaces)
             self._lap("repair_after_smoothing")
@@ -598,6 +607,7 @@ class _Builder:
             inc = np.zeros((n, k), dtype=bool)
             inc[cells.ravel(), np.repeat(cls, cells.shape[1])] = True
             moved |= inc.sum(axis=1) == 1
+        cache = {}
         for _ in range(rounds):
             target = points + 0.6 * (adj @ points / np.maximum(deg, 1)[:, None] - points)
             target[s0] = points[s0] + 0.5 * (a @ points / np.maximum(da, 1)[:, None] - points)[s0]
@@ -611,7 +621,7 @@ class _Builder:
             x[out] -= ((val[out] + 0.3 * self.h) / g2[out])[:, None] * grad[out]
             x[planar[s0], 0] = points[s0][planar[s0], 0]
             target[s0] = x
-            points = _backoff(points, target, cells, self.ct, moved, self.min_quality)
+            points = _backoff(points, target, cells, self.ct, moved, self.min_quality, cache=cache)
         return points
 
     def _restore_volumes(self, points, cells, cls, sweeps=4):
@@ -630,15 +640,15 @@ class _Builder:
         groups.append((core, sum(lv[n] for n in self.core_names)))
         for name in self.core_names:  # soft tissues first, bones last (as listed)
             groups.append((cls == f.class_id(name), lv[name]))
+        bounds = []
+        for sel, target in groups:
+            facets = boundary_facets(cells[sel], ct)[0] if sel.any() else np.zeros((0, 2 * (self.dim - 1)), int)
+            facets = facets[~planar[facets].all(axis=1)]
+            if len(facets):
+                bounds.append((cells[sel], facets, target))
         for _ in range(sweeps):
-            for sel, target in groups:
-                if not sel.any() or sel.all() and len(groups) == 1:
-                    continue
-                facets, _, _ = boundary_facets(cells[sel], ct)
-                facets = facets[~planar[facets].all(axis=1)]
-                if not len(facets):
-                    continue
-                vol = cell_volumes(points, cells[sel], ct).sum()
+            for sub, facets, target in bounds:
+                vol = cell_volumes(points, sub, ct).sum()
                 area = facet_areas(points, facets).sum()
                 delta = (target - vol) / area
                 delta = float(np.clip(delta, -0.15 * self.h, 0.15 * self.h))
@@ -784,6 +794,7 @@ class _Builder:
         for sel in groups.values():
             moved[sel] = True
         names = [None] + f.names
+        cache = {}
         for _ in range(rounds):
             target = points.copy()
             lap = adj @ points / np.maximum(deg, 1)[:, None]
@@ -824,7 +835,7 @@ class _Builder:
                         xo = _project(f, psi, xo, po, h, iters=2)
                     x[on] = _project(f, self.core_names, xo, po, h, iters=2)
                 target[sel] = x
-            points = _backoff(points, target, cells, ct, moved, self.min_quality)
+            points = _backoff(points, target, cells, ct, moved, self.min_quality, cache=cache)
         return points
 
 
