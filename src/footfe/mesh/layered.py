@@ -663,29 +663,32 @@ class _Builder:
                 points = _backoff(points, goal, cells, ct, moved, self.min_quality)
         return points
 
-    def _optimise(self, points, cells, cls, surfaces, tries=((2, 10.0), (3, 1.0), (4, 0.1))):
+    def _optimise(self, points, cells, cls, surfaces, tries=((1, 10.0), (2, 10.0), (3, 1.0), (4, 0.1))):
         """Untangle / optimise patches around the cells below ``min_quality`` (or with a
         non-positive Jacobian at a Gauss point) with :func:`.untangle.untangle_patch`;
         ``tries`` of (rings of free nodes around them, penalty weight), each on the cells
         the previous one left, while any are left (wider and looser each time)."""
+        from .untangle import point_jacobians
+
+        q = scaled_jacobian(points, cells, self.ct)
+        det = np.linalg.det(point_jacobians(points, cells)).min(axis=1)
+        if not np.any((q < self.min_quality) | (det <= 0)):
+            return points
+        adj = node_adjacency(cells, self.ct, len(points))
         for rings, w in tries:
-            new = self._optimise_once(points, cells, cls, surfaces, rings, w, w, w)
-            if new is None:  # nothing left to repair
+            if not np.any((q < self.min_quality) | (det <= 0)):  # nothing left to repair
                 break
-            points = new
+            points = self._optimise_once(points, cells, cls, surfaces, rings, w, w, w, q, det, adj)
         return points
 
-    def _optimise_once(self, points, cells, cls, surfaces, rings, w_surface, w_iface, w_fixed):
+    def _optimise_once(self, points, cells, cls, surfaces, rings, w_surface, w_iface, w_fixed, q, det, adj):
+        """One try of :meth:`_optimise`; ``q`` / ``det`` (corner scaled Jacobian, worst
+        Gauss-point determinant per cell) are updated in place for the kept patches."""
         from .untangle import point_jacobians, untangle_patch
 
         f, ct, planar = self.f, self.ct, self.planar
         n, dim = points.shape
-        q = scaled_jacobian(points, cells, ct)
-        det = np.linalg.det(point_jacobians(points, cells))
-        bad = (q < self.min_quality) | (det.min(axis=1) <= 0)
-        if not bad.any():
-            return None
-        adj = node_adjacency(cells, ct, n)
+        bad = (q < self.min_quality) | (det <= 0)
         free = np.zeros(n, bool)
         free[cells[bad].ravel()] = True
         for _ in range(rings):
@@ -735,20 +738,19 @@ class _Builder:
         first_free = pc[np.arange(len(pc)), np.argmax(pc >= 0, axis=1)]  # every patch cell has one
         cell_comp = comp[first_free]
         out = points.copy()
-        changed = False
         for c in range(n_comp):
             sub = patch[cell_comp == c]
             fr = np.zeros(n, bool)
             fr[fids[comp == c]] = True
             new = untangle_patch(out, cells[sub], fr, normals, weights, planar, h=self.h, stop=self.min_quality)
             q_new = scaled_jacobian(new, cells[sub], ct)
-            fold_new = int(np.sum(np.linalg.det(point_jacobians(new, cells[sub])).min(axis=1) <= 0))
-            fold_old = int(np.sum(det[sub].min(axis=1) <= 0))
+            det_new = np.linalg.det(point_jacobians(new, cells[sub])).min(axis=1)
+            fold_new, fold_old = int(np.sum(det_new <= 0)), int(np.sum(det[sub] <= 0))
             if fold_new < fold_old or (fold_new == 0 and min(q_new.min(), self.min_quality)
                                        >= min(q[sub].min(), self.min_quality)):
                 out = new
-                changed = True
-        return out if changed else points
+                q[sub], det[sub] = q_new, det_new
+        return out
 
     def _relax(self, points, cells, cls, surfaces, rounds, interfaces=False):
         """Fit surfaces (tangential Laplacian + projection), relax single-tissue nodes
