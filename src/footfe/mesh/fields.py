@@ -223,18 +223,25 @@ class LabelField:
         return _multilinear(phi, (pts - self.origin) / self.spacing - lo, None)[0]
 
     def phi_grad(self, names, points) -> tuple[np.ndarray, np.ndarray]:
-        """Signed distance (mm) and its gradient: the multilinear interpolant of the voxel
-        values and its exact derivative (one pass over the 2^dim voxel corners)."""
+        """Signed distance and its gradient (central differences of the trilinear field,
+        step half the smallest voxel size; all 1 + 2 dim samples in one interpolation).
+        Smoother than the interpolant's exact, piecewise derivative, which stalled the
+        surface fit at the tips of toes on 2 mm labels."""
         phi, lo = self._field(self._ids(names))
         pts = np.atleast_2d(np.asarray(points, float))
-        return _multilinear(phi, (pts - self.origin) / self.spacing - lo, self.spacing)
+        eps = 0.5 * float(self.spacing.min())
+        offsets = np.concatenate([np.zeros((1, self.dim)), eps * np.eye(self.dim), -eps * np.eye(self.dim)])
+        allp = (pts[None] + offsets[:, None]).reshape(-1, self.dim)
+        v = _multilinear(phi, (allp - self.origin) / self.spacing - lo, None)[0].reshape(len(offsets), len(pts))
+        grad = ((v[1: 1 + self.dim] - v[1 + self.dim:]) / (2 * eps)).T
+        return v[0], np.ascontiguousarray(grad)
 
 
-def _multilinear(values: np.ndarray, idx: np.ndarray, spacing) -> tuple[np.ndarray, np.ndarray | None]:
+def _multilinear(values: np.ndarray, idx: np.ndarray, spacing=None) -> tuple[np.ndarray, None]:
     """Multilinear interpolation of ``values`` at fractional voxel indices ``idx`` (n, d),
-    clamped to the array like ``map_coordinates(order=1, mode="nearest")``; with
-    ``spacing`` also the gradient (per mm). Written out (not ``map_coordinates``) so the
-    value and all ``d`` derivatives come from one gather of the corner values."""
+    clamped to the array like ``map_coordinates(order=1, mode="nearest")``. Written out
+    (a gather of the 2^d corner values) because ``map_coordinates``' per-call overhead
+    dominated the mesher's many small queries. Returns ``(values, None)``."""
     shape = np.array(values.shape)
     dim = len(shape)
     x = np.clip(idx, 0.0, shape - 1.0)
@@ -244,23 +251,14 @@ def _multilinear(values: np.ndarray, idx: np.ndarray, spacing) -> tuple[np.ndarr
     strides = np.array([int(np.prod(shape[a + 1:])) for a in range(dim)])
     base = i0 @ strides
     val = np.zeros(len(idx))
-    grad = np.zeros((len(idx), dim)) if spacing is not None else None
     for corner in range(2 ** dim):
         bits = [(corner >> (dim - 1 - a)) & 1 for a in range(dim)]
         off = int(sum(b * st for b, st in zip(bits, strides)))
-        v = flat[np.minimum(base + off, flat.size - 1)].astype(float)
-        w = [t[:, a] if b else 1.0 - t[:, a] for a, b in enumerate(bits)]
-        val += v * np.prod(w, axis=0)
-        if grad is not None:
-            for a in range(dim):
-                others = [w[c] for c in range(dim) if c != a]
-                wa = np.prod(others, axis=0) if others else 1.0
-                grad[:, a] += (1.0 if bits[a] else -1.0) * wa * v
-    if grad is not None:
-        # a singleton axis (shape 1) has no derivative
-        grad[:, shape < 2] = 0.0
-        grad /= np.asarray(spacing, float)
-    return val, grad
+        w = np.ones(len(idx))
+        for a, b in enumerate(bits):
+            w *= t[:, a] if b else 1.0 - t[:, a]
+        val += w * flat[np.minimum(base + off, flat.size - 1)]
+    return val, None
 
 
 def _axis_align(arr: np.ndarray, labels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -646,12 +646,15 @@ class _Builder:
             facets = facets[~planar[facets].all(axis=1)]
             if len(facets):
                 bounds.append((cells[sel], facets, target))
+        total = np.zeros(len(bounds))  # offset so far per boundary (mm), at most 0.25 h
         for _ in range(sweeps):
-            for sub, facets, target in bounds:
+            for g, (sub, facets, target) in enumerate(bounds):
                 vol = cell_volumes(points, sub, ct).sum()
                 area = facet_areas(points, facets).sum()
                 delta = (target - vol) / area
                 delta = float(np.clip(delta, -0.15 * self.h, 0.15 * self.h))
+                delta = float(np.clip(total[g] + delta, -0.25 * self.h, 0.25 * self.h) - total[g])
+                total[g] += delta
                 nodes = np.unique(facets)
                 nrm = _node_normals(points, facets, len(points), planar)
                 goal = points.copy()
