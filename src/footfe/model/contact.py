@@ -101,6 +101,17 @@ class _RigidContact(ContactRigidBase):
         stiffness = trial.stiffness + (df - k)[:, None, None] * nn
         return trial._replace(force=force, stiffness=stiffness)
 
+    def sparsity(self):
+        """Pattern (csr of ones) of every coupling this contact can add: each candidate
+        node with itself and with the centre point. The solver analyses it once, so
+        nodes entering contact do not trigger a new symbolic factorization."""
+        from felupe.mechanics._contact._base import _assemble_matrix
+
+        dof = self.field[0].indices.dof
+        dim = self.mesh.dim
+        return _assemble_matrix(dof[self.points], dof[self.centerpoint], np.ones((len(self.points), dim, dim)),
+                                self.mesh.npoints * dim, float)
+
     def _surface(self, dx):  # pragma: no cover - abstract
         raise NotImplementedError
 

@@ -31,6 +31,30 @@ import numpy as np
 import scipy.sparse as sp
 
 
+def _embed(A, P):
+    """``(B, same)``: ``A`` (csr, sorted, no duplicates) with the entries of pattern
+    ``P`` added as explicit zeros; ``same`` is True when ``A``'s pattern lies inside
+    ``P`` (then ``B`` has exactly ``P``'s pattern)."""
+    n = A.shape[1]
+    rows_a = np.repeat(np.arange(A.shape[0], dtype=np.int64), np.diff(A.indptr))
+    key_a = rows_a * n + A.indices
+    rows_p = np.repeat(np.arange(P.shape[0], dtype=np.int64), np.diff(P.indptr))
+    key_p = rows_p * n + P.indices
+    pos = np.searchsorted(key_p, key_a)
+    pos_c = np.minimum(pos, len(key_p) - 1)
+    if np.all(key_p[pos_c] == key_a):
+        data = np.zeros(len(key_p), dtype=A.dtype)
+        data[pos_c] = A.data
+        return sp.csr_matrix((data, P.indices, P.indptr), shape=A.shape), True
+    key = np.union1d(key_p, key_a)
+    data = np.zeros(len(key), dtype=A.dtype)
+    data[np.searchsorted(key, key_a)] = A.data
+    rows, cols = np.divmod(key, n)
+    indptr = np.zeros(A.shape[0] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(rows, minlength=A.shape[0]), out=indptr[1:])
+    return sp.csr_matrix((data, cols.astype(np.int32), indptr), shape=A.shape), False
+
+
 @functools.lru_cache(maxsize=1)
 def pardiso_available() -> bool:
     """True if pypardiso and its MKL runtime load (cached)."""
@@ -122,6 +146,9 @@ class LinearSolver:
         self.n_solve = 0
         self.n_analysis = 0
         self.perturbed_pivots = 0
+        #: optional sparse matrix whose pattern the first analysis includes (e.g. every
+        #: dof coupling a contact may create), so later factorizations reuse it
+        self.seed = None
 
     @property
     def name(self) -> str:
@@ -170,6 +197,17 @@ class LinearSolver:
                 and np.array_equal(self._A.indptr, A.indptr)
                 and np.array_equal(self._A.indices, A.indices)
             )
+            if self._A is None and self.seed is not None and self.seed.shape == A.shape:
+                seed = sp.triu(self.seed, format="csr") if self.symmetric else sp.csr_matrix(self.seed)
+                seed.sum_duplicates()
+                seed.sort_indices()
+                A, _ = _embed(A, seed)
+            if not same_pattern and self._A is not None and self._A.shape == A.shape:
+                # contact changes the sparsity pattern whenever a node enters or leaves
+                # the contact set; embedding A in the union with the analysed pattern
+                # keeps the fill-reducing ordering (one PARDISO analysis per solve
+                # instead of one per contact change)
+                A, same_pattern = _embed(A, self._A)
             # same sparsity pattern: numerical factorization only (phase 22), keeping the
             # fill-reducing ordering and symbolic factorization of the last analysis
             self._pardiso.set_phase(22 if same_pattern else 12)

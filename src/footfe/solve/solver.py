@@ -236,6 +236,14 @@ class Solver:
     cutback_factor : float
         Increment size multiplier on a cutback (0 < f < 1); after two converged
         increments it is grown back by ``1/cutback_factor`` up to the nominal size.
+    line_search : int
+        Trial step lengths per Newton iteration when the full step does not lower the
+        residual norm (or inverts an element), from the second iteration of an increment
+        on; 0 disables it. Needed for frictional contact (see :meth:`_line_search`).
+    extrapolate : bool
+        Start each increment from the linear extrapolation of the last converged one
+        (scaled by the ratio of step fractions; across steps too), kept only where it is
+        admissible and lowers the starting residual (see :meth:`_predict`).
     reuse_factorization : bool
         For ``modified`` / ``bfgs``: keep the factorization of an earlier increment
         (same dof partition) while the previous increment converged within
@@ -272,6 +280,8 @@ class Solver:
         max_cutbacks: int = 6,
         cutback_factor: float = 0.5,
         max_updates: int = 15,
+        line_search: int = 3,
+        extrapolate: bool = True,
         reuse_factorization: bool = True,
         reuse_max_iterations: int = 6,
         release_buffers: bool = True,
@@ -308,6 +318,12 @@ class Solver:
         self.rtol_force, self.atol_force, self.rtol_energy = rtol_force, atol_force, rtol_energy
         self.max_iter, self.max_cutbacks, self.cutback_factor = max_iter, max_cutbacks, cutback_factor
         self.max_updates = max_updates
+        if int(line_search) < 0:
+            raise ValueError(f"line_search must be >= 0 trial steps, got {line_search}")
+        self.line_search = int(line_search)
+        self.extrapolate = bool(extrapolate)
+        self._last_dx = self._last_dt = None
+        self._seed_key = None
         self.reaction_sets = {k: np.asarray(v, dtype=int) for k, v in (reaction_sets or {}).items()}
         self.post, self.check, self.verbose = post, check, verbose
         self.item_values: dict = {}
@@ -427,15 +443,20 @@ class Solver:
                 self.item_values[id(obj)] = v
 
     # -- one increment -------------------------------------------------------------------
-    def _increment(self, boundaries) -> dict:
+    def _increment(self, boundaries, predictor=None) -> dict:
         import felupe as fem
 
         x = self._values()
         x_target = fem.dof.apply(self.field, boundaries)
         dof0, dof1 = self.dof0, self.dof1
-        du0 = x_target[dof0] - x[dof0]
         residuals = self._residuals = []  # kept for the history of a failed increment
-        r = self.assemble_vector()
+        predicted = False
+        if predictor is not None:
+            x, r, predicted = self._predict(x, x_target, predictor)
+        if not predicted:
+            self._set_values(x)
+            r = self.assemble_vector()
+        du0 = x_target[dof0] - x[dof0]
         reuse = (
             self.reuse_factorization
             and self.method != "newton"
@@ -467,19 +488,23 @@ class Solver:
             energy = abs(_dot(du1, g))
             if energy0 is None:
                 energy0 = max(energy, 1e-300)
-            x = x.copy()
+            x_old = x
+            x = x_old.copy()
             x[dof1] += du1
             if it == 1:
                 x[dof0] = x_target[dof0]
-            self._set_values(x)
-            if self.check is not None:
-                reason = self.check(self)
-                if reason:
-                    raise _Diverged(reason)
-            try:
-                r = self.assemble_vector()
-            except FloatingPointError as exc:
-                raise _Diverged(str(exc)) from exc
+            r, reason = self._trial(x)
+            rnorm = float(_norm(r[dof1])) if r is not None else np.inf
+            # (in the first iteration, which may also move prescribed dofs, only an
+            # inadmissible full step of a purely load-driven increment is searched)
+            if self.line_search and (not rnorm < prev_norm if it > 1 else (r is None and not np.any(du0))):
+                # the full step raised the residual (or inverted an element): backtrack
+                alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm)
+                du1 = alpha * du1
+                x = x_old.copy()
+                x[dof1] += du1
+            if r is None:
+                raise _Diverged(reason)
             g_new = r[dof1]
             rnorm = float(_norm(g_new))
             fref = max(float(_norm(r[dof0])) if dof0.size else 0.0, fref0)
@@ -503,7 +528,8 @@ class Solver:
                 residuals[-1] = rnorm
                 if rnorm <= max(self.rtol_force * fref, self.atol_force):
                     self._last_iterations = it
-                    return {"iterations": it, "residuals": residuals, "reused_factorization": reuse}
+                    return {"iterations": it, "residuals": residuals, "reused_factorization": reuse,
+                            "extrapolated": predicted}
             if rnorm > 1e8 * fref:
                 raise _Diverged(f"residual exploded ({rnorm:.3e} N)")
             if self.method == "newton":
@@ -534,7 +560,95 @@ class Solver:
             prev_norm = rnorm
         raise _Diverged(f"no convergence in {self.max_iter} iterations (last |r| = {residuals[-1]:.3e} N)")
 
+    def _predict(self, x, x_target, dx):
+        """Linear extrapolation of the last converged increment (``dx`` on the free
+        dofs, as Abaqus' default ``EXTRAPOLATION=LINEAR``): the predicted state, with the
+        prescribed dofs at their targets, is kept if it is admissible and its residual is
+        below that of the unextrapolated state with the same prescribed values.
+        Returns ``(x, r, accepted)``."""
+        dof0, dof1 = self.dof0, self.dof1
+        x_mix = x.copy()
+        x_mix[dof0] = x_target[dof0]
+        r_mix, _ = self._trial(x_mix)
+        xp = x_mix.copy()
+        xp[dof1] += dx[dof1]
+        rp, _ = self._trial(xp)
+        if rp is not None and (r_mix is None or _norm(rp[dof1]) < 1e9 * _norm(r_mix[dof1])):
+            self.timings["extrapolated"] = self.timings.get("extrapolated", 0) + 1
+            return xp, rp, True
+        return x, None, False
+
+    def _trial(self, x):
+        """Residual at the trial state ``x``: ``(r, None)``, or ``(None, reason)`` when the
+        state is inadmissible (user ``check``, inverted element)."""
+        self._set_values(x)
+        if self.check is not None:
+            reason = self.check(self)
+            if reason:
+                return None, reason
+        try:
+            return self.assemble_vector(), None
+        except FloatingPointError as exc:
+            return None, str(exc)
+
+    def _line_search(self, x_old, du, g0, r1, n1, reason1, prev_norm):
+        """Backtracking along ``du`` from ``x_old`` when the full Newton step did not lower
+        the residual norm ``prev_norm``: step lengths from the root of the directional
+        residual ``s(a) = du . r(x_old + a du)`` (linear interpolation between the last two
+        points, as Abaqus' and FEBio's line searches), kept within [0.1, 0.9] of the last
+        one; at most ``line_search`` trials. Returns ``(alpha, r, |r|, reason)`` of the
+        best admissible point (alpha = 1: the full step). Frictional contact needs it:
+        a sliding node's tangent has no stiffness along its slip direction, so Newton's
+        full step overshoots and the slip direction flips every iteration (a 2-cycle)."""
+        dof1 = self.dof1
+        s0 = _dot(du, g0)
+        best = (1.0, r1, n1, reason1)
+        last = 1.0
+        a_prev, s_prev = 1.0, (_dot(du, r1[dof1]) if r1 is not None else np.inf)
+        for _ in range(int(self.line_search)):
+            if s0 < 0 < s_prev < np.inf:
+                a = a_prev * s0 / (s0 - s_prev)
+            else:
+                a = 0.5 * a_prev
+            a = min(max(a, 0.1 * a_prev), 0.9 * a_prev)
+            x = x_old.copy()
+            x[dof1] += a * du
+            r, reason = self._trial(x)
+            n = float(_norm(r[dof1])) if r is not None else np.inf
+            last = a
+            if n < best[2]:
+                best = (a, r, n, reason)
+            if n < prev_norm:
+                break
+            a_prev, s_prev = a, (_dot(du, r[dof1]) if r is not None else np.inf)
+        self.timings["line_searches"] = self.timings.get("line_searches", 0) + 1
+        if best[0] != last:
+            # items keep the trial state of their last evaluation: re-evaluate the best
+            x = x_old.copy()
+            x[dof1] += best[0] * du
+            r, reason = self._trial(x)
+            best = (best[0], r, float(_norm(r[dof1])) if r is not None else np.inf, reason)
+        return best
+
+    def _seed_pattern(self):
+        """Union of the items' ``sparsity()`` patterns (csr, full system) or None: the
+        couplings an item may add later (contact candidates), analysed up front."""
+        P = None
+        for item in self.items:
+            f = getattr(item, "sparsity", None)
+            if f is None:
+                continue
+            item.field.link(self.field)
+            Pi = _as_matrix(f(), self.ndof)
+            P = Pi if P is None else P + Pi
+        return P
+
     def _factorize(self, K11) -> None:
+        if self._seed_key is None or not np.array_equal(self._seed_key, self.dof1):
+            P = self._seed_pattern()
+            if P is not None:
+                self.linear.seed = abs(P)[self.dof1][:, self.dof1] + abs(K11)
+            self._seed_key = self.dof1.copy()
         self._factor_key = self.dof1.copy()
         d = K11.diagonal()
         if np.any(d == 0):
@@ -587,8 +701,11 @@ class Solver:
                 cp = self._checkpoint()
                 self._apply(step, starts, t + dt)
                 entry = {"step": step.name, "t": t + dt, "dt": dt}
+                predictor = None
+                if self.extrapolate and self._last_dx is not None:
+                    predictor = (dt / self._last_dt) * self._last_dx
                 try:
-                    info = self._increment(boundaries)
+                    info = self._increment(boundaries, predictor)
                 except (_Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
                     if isinstance(exc, SolveFailed):
                         raise
@@ -617,6 +734,7 @@ class Solver:
                     upd = getattr(item.results, "update_statevars", None)
                     if upd is not None:
                         upd()
+                self._last_dx, self._last_dt = self._values() - cp[0], dt
                 t += dt
                 inc += 1
                 n_cut = 0

@@ -1,0 +1,118 @@
+"""Solver robustness: line search, extrapolated predictor, PARDISO pattern reuse."""
+
+from types import SimpleNamespace
+
+import felupe as fem
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from footfe import materials as mats
+from footfe.mesh import FootMesh
+from footfe.solve import FEModel, LinearSolver, SolveFailed, Solver, Step, pardiso_available
+from footfe.solve.linear import _embed
+
+
+class ArctanSpring:
+    """A FElupe-protocol item on one dof: r = arctan(u - root) (N). Newton from
+    |u - root| > 1.39 overshoots further every iteration (the textbook divergence)."""
+
+    def __init__(self, field, dof, root):
+        self.field, self.dof, self.root = field, dof, root
+        n = int(np.sum(field.fieldsizes))
+        self.results = SimpleNamespace()
+
+        def value():
+            return field[0].values.ravel()[dof] - root
+
+        def vector(field=None):
+            return sp.csr_matrix(([np.arctan(value())], ([dof], [0])), shape=(n, 1))
+
+        def matrix(field=None):
+            return sp.csr_matrix(([1.0 / (1.0 + value() ** 2)], ([dof], [dof])), shape=(n, n))
+
+        self.assemble = SimpleNamespace(vector=vector, matrix=matrix)
+
+
+def _arctan_problem():
+    mesh = fem.Cube(n=2)
+    field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
+    free = 3 * 7  # x of the last node
+    mask = np.ones(mesh.npoints, dtype=bool)
+    bcs = {"rest": fem.Boundary(field[0], mask=mask, skip=(1, 0, 0)),
+           "others": fem.Boundary(field[0], mask=np.arange(mesh.npoints) != 7, skip=(0, 1, 1))}
+    return field, [ArctanSpring(field, free, root=3.0)], bcs, free
+
+
+def test_line_search_rescues_a_diverging_newton_iteration():
+    field, items, bcs, free = _arctan_problem()
+    with pytest.raises(SolveFailed) as err:
+        Solver(field, items, bcs, line_search=0, max_cutbacks=0, max_iter=4).solve([Step("s")])
+    r = err.value.history[-1]["residuals"]
+    assert r == sorted(r)  # plain Newton: |r| grows every iteration
+    field, items, bcs, free = _arctan_problem()
+    s = Solver(field, items, bcs, line_search=3, max_cutbacks=0, max_iter=40)
+    s.solve([Step("s")])
+    assert field[0].values.ravel()[free] == pytest.approx(3.0, abs=1e-8)
+    assert s.timings["line_searches"] >= 1
+
+
+def _tension(extrapolate):
+    box = fem.Cube(n=4)
+    model = FEModel(FootMesh(box.points, box.cells, tissue=np.full(box.ncells, "toe")), {"toe": mats.get("toe")})
+    p = model.mesh.points
+    b = {f"{a}0": model.boundary(np.flatnonzero(p[:, i] == 0), i) for i, a in enumerate("xyz")}
+    top = np.flatnonzero(p[:, 2] == 1)
+    load = fem.PointLoad(model.field, top, values=np.zeros((len(top), 3)))
+    force = np.zeros((len(top), 3))
+    force[:, 2] = 0.02 / len(top)
+    s = Solver(model.field, model.items + [load], b, extrapolate=extrapolate)
+    res = s.solve([Step("pull", {load: force}, increments=5)])
+    return res, s
+
+
+def test_extrapolated_predictor_saves_iterations_and_changes_nothing():
+    plain, _ = _tension(False)
+    pred, s = _tension(True)
+    assert s.timings["extrapolated"] == 4  # every increment after the first
+    assert pred.steps[0].iterations < plain.steps[0].iterations
+    assert np.allclose(pred.steps[0].u, plain.steps[0].u, rtol=0, atol=1e-9)
+
+
+def test_embed_keeps_values_and_builds_the_union():
+    rng = np.random.default_rng(0)
+    A = sp.random(40, 40, density=0.1, random_state=1, format="csr")
+    P = sp.random(40, 40, density=0.2, random_state=2, format="csr")
+    for M in (A, P):
+        M.sum_duplicates()
+        M.sort_indices()
+    B, same = _embed(A, P)
+    assert not same
+    assert np.allclose(B.toarray(), A.toarray())
+    pattern = (abs(A) + abs(P)) != 0
+    assert B.nnz == pattern.nnz
+    # a matrix inside the pattern keeps exactly that pattern
+    C = P.copy()
+    C.data = rng.standard_normal(C.nnz)
+    C2, same = _embed(C, B)
+    assert same and np.array_equal(C2.indices, B.indices) and np.allclose(C2.toarray(), C.toarray())
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="PARDISO not available")
+@pytest.mark.parametrize("symmetric", [True, False])
+def test_seeded_pattern_is_analysed_once(symmetric):
+    n = 60
+    base = sp.diags([np.full(n - 1, -1.0), np.full(n, 4.0), np.full(n - 1, -1.0)], [-1, 0, 1], format="csr")
+    couple = sp.csr_matrix((np.full(n - 1, 0.5), (np.zeros(n - 1, int), np.arange(1, n))), shape=(n, n))
+    seed = abs(base) + abs(couple) + abs(couple.T)
+    ls = LinearSolver("pardiso", symmetric=symmetric)
+    ls.seed = seed
+    b = np.arange(n, dtype=float)
+    for k in (0, 10, 30, n - 1):  # coupling of dof 0 to a growing set (contact growing)
+        c = couple.copy().tolil()
+        c[0, k + 1:] = 0
+        c = c.tocsr()
+        A = (base + c + c.T).tocsr()
+        ls.factorize(A)
+        assert np.allclose(ls.solve(b), np.linalg.solve(A.toarray(), b), rtol=1e-10, atol=1e-12)
+    assert ls.n_analysis == 1 and ls.n_factorize == 4
