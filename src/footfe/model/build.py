@@ -286,7 +286,8 @@ def build(model: Model) -> Built:
         if isinstance(c, (Plate, Floor)):
             k = c.penalty * _mean_stiffness(diag, plantar, c.name)
             kw = dict(friction=c.friction, multiplier=k, multiplier_tangential=k, augmented=c.augmented, name=c.name,
-                      smoothing=smooth, elastic_slip=smooth if c.elastic_slip == "auto" else c.elastic_slip)
+                      symmetric=c.symmetric_tangent,
+                      smoothing=smooth, elastic_slip=5 * smooth if c.elastic_slip == "auto" else c.elastic_slip)
             p = extra[c.name]
             if isinstance(c, Plate):
                 force = c.control == "force"
@@ -301,7 +302,7 @@ def build(model: Model) -> Built:
             else:
                 item = RigidPlaneContact(field_, plantar, p, **kw)
                 boundaries[c.name] = point_boundary(p)
-            symmetric = symmetric and c.friction == 0
+            symmetric = symmetric and (c.friction == 0 or c.symmetric_tangent)
             contacts[c.name] = item
             facets[c.name] = mesh0.surface_sets["plantar"]
             items.append(item)

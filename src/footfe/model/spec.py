@@ -71,9 +71,16 @@ class Plate:
         Augmented-Lagrangian passes after each step.
     elastic_slip : "auto", float (mm) or None
         FElupe's allowable elastic slip of sticking nodes (tangential penalty
-        proportional to the normal force, as commercial codes); "auto" = 1 % of the mean
-        plantar element edge; None: constant tangential penalty (with it the 4 mm
+        proportional to the normal force, as commercial codes); "auto" = 5 % of the mean
+        plantar element edge (1 % makes sliding rim nodes flip their slip direction
+        between Newton iterations: 3x the iterations on the 4 mm phantom for peak
+        pressures within 2 %); None: constant tangential penalty (with it the 4 mm
         phantom's MRI solve stalls near 175 N in stick/slip cycling).
+    symmetric_tangent : bool
+        Use the symmetric part of the frictional contact tangent (a quasi-Newton
+        matrix: the converged state is the same and the symmetric factorization is about
+        twice as fast, but Newton converges only linearly: as many iterations on the
+        4 mm phantom's MRI scenario, 2-3x as many on the small test foot).
     """
 
     diameter: float = STUDY_PLATE_DIAMETER
@@ -84,6 +91,7 @@ class Plate:
     penalty: float = 10.0
     augmented: bool = False
     elastic_slip: float | str | None = "auto"
+    symmetric_tangent: bool = False
     name: str = "plate"
 
     def __post_init__(self):
@@ -96,13 +104,15 @@ class Plate:
 
 @dataclass(frozen=True)
 class Floor:
-    """Fixed rigid floor ``z = min plantar z + overlap`` (normal ``+z``)."""
+    """Fixed rigid floor ``z = min plantar z + overlap`` (normal ``+z``); fields as
+    :class:`Plate`."""
 
     friction: float = 0.5
     overlap: float = 0.01
     penalty: float = 10.0
     augmented: bool = False
     elastic_slip: float | str | None = "auto"
+    symmetric_tangent: bool = False
     name: str = "floor"
 
     def __post_init__(self):
