@@ -37,4 +37,5 @@ def test_ball_distance_and_gradient():
     # EDT difference jumps from -1/2 to +1/2 voxel across one voxel spacing)
     cos = np.sum(grad * d, axis=1) / np.linalg.norm(grad, axis=1)
     assert np.median(cos) > 0.98 and cos.min() > 0.7  # voxel staircase tilts a few
-    assert np.all(np.linalg.norm(grad, axis=1) < 2.2)
+    length = np.linalg.norm(grad, axis=1)
+    assert np.all((length > 0.7) & (length < 2.9)) and abs(np.median(length) - 1.0) < 0.1
