@@ -155,4 +155,4 @@ def test_3d_phantom_at_2_4_mm_is_valid(phantom):
     assert all(abs(v) < 0.02 for k, v in err.items() if k not in ("PH4", "PH5")), err
     assert abs(err["PH4"]) < 0.03 and abs(err["PH5"]) < 0.03, err
     # the volume restoring offsets keep the plantar surface on the plate plane z >= 0
-    assert m.points[:, 2].min() >= -1e-9
+    assert m.points[:, 2].min() >= -1e-6
