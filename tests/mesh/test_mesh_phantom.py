@@ -8,6 +8,8 @@ import pytest
 
 from footfe.anatomy import BONES, LabelTable
 from footfe.mesh import cell_volumes, element_size_for, from_labels, sagittal_section, scaled_jacobian
+from footfe.mesh.api import _count
+from footfe.mesh.fields import LabelField
 from footfe.mesh.topology import HEX_FACES, boundary_facets
 from footfe.phantom import Forefoot
 
@@ -119,6 +121,9 @@ def test_3d_phantom_coarse_is_valid(phantom):
     # the report agrees with the independent count
     for k, v in m.quality.volume_error().items():
         assert v == pytest.approx(err[k], abs=1e-9)
+    # element_size_for counts cells with a quick build: it must count what the full build makes
+    field = LabelField.from_image(labels, LabelTable.default())
+    assert _count(field, 3.5) == m.n_cells + m.quality.n_dropped
 
 
 @pytest.fixture(scope="module")

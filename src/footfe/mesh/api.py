@@ -4,7 +4,7 @@ Element sizes (mm) for the study's meshes (uniform grid; the study's meshes were
 so footfe matches their element *counts* via :func:`element_size_for`):
 
 * 3D: ~26k and ~40k hexahedra for the default phantom; ``element_size_for(labels, table,
-  26_000)`` / ``40_000`` give the sizes (about 1.9 and 1.6 mm, see docs/mesh.md).
+  26_000)`` / ``40_000`` give the sizes (2.03 and 1.73 mm on 0.5 mm labels, see docs/mesh.md).
 * 2D section through ray 2: about 1,160 / 3,633 / 15,066 quads (study: element side under
   MTH2 ~2.08 / 0.86 / 0.49 mm); ``n_cells=`` picks the size that gives the count.
 
