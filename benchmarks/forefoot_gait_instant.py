@@ -40,7 +40,9 @@ def main(argv=None) -> int:
                "baseline_s": base}
         t0 = time.perf_counter()
         try:
-            s = run(built).steps[0]
+            res = run(built)
+            s = res.steps[0]
+            out["solver"] = res.solver
             out.update(converged=True, newton_iterations=s["newton_iterations"], increments=s["increments"],
                        grf_balance_rel=s["grf_balance_rel"], moment_balance_rel=s["moment_balance_rel"],
                        joint_moment_Nmm=s["joint_moment_Nmm"])

@@ -22,7 +22,7 @@ def main(argv=None) -> int:
     p.add_argument("--n-cells", type=int, default=26_000)
     p.add_argument("--element-size", type=float, default=None, help="mm; overrides --n-cells")
     p.add_argument("--loads", default="75,150,225,300")
-    p.add_argument("--increments", type=int, default=4)
+    p.add_argument("--increments", type=int, default=8, help="1 / first increment of the first level")
     args = p.parse_args(argv)
     warnings.simplefilter("ignore")
     from footfe.model.build import build, run
@@ -43,6 +43,8 @@ def main(argv=None) -> int:
                           "peak_plantar_pressure_MPa": s["contacts"]["plate"]["peak_pressure_MPa"]}
                          for s in res.steps]
         out["converged"] = True
+        out["newton_iterations_total"] = int(sum(s["newton_iterations"] for s in res.steps))
+        out["solver"] = res.solver
     except Exception as exc:  # a failed solve is a result too
         out["converged"] = False
         out["error"] = f"{type(exc).__name__}: {exc}"[:500]

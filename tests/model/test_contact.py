@@ -218,3 +218,30 @@ def test_grf_medio_lateral_component_points_lateral():
     np.testing.assert_allclose(step.grf_xyz(lateral_y(left)), [13.0, 11.0, 485.0])
     lateral_right = right.landmarks["MTH5_centre"] - right.landmarks["MTH1_centre"]
     assert np.dot(step.grf_xyz(lateral_y(right))[:2], lateral_right[:2] * [0, 1]) > 0
+
+
+def _press_on_sphere(small_sliding):
+    """The block's bottom pressed onto a large fixed rigid sphere (SDF grid) below it."""
+    cube, mesh, field, solid, bottom = _block()
+    R, c = 20.0, np.array([2.0, 2.0, -20.0])
+    sdf = SignedDistanceGrid.from_function(lambda p: np.linalg.norm(p - c, axis=1) - R, (-2, -2, -3), (6, 6, 2), 0.1)
+    contact = RigidSurfaceContact(field, bottom, cube.npoints, sdf, multiplier=5.0, small_sliding=small_sliding)
+    idx = np.arange(mesh.npoints)
+    bc = {"top": fem.Boundary(field[0], fz=2.0, skip=(1, 1, 0)), "xy": fem.Boundary(field[0], fz=2.0, skip=(0, 0, 1)),
+          "surf": fem.Boundary(field[0], mask=idx == cube.npoints)}
+    step = fem.Step([solid, contact], ramp={bc["top"]: [-0.1, -0.2]}, boundaries=bc)
+    fem.Job([step]).evaluate(verbose=0)
+    return ContactOutput.from_contact(contact, facets=_bottom_facets(cube)), field[0].values.copy()
+
+
+def test_small_sliding_cast_agrees_with_finite_sliding_when_slip_is_small():
+    small, u_small = _press_on_sphere(True)
+    finite, u_finite = _press_on_sphere(False)
+    # nodes barely slide on a R = 20 mm sphere: the tangent planes are exact to slip^2 / 2R
+    assert small.normal_force > 0
+    assert small.normal_force == pytest.approx(finite.normal_force, rel=5e-3)  # measured 0.24 %
+    assert np.abs(u_small - u_finite).max() < 1e-3
+    with pytest.raises(ValueError, match="frictionless"):
+        surf = TriangleSurface([[-10, -10, 0], [10, -10, 0], [10, 10, 0]], [[0, 1, 2]])
+        cube, mesh, field, solid, bottom = _block()
+        RigidSurfaceContact(field, bottom, cube.npoints, surf, friction=0.5, small_sliding=True)

@@ -56,7 +56,7 @@ def mri_experiment_cmd(
     mesh: Path = typer.Option(None, help="Mesh file (Abaqus .inp / meshio); default: the phantom."),
     n_cells: int = typer.Option(26000, help="Approximate phantom element count."),
     element_size: float = typer.Option(None, help="Phantom element size in mm (overrides --n-cells)."),
-    increments: int = typer.Option(4, help="Increments per load level."),
+    increments: int = typer.Option(8, help="1 / size of the first increment of the first level (later levels start as one increment; all adapt)."),
 ) -> None:
     """Scenario A: the foot between the fixed dorsal cast and the force-controlled plate."""
     from ..studies import mri_experiment

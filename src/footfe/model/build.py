@@ -324,7 +324,8 @@ def build(model: Model) -> Built:
                 dorsal = dorsal[g0 >= 0]
             k = c.penalty * _mean_stiffness(diag, dorsal, c.name)
             item = RigidSurfaceContact(field_, dorsal, extra[c.name], surf, friction=c.friction, multiplier=k,
-                                       multiplier_tangential=k, name=c.name, smoothing=smooth)
+                                       multiplier_tangential=k, name=c.name, smoothing=smooth,
+                                       small_sliding=c.small_sliding and c.friction == 0)
             boundaries[c.name] = point_boundary(extra[c.name])
             symmetric = symmetric and c.friction == 0
             contacts[c.name] = item
@@ -423,7 +424,7 @@ def build(model: Model) -> Built:
                 centre = mesh.landmarks.get(key, mesh.points[bone_nodes[b]].mean(axis=0))
             u = rigid_displacements(mesh.points[bone_nodes[b]], pose.rotation, centre, pose.translation)
             ramp[bone_bcs[b]] = u.ravel()
-        steps.append(Step(s.name, ramp, increments=s.increments))
+        steps.append(Step(s.name, ramp, increments=s.increments, grow=s.grow))
     return Built(model, mesh, fe, items, boundaries, steps, contacts, facets, chain, ref, loads, bone_nodes, extra,
                  symmetric, notes + list(fe.notes))
 
@@ -529,7 +530,9 @@ def run(model_or_built, out_dir=None, prefix: str = "step", verbose: bool = Fals
             files.append(str(f))
         return s
 
-    kwargs = dict(symmetric=built.symmetric, verbose=verbose)
+    # rtol_force 1e-6 of the reaction norm: force balances to ~1e-6 (the scenarios
+    # need 1e-3); 1e-8 costs one more Newton iteration per increment
+    kwargs = dict(symmetric=built.symmetric, verbose=verbose, rtol_force=1e-6)
     kwargs.update(solver_kwargs)
     solver = Solver(built.fe.field, built.items, built.boundaries, post=post, **kwargs)
     res = solver.solve(built.steps)

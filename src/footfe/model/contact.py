@@ -89,8 +89,8 @@ class _RigidContact(ContactRigidBase):
         if eps == 0 or len(trial.contact) == 0:
             return trial
         k = self.multipliers.normal
-        dx = trial.dx[trial.contact]
-        g_eff, n, _ = self._kinematics(dx)
+        g_all, n_all, _ = self._kinematics(trial.dx)  # all points: per-point planes index by point
+        g_eff, n = g_all[trial.contact], np.asarray(n_all)[trial.contact]
         s = -(g_eff + eps)  # true penetration
         band = s < eps
         f_true = np.where(band, k * (s + eps) ** 2 / (4 * eps), k * s)
@@ -437,13 +437,29 @@ class RigidSurfaceContact(_RigidContact):
     ----------
     surface : TriangleSurface or SignedDistanceGrid
         The rigid surface in reference coordinates (it moves with the centre point).
+    small_sliding : bool
+        Abaqus-style *small sliding*: each node meets the surface's tangent plane at its
+        closest point in the reference configuration (fixed gap direction and anchor),
+        instead of a closest-point projection in every iteration. Exact for nodes that
+        slide little compared with the surface's radius of curvature (the error of the
+        gap is about slip^2 / (2 R)); the contact is then smooth, so Newton converges
+        quadratically where the projection switches triangles or misses the curvature
+        term. Frictionless only.
     Others as :class:`RigidPlaneContact`.
     """
 
-    def __init__(self, field, points, centerpoint, surface, friction=0.0, name="surface", **kwargs):
+    def __init__(self, field, points, centerpoint, surface, friction=0.0, name="surface", small_sliding=False,
+                 **kwargs):
         if not hasattr(surface, "evaluate"):
             raise ValueError("surface must be a TriangleSurface or a SignedDistanceGrid")
+        if small_sliding and friction != 0:
+            raise ValueError(f"contact {name!r}: small_sliding is frictionless only, got friction={friction!r}")
         self.surface = surface
+        self.small_sliding = bool(small_sliding)
+        if self.small_sliding:
+            X = np.asarray(field.region.mesh.points[np.asarray(points)], dtype=float)
+            g0, n0 = surface.evaluate(X)
+            self._anchor, self._anchor_normal = X - g0[:, None] * n0, np.asarray(n0, dtype=float)
         self._setup(name, kwargs.pop("force_controlled", False), kwargs.pop("augmented", False),
                     kwargs.pop("smoothing", 0.0))
         # the centre's reference position, needed by _surface before super().__init__
@@ -451,7 +467,12 @@ class RigidSurfaceContact(_RigidContact):
         super().__init__(field, points, centerpoint, friction=friction, **kwargs)
 
     def _surface(self, dx):
-        gap, normal = self.surface.evaluate(self._centre0 + dx)
+        x = self._centre0 + dx
+        if self.small_sliding:
+            if len(x) != len(self._anchor):
+                raise RuntimeError("small-sliding contact evaluated on a subset of its points")
+            return np.einsum("ij,ij->i", x - self._anchor, self._anchor_normal), self._anchor_normal, None
+        gap, normal = self.surface.evaluate(x)
         return gap, normal, None
 
 

@@ -123,13 +123,18 @@ class Floor:
 class Cast:
     """Fixed rigid dorsal cast: the upward-facing dorsal skin (facet normal z-component
     above ``min_normal_z``) offset by ``offset`` mm outwards and smoothed by
-    ``smoothing`` Taubin passes; frictionless by default."""
+    ``smoothing`` Taubin passes; frictionless by default. ``small_sliding`` (default):
+    each dorsal node meets the cast's tangent plane at its reference closest point
+    (:class:`footfe.model.contact.RigidSurfaceContact`); False projects onto the
+    triangles in every iteration (finite sliding; a cast with friction always does; it
+    converges only linearly where nodes slide across the cast's curved toe clefts)."""
 
     offset: float = 1.0
     smoothing: int = 3
     min_normal_z: float = 0.3
     friction: float = 0.0
     penalty: float = 10.0
+    small_sliding: bool = True
     name: str = "cast"
 
     def __post_init__(self):
@@ -195,6 +200,9 @@ class LoadStep:
     joint_moments : dict joint name -> N mm (moment-controlled joints)
     bone_poses : dict bone -> BonePose (bones="poses")
     increments : int
+        Increments of the level (with ``grow``: ``1 / increments`` is the first one).
+    grow : bool
+        Adaptive increments (:class:`footfe.solve.Step`): easy increments double the next.
     """
 
     name: str
@@ -205,6 +213,7 @@ class LoadStep:
     joint_moments: dict = field(default_factory=dict)
     bone_poses: dict = field(default_factory=dict)
     increments: int = 4
+    grow: bool = False
 
     def grf_xyz(self, lateral_y: float = -1.0) -> np.ndarray:
         """The GRF in the foot frame, N: ``x`` anterior (the antero-posterior component,

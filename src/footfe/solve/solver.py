@@ -87,7 +87,12 @@ class Step:
         ``update(value)`` (ramped from the value the solver last gave it, or
         ``start[item]``, default 0).
     increments : int
-        Number of equal increments (before any cutback).
+        Number of equal increments (before any cutback); with ``grow`` the size of the
+        first increment is ``1 / increments``.
+    grow : bool
+        Adaptive increments: after an increment that converged within the solver's
+        ``grow_iterations`` Newton iterations the next one is ``1 / cutback_factor``
+        times larger (up to the end of the step), as Abaqus' automatic incrementation.
     boundaries : dict or None
         Dirichlet boundaries active in this step; None keeps the solver's.
     start : dict or None
@@ -98,6 +103,7 @@ class Step:
     ramp: dict = dc_field(default_factory=dict)
     increments: int = 1
     boundaries: dict | None = None
+    grow: bool = False
     start: dict | None = None
 
     def __post_init__(self):
@@ -244,6 +250,9 @@ class Solver:
         Start each increment from the linear extrapolation of the last converged one
         (scaled by the ratio of step fractions; across steps too), kept only where it is
         admissible and lowers the starting residual (see :meth:`_predict`).
+    grow_iterations : int
+        Newton iterations at or below which a ``Step(grow=True)`` enlarges its next
+        increment.
     reuse_factorization : bool
         For ``modified`` / ``bfgs``: keep the factorization of an earlier increment
         (same dof partition) while the previous increment converged within
@@ -282,6 +291,7 @@ class Solver:
         max_updates: int = 15,
         line_search: int = 3,
         extrapolate: bool = True,
+        grow_iterations: int = 6,
         reuse_factorization: bool = True,
         reuse_max_iterations: int = 6,
         release_buffers: bool = True,
@@ -322,6 +332,7 @@ class Solver:
             raise ValueError(f"line_search must be >= 0 trial steps, got {line_search}")
         self.line_search = int(line_search)
         self.extrapolate = bool(extrapolate)
+        self.grow_iterations = int(grow_iterations)
         self._last_dx = self._last_dt = None
         self._seed_key = None
         self.reaction_sets = {k: np.asarray(v, dtype=int) for k, v in (reaction_sets or {}).items()}
@@ -741,6 +752,9 @@ class Solver:
                 n_ok += 1
                 if n_ok >= 2 and dt < dt_nominal:
                     dt = min(dt / self.cutback_factor, dt_nominal)
+                elif step.grow and info["iterations"] <= self.grow_iterations:
+                    # adaptive: an easy increment doubles the next (up to the step's end)
+                    dt = dt / self.cutback_factor
             r = self.r.copy()
             reactions = {}
             dim = self.field.fields[0].dim

@@ -64,7 +64,8 @@ def _mesh(mesh):
 
 
 def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Plate | None = None,
-                         cast: Cast | None = None, materials=None, increments: int = 4, build_mesh: bool = True) -> Model:
+                         cast: Cast | None = None, materials=None, increments: int = 8, build_mesh: bool = True,
+                         later_increments: int = 1) -> Model:
     """The :class:`Model` of scenario A (see :func:`mri_experiment`)."""
     loads = [float(f) for f in loads_N]
     if not loads or any(not f > 0 for f in loads):
@@ -75,7 +76,10 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
     for i, f in enumerate(loads):
         poses = {} if bone_poses is None else {b: (p if isinstance(p, BonePose) else BonePose(*p))
                                                 for b, p in bone_poses[i].items()}
-        steps.append(LoadStep(f"{f:g}N", plate_force=f, bone_poses=poses, increments=increments))
+        # the first level establishes contact (small first increments); the others
+        # start as one increment; all adapt (cutback, growth after easy increments)
+        steps.append(LoadStep(f"{f:g}N", plate_force=f, bone_poses=poses,
+                              increments=increments if i == 0 else later_increments, grow=True))
     return Model(
         mesh=_mesh(mesh) if build_mesh else mesh,
         materials=materials or default_materials(),
@@ -87,8 +91,8 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
 
 
 def mri_experiment(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Plate | None = None,
-                   cast: Cast | None = None, materials=None, increments: int = 4, out_dir=None,
-                   verbose: bool = False, **solver_kwargs) -> RunResult:
+                   cast: Cast | None = None, materials=None, increments: int = 8, out_dir=None,
+                   verbose: bool = False, later_increments: int = 1, **solver_kwargs) -> RunResult:
     """Scenario A: the foot between the fixed dorsal cast and the force-controlled plate.
 
     Parameters
@@ -99,10 +103,13 @@ def mri_experiment(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Pla
         per level; rotations (rad vectors) about the bone's joint centre
     plate, cast : :class:`Plate` / :class:`Cast` specs (defaults: the study's)
     materials : dict tissue -> Material or preset name (default the study's)
-    increments : increments per level
+    increments : 1 / size of the first increment of the first level (contact forms)
+    later_increments : the same for the later levels; every level adapts its increments
+        (cutback on failure, doubling after an increment of <= 6 Newton iterations)
     out_dir : folder for ``step_<i>_<load>.vtu`` and ``summary.json``
     """
-    model = mri_experiment_model(mesh, loads_N, bone_poses, plate, cast, materials, increments)
+    model = mri_experiment_model(mesh, loads_N, bone_poses, plate, cast, materials, increments,
+                                 later_increments=later_increments)
     return run(model, out_dir=out_dir, prefix="mri", verbose=verbose, **solver_kwargs)
 
 
@@ -118,7 +125,7 @@ def gait_instant_model(mesh=None, grf_N=STUDY_GRF_N, joint_angles=None, joint_mo
     contacts = [mat] if mat is not None else [floor or Floor()]
     moments = dict(joint_moments or {})
     step = LoadStep("gait_instant", grf=grf, joint_angles=dict(joint_angles or {}), joint_moments=moments,
-                    increments=increments)
+                    increments=increments, grow=True)
     return Model(
         mesh=_mesh(mesh) if build_mesh else mesh,
         materials=materials or default_materials(),
@@ -142,6 +149,8 @@ def gait_instant(mesh=None, grf_N=STUDY_GRF_N, joint_angles=None, joint_moments=
         joints stay at 0 (``TMT1..5``, ``MTP1..5``; positive = dorsiflexion)
     joint_moments : {joint: N mm} for moment-controlled joints (their angle is free)
     mat : None (barefoot on the rigid floor) or FoamMat(...)
+    increments : 1 / size of the first increment; increments adapt (cutback, doubling
+        after an increment of <= 6 Newton iterations)
     """
     model = gait_instant_model(mesh, grf_N, joint_angles, joint_moments, mat, floor, materials, increments)
     return run(model, out_dir=out_dir, prefix="gait", verbose=verbose, **solver_kwargs)
