@@ -116,3 +116,19 @@ def test_seeded_pattern_is_analysed_once(symmetric):
         ls.factorize(A)
         assert np.allclose(ls.solve(b), np.linalg.solve(A.toarray(), b), rtol=1e-10, atol=1e-12)
     assert ls.n_analysis == 1 and ls.n_factorize == 4
+
+
+def test_adaptive_increments_grow_after_easy_ones_and_reach_the_same_state():
+    out = {}
+    for grow in (False, True):
+        box = fem.Cube(n=3)
+        model = FEModel(FootMesh(box.points, box.cells, tissue=np.full(box.ncells, "toe")), {"toe": mats.get("toe")})
+        p = model.mesh.points
+        b = {f"{a}0": model.boundary(np.flatnonzero(p[:, i] == 0), i) for i, a in enumerate("xyz")}
+        b["top"] = model.boundary(np.flatnonzero(p[:, 2] == 1), 2)
+        res = Solver(model.field, model.items, b).solve([Step("c", {b["top"]: -0.3}, increments=8, grow=grow)])
+        out[grow] = res.steps[0]
+    assert len(out[False].increments) == 8
+    # 1/8, then doubled after every easy increment: 1/8 + 1/4 + 1/2 + the rest (1/8)
+    assert [round(i["t"], 6) for i in out[True].increments] == [0.125, 0.375, 0.875, 1.0]
+    assert np.allclose(out[True].u, out[False].u, rtol=0, atol=1e-9)
