@@ -291,7 +291,7 @@ class Solver:
         max_updates: int = 15,
         line_search: int = 3,
         extrapolate: bool = True,
-        grow_iterations: int = 6,
+        grow_iterations: int = 8,
         reuse_factorization: bool = True,
         reuse_max_iterations: int = 6,
         release_buffers: bool = True,

@@ -105,7 +105,7 @@ def mri_experiment(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Pla
     materials : dict tissue -> Material or preset name (default the study's)
     increments : 1 / size of the first increment of the first level (contact forms)
     later_increments : the same for the later levels; every level adapts its increments
-        (cutback on failure, doubling after an increment of <= 6 Newton iterations)
+        (cutback on failure, doubling after an increment of <= 8 Newton iterations)
     out_dir : folder for ``step_<i>_<load>.vtu`` and ``summary.json``
     """
     model = mri_experiment_model(mesh, loads_N, bone_poses, plate, cast, materials, increments,
@@ -150,7 +150,7 @@ def gait_instant(mesh=None, grf_N=STUDY_GRF_N, joint_angles=None, joint_moments=
     joint_moments : {joint: N mm} for moment-controlled joints (their angle is free)
     mat : None (barefoot on the rigid floor) or FoamMat(...)
     increments : 1 / size of the first increment; increments adapt (cutback, doubling
-        after an increment of <= 6 Newton iterations)
+        after an increment of <= 8 Newton iterations)
     """
     model = gait_instant_model(mesh, grf_N, joint_angles, joint_moments, mat, floor, materials, increments)
     return run(model, out_dir=out_dir, prefix="gait", verbose=verbose, **solver_kwargs)
