@@ -214,7 +214,10 @@ def build(model: Model) -> Built:
     is_bone = np.zeros(mesh0.n_points, dtype=bool)
     for nodes in bone_nodes.values():
         is_bone[nodes] = True
-    plantar = np.setdiff1d(mesh0.node_sets["plantar"], np.flatnonzero(is_bone))
+    # contact candidates: plantar skin nodes, not on a bone and not on the proximal cut
+    # (those are clamped or carried by the rigid midfoot: a plate pressing on them
+    # measured a spurious 2.5 MPa peak at the cut edge of the 4 mm phantom)
+    plantar = np.setdiff1d(mesh0.node_sets["plantar"], np.union1d(np.flatnonzero(is_bone), mesh0.node_sets["proximal"]))
     zmin = float(mesh0.points[plantar, 2].min())
     # ---- geometry additions: mat mesh, then extra points
     points = [mesh0.points]
