@@ -536,6 +536,7 @@ def run(model_or_built, out_dir=None, prefix: str = "step", verbose: bool = Fals
     # rtol_force 1e-6 of the reaction norm: force balances to ~1e-6 (the scenarios
     # need 1e-3); 1e-8 costs one more Newton iteration per increment
     kwargs = dict(symmetric=built.symmetric, verbose=verbose, rtol_force=1e-6)
+    kwargs.update(built.model.solver)
     kwargs.update(solver_kwargs)
     solver = Solver(built.fe.field, built.items, built.boundaries, post=post, **kwargs)
     res = solver.solve(built.steps)

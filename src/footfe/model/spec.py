@@ -243,6 +243,10 @@ class Model:
         bone distances kept to ~2e-6 of the bone length on the 4 mm phantom at 485 N; 1e7
         gives ~2e-7 but its residual noise floor stalls the Newton solver near the end)
     steps : list of LoadStep
+    solver : dict
+        Solver options of this model (FEBio's ``<Control>``), passed to
+        :class:`footfe.solve.Solver` by :func:`footfe.model.build.run` unless the call
+        overrides them, e.g. ``{"precision": "single"}``.
     """
 
     mesh: object
@@ -253,6 +257,7 @@ class Model:
     moment_controlled: tuple = ()
     bone_penalty: float = 1e6
     steps: list = field(default_factory=list)
+    solver: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.midfoot not in ("fixed", "free"):

@@ -248,8 +248,8 @@ class Solver:
         on; 0 disables it. Needed for frictional contact (see :meth:`_line_search`).
     extrapolate : bool
         Start each increment from the linear extrapolation of the last converged one
-        (scaled by the ratio of step fractions; across steps too), kept only where it is
-        admissible and lowers the starting residual (see :meth:`_predict`).
+        (scaled by the ratio of step fractions; across steps too), kept where it is
+        admissible (see :meth:`_predict`).
     grow_iterations : int
         Newton iterations at or below which a ``Step(grow=True)`` enlarges its next
         increment.
@@ -574,17 +574,16 @@ class Solver:
     def _predict(self, x, x_target, dx):
         """Linear extrapolation of the last converged increment (``dx`` on the free
         dofs, as Abaqus' default ``EXTRAPOLATION=LINEAR``): the predicted state, with the
-        prescribed dofs at their targets, is kept if it is admissible and its residual is
-        below that of the unextrapolated state with the same prescribed values.
-        Returns ``(x, r, accepted)``."""
-        dof0, dof1 = self.dof0, self.dof1
-        x_mix = x.copy()
-        x_mix[dof0] = x_target[dof0]
-        r_mix, _ = self._trial(x_mix)
-        xp = x_mix.copy()
-        xp[dof1] += dx[dof1]
+        prescribed dofs at their targets, is kept if it is admissible (no inverted
+        element, no ``check`` failure). Its residual is not compared with the
+        unextrapolated start: with stiff penalties a better guess often has the larger
+        residual norm (measured on the MRI scenario: accepting every admissible
+        prediction saved iterations). Returns ``(x, r, accepted)``."""
+        xp = x.copy()
+        xp[self.dof0] = x_target[self.dof0]
+        xp[self.dof1] += dx[self.dof1]
         rp, _ = self._trial(xp)
-        if rp is not None and (r_mix is None or _norm(rp[dof1]) < 1e9 * _norm(r_mix[dof1])):
+        if rp is not None:
             self.timings["extrapolated"] = self.timings.get("extrapolated", 0) + 1
             return xp, rp, True
         return x, None, False

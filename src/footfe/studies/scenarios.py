@@ -87,6 +87,11 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
         midfoot="fixed",
         bones="poses",
         steps=steps,
+        # float32 factorization + 2 refinement steps (the residual stays double): on the
+        # 26k phantom the same 67 Newton iterations and peak pressures to 4 digits, 0.65
+        # instead of 0.95 s per factorization. Not for the joint chain (penalty 1e6 x
+        # tissue stiffness: too ill-conditioned for single precision).
+        solver={"precision": "single"},
     )
 
 
