@@ -239,9 +239,9 @@ class Model:
         reference point, loaded by the GRF; its rotations are held)
     bones : "poses" or "joints"
     moment_controlled : joints whose moment (not angle) is prescribed
-    bone_penalty : rigid-bone penalty factor times the tissue's mean nodal stiffness (1e6:
-        bone distances kept to ~2e-6 of the bone length on the 4 mm phantom at 485 N; 1e7
-        gives ~2e-7 but its residual noise floor stalls the Newton solver near the end)
+    bone_penalty : rigid-bone penalty factor times the tissue's mean nodal stiffness (1e7:
+        bone distances kept to 1.5e-7 of the bone length on the 4 mm phantom at 485 N, in
+        the same 48 Newton iterations as 1e6, which keeps them to 1.5e-6)
     steps : list of LoadStep
     solver : dict
         Solver options of this model (FEBio's ``<Control>``), passed to
@@ -255,7 +255,7 @@ class Model:
     midfoot: str = "fixed"
     bones: str = "poses"
     moment_controlled: tuple = ()
-    bone_penalty: float = 1e6
+    bone_penalty: float = 1e7
     steps: list = field(default_factory=list)
     solver: dict = field(default_factory=dict)
 
