@@ -45,7 +45,9 @@ def main(argv=None) -> int:
             out["solver"] = res.solver
             out.update(converged=True, newton_iterations=s["newton_iterations"], increments=s["increments"],
                        grf_balance_rel=s["grf_balance_rel"], moment_balance_rel=s["moment_balance_rel"],
-                       joint_moment_Nmm=s["joint_moment_Nmm"])
+                       joint_moment_Nmm=s["joint_moment_Nmm"],
+                       bone_rigidity_rel_max=max(s["bone_rigidity_rel"].values()),
+                       peak_pressure_MPa={k: v["peak_pressure_MPa"] for k, v in s["contacts"].items()})
         except Exception as exc:
             out.update(converged=False, error=f"{type(exc).__name__}: {exc}"[:500])
         out["wall_s"] = time.perf_counter() - t0
