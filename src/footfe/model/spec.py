@@ -48,20 +48,14 @@ def _check_friction(name, mu):
         raise ValueError(f"{name}: friction must be >= 0, got {mu!r}")
 
 
-@dataclass(frozen=True)
-class Plate:
-    """Rigid circular plate under the foot (normal ``+z``).
+@dataclass(frozen=True, kw_only=True)
+class _RigidSupport:
+    """Fields shared by the rigid supports under the foot (:class:`Plate`, :class:`Floor`).
 
     Parameters
     ----------
-    diameter : float, mm
     friction : float
         Coulomb coefficient (default 0.5; 0 frictionless)
-    control : "force" or "displacement"
-        Force control: each step's ``plate_force`` (N) is applied and the plate's height
-        is an unknown. Displacement control: ``plate_travel`` (mm, upwards) per step.
-    centre_xy : (2,) mm or None
-        Plate centre; None centres it under the plantar nodes.
     overlap : float, mm
         Initial overlap with the lowest plantar node (a force-controlled plate must start
         in contact).
@@ -80,18 +74,41 @@ class Plate:
         Use the symmetric part of the frictional contact tangent (a quasi-Newton
         matrix: the converged state is the same and the symmetric factorization is about
         twice as fast, but Newton converges only linearly: as many iterations on the
-        4 mm phantom's MRI scenario, 2-3x as many on the small test foot).
+        4 mm phantom's MRI scenario, 2-3x as many on the small test foot, 1.6x on the
+        26k phantom).
+    name : str
     """
 
-    diameter: float = STUDY_PLATE_DIAMETER
     friction: float = 0.5
-    control: str = "force"
-    centre_xy: tuple | None = None
     overlap: float = 0.01
     penalty: float = 10.0
     augmented: bool = False
     elastic_slip: float | str | None = "auto"
     symmetric_tangent: bool = False
+    name: str = "support"
+
+    def __post_init__(self):
+        _check_friction(type(self).__name__, self.friction)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Plate(_RigidSupport):
+    """Rigid circular plate under the foot (normal ``+z``); keyword fields, those of
+    :class:`_RigidSupport` and:
+
+    Parameters
+    ----------
+    diameter : float, mm
+    control : "force" or "displacement"
+        Force control: each step's ``plate_force`` (N) is applied and the plate's height
+        is an unknown. Displacement control: ``plate_travel`` (mm, upwards) per step.
+    centre_xy : (2,) mm or None
+        Plate centre; None centres it under the plantar nodes.
+    """
+
+    diameter: float = STUDY_PLATE_DIAMETER
+    control: str = "force"
+    centre_xy: tuple | None = None
     name: str = "plate"
 
     def __post_init__(self):
@@ -99,24 +116,15 @@ class Plate:
             raise ValueError(f"Plate.control must be 'force' or 'displacement', got {self.control!r}")
         if not self.diameter > 0:
             raise ValueError(f"Plate.diameter must be > 0 mm, got {self.diameter!r}")
-        _check_friction("Plate", self.friction)
+        super().__post_init__()
 
 
-@dataclass(frozen=True)
-class Floor:
-    """Fixed rigid floor ``z = min plantar z + overlap`` (normal ``+z``); fields as
-    :class:`Plate`."""
+@dataclass(frozen=True, kw_only=True)
+class Floor(_RigidSupport):
+    """Fixed rigid floor ``z = min plantar z + overlap`` (normal ``+z``); keyword fields
+    of :class:`_RigidSupport`."""
 
-    friction: float = 0.5
-    overlap: float = 0.01
-    penalty: float = 10.0
-    augmented: bool = False
-    elastic_slip: float | str | None = "auto"
-    symmetric_tangent: bool = False
     name: str = "floor"
-
-    def __post_init__(self):
-        _check_friction("Floor", self.friction)
 
 
 @dataclass(frozen=True)
