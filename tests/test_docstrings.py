@@ -30,7 +30,7 @@ WITH_EXAMPLES = (
     | {f"footfe.gait.{m}" for m in ("c3d_file", "c3d_units", "forceplate", "grf", "masks", "plate_checks", "pressure",
                                     "scheme", "sync", "trial")}
     | {f"footfe.export.{m}" for m in ("calculix", "cases", "inp", "tools")}
-    | {f"footfe.analysis.{m}" for m in ("locations", "map_masks", "peaks", "pressure_map", "ripple", "sensors")}
+    | {f"footfe.analysis.{m}" for m in ("executor", "locations", "map_masks", "peaks", "pressure_map", "ripple", "sensors")}
     | {f"footfe.inverse.{m}" for m in ("identifiability", "identify", "objective", "registration", "store",
                                        "study_optimiser")}
     | {f"footfe.studies.{m}" for m in ("pipeline", "studyfile", "plane_strain", "convergence", "progress",
