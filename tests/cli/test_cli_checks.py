@@ -139,6 +139,12 @@ def test_gait_instant_takes_the_grf_of_a_gait_scheme(shared, tmp_path, monkeypat
     assert "push-off maximum of Fz" in flat and "GRF applied: ML" in flat
     res = CliRunner().invoke(app, ["gait-instant", "--scheme", str(scheme), "--grf", "1,2,3"])
     assert res.exit_code == 2 and "either --grf or --scheme" in res.output
+    doc = json.loads(scheme.read_text())
+    doc["mean"]["ap_N"] = float("nan")
+    scheme.write_text(json.dumps(doc))  # json writes NaN, as a careless edit could
+    res = CliRunner().invoke(app, ["gait-instant", "--scheme", str(scheme), "--out", str(tmp_path / "g2")])
+    assert res.exit_code == 2 and "the AP force of the loading scheme is not a number" in " ".join(res.output.split())
+    assert not (tmp_path / "g2").exists()
 
 
 def test_volume_warning_names_the_tissues_and_the_size():

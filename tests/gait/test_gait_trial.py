@@ -1,5 +1,6 @@
 """Synchronisation, foot-frame GRF, trial analysis and the loading scheme."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -160,9 +161,11 @@ def test_scheme_statistics_io_and_tables(tmp_path):
     back = LoadingScheme.load_json(s.save_json(tmp_path / "s.json"))
     assert back.mean["vertical_N"] == pytest.approx(s.mean["vertical_N"]) and back.n_trials == 3
     assert json.loads((tmp_path / "s.json").read_text())["units"]["force"] == "N"
-    csv_text = write_table_2_2_csv([s, back], tmp_path / "t.csv").read_text().splitlines()
+    named = dataclasses.replace(back, instant="peak MTH pressure")
+    csv_text = write_table_2_2_csv([s, named], tmp_path / "t.csv").read_text().splitlines()
     assert csv_text[0].startswith("subject,n_trials,percent_stance_mean,percent_stance_sd,vertical_N_mean")
-    assert len(csv_text) == 3
+    assert csv_text[0].endswith(",mth_region,instant")
+    assert len(csv_text) == 3 and csv_text[1].endswith(",MTH2,") and csv_text[2].endswith(",MTH2,peak MTH pressure")
     row = table_2_3(s, (300.0, "MTH2"))
     assert row["device_to_walking"] == pytest.approx(300 / 400)
     (tmp_path / "bad.json").write_text("{}")

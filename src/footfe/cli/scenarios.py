@@ -18,9 +18,6 @@ import typer
 from . import app
 from .checks import fail, numbers, output_folder, positive, volume_warnings, warn
 
-#: joints of the study's chain (``footfe.model.joints``): TMT1..5, MTP1..5
-JOINTS = tuple(f"{j}{i}" for j in ("TMT", "MTP") for i in range(1, 6))
-MESH_SUFFIXES = (".inp", ".vtu", ".xdmf", ".xmf", ".msh")
 #: largest joint angle accepted (rad): a right angle; larger values are degrees by mistake
 MAX_ANGLE = math.pi / 2
 
@@ -30,6 +27,9 @@ def _check_common(mesh: Path | None, n_cells: int, element_size: float | None, i
     positive(element_size, "--element-size", "mm")
     positive(increments, "--increments", "", integer=True)
     if mesh is not None:
+        from ..mesh.io import MESH_FORMATS  # here, not at the top: keeps `footfe --help` fast
+
+        MESH_SUFFIXES = tuple(MESH_FORMATS)
         if mesh.is_dir():
             raise ValueError(f"--mesh {mesh}: is a folder, give a mesh file ({', '.join(MESH_SUFFIXES)})")
         if mesh.suffix.lower() not in MESH_SUFFIXES:
@@ -149,10 +149,17 @@ def _grf_from_scheme(path: Path) -> tuple[tuple[float, float, float], str]:
     if missing:
         raise ValueError(f"--scheme {path}: the loading scheme has no {', '.join(missing)} (a scheme from pressure "
                          f"only has no shear); give --grf ML,AP,V instead")
+    try:
+        g = tuple(float(m[k]) for k in ("ml_N", "ap_N", "vertical_N"))
+    except (TypeError, ValueError):
+        g = (math.nan,) * 3
+    bad = [k for k, v in zip(("ML", "AP", "vertical"), g) if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"--scheme {path}: the {', '.join(bad)} force of the loading scheme is not a number")
     pct = m.get("percent_stance")
     what = (f"subject {sc.subject}, {sc.n_trials} trial(s), instant: {sc.instant or 'unknown'}"
             + (f" at {pct:.1f} % of stance" if pct is not None else ""))
-    return (float(m["ml_N"]), float(m["ap_N"]), float(m["vertical_N"])), what
+    return g, what
 
 
 @app.command("gait-instant")
@@ -181,6 +188,8 @@ def gait_instant_cmd(
             g, what = tuple(numbers(grf or "11,13,485", "--grf", expected, count=3)), None
         if not g[2] > 0:
             raise ValueError(f"--grf: the vertical force must be positive (up), got {g[2]:g} N; expected {expected}")
+        from ..model.joints import JOINTS
+
         angles = {}
         for a in angle:
             name, sep, value = a.partition("=")

@@ -190,17 +190,19 @@ class LoadingScheme:
 
 
 def write_table_2_2_csv(schemes: list[LoadingScheme], path: str | Path) -> Path:
-    """Table 2.2 as CSV: subject, n_trials, ``<q>_mean``, ``<q>_sd`` for every quantity."""
+    """Table 2.2 as CSV: subject, n_trials, ``<q>_mean``, ``<q>_sd`` for every quantity,
+    the MTH region and the instant (how it was chosen: a reader of the CSV alone must know
+    whether the row is at peak MTH pressure or at the push-off maximum of Fz)."""
     path = Path(path)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["subject", "n_trials"] + [f"{q}_{s}" for q in QUANTITIES for s in ("mean", "sd")] + ["mth_region"])
+        w.writerow(["subject", "n_trials"] + [f"{q}_{s}" for q in QUANTITIES for s in ("mean", "sd")] + ["mth_region", "instant"])
         for sc in schemes:
             vals = []
             for q in QUANTITIES:
                 for v in (sc.mean.get(q), sc.sd.get(q)):
                     vals.append("" if v is None else f"{v:.6g}")
-            w.writerow([sc.subject, sc.n_trials] + vals + [sc.mth_region or ""])
+            w.writerow([sc.subject, sc.n_trials] + vals + [sc.mth_region or "", sc.instant or ""])
     return path
 
 

@@ -57,7 +57,9 @@ from .topology import all_facets, facet_keys
 #: footfe local facet index -> Abaqus face id (hexahedron: -z,+z,-y,+y,-x,+x; quad edges).
 _HEX_TO_ABQ = np.array([1, 2, 3, 5, 6, 4])
 _QUAD_TO_ABQ = np.array([1, 2, 3, 4])
-_FORMATS = {".inp": "abaqus", ".vtu": "vtu", ".xdmf": "xdmf", ".xmf": "xdmf", ".msh": "gmsh"}
+#: mesh file suffix -> format name (what :func:`read_mesh` / :func:`write_mesh` take)
+MESH_FORMATS = {".inp": "abaqus", ".vtu": "vtu", ".xdmf": "xdmf", ".xmf": "xdmf", ".msh": "gmsh"}
+_FORMATS = MESH_FORMATS
 
 
 class MeshFormatError(ValueError):

@@ -20,10 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["JOINT_NAME", "RevoluteJoint", "study_joints"]
+__all__ = ["JOINT_NAME", "JOINTS", "RevoluteJoint", "study_joints"]
 
 #: Names of the study's joints: ``TMT1``..``TMT5`` and ``MTP1``..``MTP5``.
 JOINT_NAME = re.compile(r"^(TMT|MTP)[1-5]$")
+#: the study's joints in chain order: TMT1..5, then MTP1..5
+JOINTS = tuple(f"{j}{i}" for j in ("TMT", "MTP") for i in range(1, 6))
 
 
 @dataclass(frozen=True)
