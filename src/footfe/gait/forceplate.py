@@ -154,10 +154,7 @@ class ForcePlate:
 
 def contact_runs(signal: np.ndarray, threshold: float) -> list[tuple[int, int]]:
     """All runs of ``signal > threshold`` as (first, last) sample indices, inclusive."""
-    s = np.asarray(signal, dtype=float)
-    above = np.concatenate([[False], s > threshold, [False]])
-    d = np.diff(above.astype(int))
-    return [(int(a), int(b) - 1) for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))]
+    return plate_checks.true_runs(np.asarray(signal, dtype=float) > threshold)
 
 
 def stance_interval(signal: np.ndarray, threshold: float, what: str) -> tuple[int, int]:

@@ -33,9 +33,13 @@ from __future__ import annotations
 import numpy as np
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) inclusive index pairs of the True runs of ``mask``."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+def true_runs(mask) -> list[tuple[int, int]]:
+    """(first, last) inclusive index pairs of the True runs of a 1-D boolean ``mask``.
+
+    >>> true_runs([False, True, True, False, True])
+    [(1, 2), (4, 4)]
+    """
+    d = np.diff(np.concatenate([[0], np.asarray(mask, bool).astype(np.int8), [0]]))
     return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist()))
 
 
@@ -82,7 +86,7 @@ def constant_stretches(channels, time, loaded, labels, min_s: float = 0.1, min_n
         same = np.concatenate([[False], x[1:] == x[:-1]])
         # a run starts one sample before its first repeat
         clip = _clip_levels(x)  # a run at a clip level is saturation, reported by saturated_runs
-        runs = [(a - 1, b) for a, b in _runs(same)
+        runs = [(a - 1, b) for a, b in true_runs(same)
                 if b - a + 2 >= need and loaded[a - 1 : b + 1].all() and x[a] not in clip]
         if runs:
             total = sum(b - a for a, b in runs) / rate
@@ -97,7 +101,7 @@ def saturated_runs(channels, time, labels, min_n: int = 5) -> list[str]:
     out = []
     for x, name in zip(np.atleast_2d(np.asarray(channels, dtype=float)), labels):
         for ext in sorted(_clip_levels(x), reverse=True):
-            runs = [(a, b) for a, b in _runs(x == ext) if b - a + 1 >= min_n]
+            runs = [(a, b) for a, b in true_runs(x == ext) if b - a + 1 >= min_n]
             if runs:
                 n = sum(b - a + 1 for a, b in runs)
                 out.append(f"channel {name} is saturated at {ext:g} for {n} samples ({_spans(time, runs)}): "
@@ -114,7 +118,7 @@ def cop_outside(plate, threshold: float, tol: float = 5.0) -> list[str]:
     with np.errstate(invalid="ignore"):
         off = np.max(np.abs(local[:, :2]) - half[:2], axis=1)
     bad = loaded & np.isfinite(off) & (off > tol)
-    runs = _runs(bad)
+    runs = true_runs(bad)
     if not runs:
         return []
     return [f"centre of pressure up to {np.nanmax(off[bad]):.0f} mm outside the plate while loaded "
