@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -44,11 +45,24 @@ def contact_fields(problem) -> dict:
     return out
 
 
+#: the last step's evaluated fields per job, keyed by the step's record (a new object
+#: every step of every run), so FieldCollector and VTUWriter evaluate the stresses of a
+#: step once between them; weak, so a finished job's fields go with it
+_EVALUATED: "weakref.WeakKeyDictionary[Job, tuple[StepRecord, object]]" = weakref.WeakKeyDictionary()
+
+
+def _fields_of_step(job: Job, record: StepRecord):
+    hit = _EVALUATED.get(job)
+    if hit is None or hit[0] is not record:
+        hit = _EVALUATED[job] = (record, evaluate(job.problem.bodies))
+    return hit[1]
+
+
 class FieldCollector(Plugin):
     """Keep the element fields and contact fields of every step in its record."""
 
     def step(self, job: Job, index: int, record: StepRecord) -> None:
-        res = evaluate(job.problem.bodies)
+        res = _fields_of_step(job, record)
         record.cell = {k: np.asarray(res.cell[k]) for k in CELL_FIELDS}
         record.contacts = contact_fields(job.problem)
 
@@ -66,7 +80,7 @@ class VTUWriter(Plugin):
         p = job.problem
         mesh = p.mesh
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        res = evaluate(p.bodies)
+        res = _fields_of_step(job, record)
         contacts = record.contacts or contact_fields(p)
         rigid = ~np.isfinite(res.cell["von_mises"])
         cell_data = {"tissue_id": [tissue_ids(mesh.tissue)], "rigid": [rigid.astype(np.int8)]}
