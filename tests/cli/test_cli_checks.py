@@ -157,3 +157,17 @@ def test_header_only_calibration_has_no_library_warning(workdir):
     res = footfe("device", "protocol", "s.json", "--vertical-calibration", "header_only.csv", cwd=workdir)
     line = one_line_error(res)
     assert "no calibration pairs" in line and "UserWarning" not in res.stderr and "loadtxt" not in res.stderr
+
+
+def test_a_quick_command_reports_its_whole_time(tmp_path):
+    """A real ``footfe materials --json`` process: stdout is the JSON alone, stderr ends
+    with the whole-command time, and a failing command prints only its error line."""
+    import re
+
+    res = footfe("materials", "skin", "--json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)[0]["name"] == "skin"
+    last = res.stderr.strip().splitlines()[-1]
+    m = re.fullmatch(r"footfe materials: whole command (\d+\.\d) s", last)
+    assert m, res.stderr
+    assert one_line_error(footfe("materials", "cartilage", cwd=tmp_path)).startswith("footfe materials:")

@@ -111,7 +111,7 @@ def test_cli(tmp_path):
     assert res.exit_code == 0, res.output
     assert "skin" in res.output and "poron_beta3_0.030" in res.output and png.stat().st_size > 0
     res = runner.invoke(app, ["materials", "skin", "fat", "--json"])
-    rows = json.loads(res.output)
+    rows = json.loads(res.stdout)  # the whole-command time line goes to stderr
     assert [r["name"] for r in rows] == ["skin", "fat"] and rows[0]["nu0"] == pytest.approx(get("skin").nu0)
     res = runner.invoke(app, ["materials", "cartilage"])
     assert res.exit_code == 2 and "unknown material preset" in res.output

@@ -19,7 +19,7 @@ def test_verify_quick_passes_and_reports_solver():
     assert out.exit_code == 0, out.output
     import json
 
-    doc = json.loads(out.output)
+    doc = json.loads(out.stdout)  # the whole-command time line goes to stderr
     assert doc["failed"] == 0 and len(doc["cases"]) == 15
     assert doc["linear_solver"].startswith(("pardiso", "scipy"))
 

@@ -1,5 +1,6 @@
 """Checks shared by the footfe commands (registers no command): one-line errors, option
-parsing with context, output paths, and the mesh volume warning.
+parsing with context, output paths, the mesh volume warning, and :func:`timed`, the
+whole-command time line every quick command ends with.
 
 Every check runs before any heavy work (imaging, meshing, solving) and ends the command
 with :func:`fail`: one line on stderr in the user's words, exit code 2.
@@ -13,8 +14,10 @@ Example
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+import time
 from pathlib import Path
 
 import typer
@@ -30,6 +33,28 @@ def fail(command: str, message: str, code: int = 2):
     """End ``footfe <command>`` with one line on stderr and exit ``code`` (2: bad input)."""
     typer.echo(f"footfe {command}: {' '.join(str(message).split())}", err=True)
     raise typer.Exit(code)
+
+
+def timed(command: str):
+    """Decorator for a command function: when it returns normally, one line
+    ``footfe <command>: whole command X.X s`` on stderr (stdout stays clean for JSON).
+
+    The time runs from the command function's start (argument checks, imports of the heavy
+    libraries, the work, the output files) to its end; a command that fails with
+    :func:`fail` prints only its error line. The signature is kept (typer reads it).
+    """
+
+    def deco(fn):
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            out = fn(*args, **kwargs)
+            typer.echo(f"footfe {command}: whole command {time.perf_counter() - t0:.1f} s", err=True)
+            return out
+
+        return wrapper
+
+    return deco
 
 
 def warn(message: str) -> None:

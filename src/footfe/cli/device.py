@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from . import app
+from .checks import timed
 
 device_app = typer.Typer(help="MRI loading device: pressures to pump, piston calibration (N, MPa, mm^2).", no_args_is_help=True)
 app.add_typer(device_app, name="device")
@@ -48,6 +49,7 @@ def _piston(csv: Optional[Path], area: float, name: str):
 
 
 @device_app.command("protocol")
+@timed("device protocol")
 def protocol(
     scheme: Path = typer.Argument(..., help="Loading scheme JSON written by 'footfe gait --out'."),
     vertical_area: float = typer.Option(506.7, help="Vertical piston area (mm^2) when no calibration is given."),
@@ -102,6 +104,7 @@ def protocol(
 
 
 @device_app.command("calibrate")
+@timed("device calibrate")
 def calibrate(
     pairs: Path = typer.Argument(..., help="CSV with header, columns pressure_MPa,force_N."),
     through_origin: bool = typer.Option(False, help="Fit force = area * pressure without intercept."),
@@ -120,6 +123,7 @@ def calibrate(
 
 
 @device_app.command("strain")
+@timed("device strain")
 def strain(
     volumes: list[str] = typer.Argument(..., help="LEVEL=LABELS pairs, e.g. 0=unloaded.nii.gz 50=half.nii.gz (label table JSON beside each)."),
     bone: str = typer.Option("MT2", help="Bone whose sub-bone tissue thickness is measured."),

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from . import app
+from .checks import timed
 
 
 def _fail(msg: str):
@@ -15,6 +16,7 @@ def _fail(msg: str):
 
 
 @app.command("export-inp")
+@timed("export-inp")
 def export_inp_cmd(
     out: Path = typer.Argument(..., help="Deck to write (.inp)."),
     dialect: str = typer.Option("abaqus", help="abaqus (C3D8H, runs in Abaqus/Standard) or calculix (C3D8, runs in ccx)."),

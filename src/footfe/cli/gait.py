@@ -9,6 +9,7 @@ from typing import Optional
 import typer
 
 from . import app
+from .checks import timed
 
 
 def _load_pressure(path: Path, fmt: str, layout: Optional[Path], insole: str, pitch: Optional[float], rate: Optional[float]):
@@ -74,6 +75,7 @@ def _trial_table(subject: str, results) -> "object":
 
 
 @app.command()
+@timed("gait")
 def gait(
     trial_files: list[Path] = typer.Argument(..., metavar="TRIAL.c3d...", help="C3D force-plate trials of one subject (first steps)."),
     pressure: Optional[list[Path]] = typer.Option(None, "--pressure", "-p", help="Pressure file per trial, in trial order (repeat the option)."),

@@ -11,9 +11,11 @@ from typing import Optional
 import typer
 
 from . import app
+from .checks import timed
 
 
 @app.command()
+@timed("materials")
 def materials(
     names: Optional[list[str]] = typer.Argument(None, help="Preset names (default: all presets)."),
     curves: Optional[Path] = typer.Option(None, "--curves", help="Write the compression curves (0-60 %) to this PNG."),

@@ -7,9 +7,11 @@ from pathlib import Path
 import typer
 
 from . import app
+from .checks import timed
 
 
 @app.command("mesh")
+@timed("mesh")
 def mesh_command(
     labels: Path = typer.Argument(..., help="Label volume (NIfTI / NRRD / DICOM dir) with its JSON label table."),
     out: Path = typer.Argument(..., help="Mesh file to write: .inp (Abaqus), .vtu, .xdmf or .msh."),

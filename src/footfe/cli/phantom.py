@@ -13,9 +13,11 @@ from pathlib import Path
 import typer
 
 from . import app
+from .checks import timed
 
 
 @app.command()
+@timed("phantom")
 def phantom(
     out: Path = typer.Option(..., "--out", help="Output directory (created if missing)."),
     spacing: tuple[float, float, float] = typer.Option(

@@ -16,6 +16,7 @@ from pathlib import Path
 import typer
 
 from . import app
+from .checks import timed
 
 
 def _fail(msg: str) -> None:
@@ -36,6 +37,7 @@ def _counts(text: str, what: str) -> list[int]:
 
 
 @app.command("plane-strain")
+@timed("plane-strain")
 def plane_strain_cmd(
     densities: str = typer.Option("1160,3633,15066,30132", help="Element counts, comma separated."),
     travel: float = typer.Option(3.8, help="Bone travel towards the floor, mm (3.8 ~ the study's 9 N/mm)."),
@@ -106,4 +108,5 @@ def plane_strain_cmd(
                 rip.plot(tmp / "ripples.png")
             for f in sorted(tmp.iterdir()):
                 f.replace(out / f.name)
-    con.print(f"wall time {wall:.1f} s" + (f"; files in {out}" if out is not None else ""))
+    if out is not None:
+        con.print(f"files in {out}")

@@ -14,6 +14,7 @@ from __future__ import annotations
 import typer
 
 from . import app
+from .checks import timed
 
 #: relative tolerance of the homogeneous cases and of the patch tests
 TOL_HOMOGENEOUS = 1e-6
@@ -21,6 +22,7 @@ TOL_PATCH = 1e-10
 
 
 @app.command()
+@timed("verify")
 def verify(
     quick: bool = typer.Option(False, "--quick", help="Single-element cases and patch tests only (no 10^3 blocks)."),
     json_out: bool = typer.Option(False, "--json", help="Print the results as JSON instead of rich tables."),
