@@ -16,7 +16,7 @@ from footfe.device.piston import (
     PistonCalibration,
 )
 from footfe.device.protocol import PHASES, SealPressureWarning, build_protocol
-from footfe.device.thickness import thickness_series, thickness_strain, tissue_thickness
+from footfe.device.thickness import surface_thickness, thickness_series, thickness_strain, tissue_thickness
 from footfe.gait.scheme import LoadingScheme
 from footfe.imaging.image import Image
 
@@ -161,3 +161,45 @@ def test_thickness_on_the_phantom_matches_its_design():
     assert out[100]["strain_pct"] == pytest.approx(100 * (design - 6.0) / design, abs=100 * 0.5 / design)
     # the plate of the phantom is z = 0, under the skin: same thickness
     assert tissue_thickness(vols[0], TABLE, plate=0.0) == pytest.approx(out[0]["thickness_mm"])
+
+
+def _sole(f, n=12, size=30.0):
+    """A plantar surface z = f(x, y) as triangles of an n x n grid (mm)."""
+    g = np.linspace(0.0, size, n + 1)
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    P = np.stack([X, Y, f(X, Y)], axis=-1)
+    a, b, c, d = P[:-1, :-1], P[1:, :-1], P[1:, 1:], P[:-1, 1:]
+    return np.concatenate([np.stack([a, b, c], -2).reshape(-1, 3, 3), np.stack([a, c, d], -2).reshape(-1, 3, 3)])
+
+
+def test_surface_thickness_over_a_tilted_sole_and_rotated():
+    """A plane sole z = 2 + 0.1 x - 0.05 y (exact on linear triangles) under a bone's nodes at
+    known heights: thickness = min(z_node - z_sole) in closed form, the same after rotating
+    the whole configuration and the loading axis; nodes outside the sole are skipped."""
+    sole = lambda x, y: 2.0 + 0.1 * x - 0.05 * y  # noqa: E731
+    tri = _sole(sole)
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(1.0, 29.0, (40, 2))
+    z = sole(xy[:, 0], xy[:, 1]) + rng.uniform(4.0, 9.0, 40)
+    bone = np.column_stack([xy, z])
+    expected = float((z - sole(xy[:, 0], xy[:, 1])).min())
+    outside = np.array([[45.0, 10.0, 0.5]])  # over no triangle: not a column of the sole
+    assert surface_thickness(tri, np.vstack([bone, outside])) == pytest.approx(expected, abs=1e-12)
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_rotvec([0.3, -0.5, 0.2]).as_matrix()
+    assert surface_thickness(tri @ R.T, bone @ R.T, axis=R[:, 2]) == pytest.approx(expected, abs=1e-9)
+    with pytest.raises(ValueError, match="no bone point"):
+        surface_thickness(tri, outside)
+
+
+def test_surface_and_voxel_thickness_agree_on_a_slab():
+    """The same foot as a label volume (tissue_thickness) and as its surface: the sole at the
+    lower face of the lowest voxel, the bone's nodes at its voxels' lower faces."""
+    lab = _foot()
+    sp = (0.8, 0.8, 0.5)
+    t_img = tissue_thickness(Image(lab, spacing=sp), TABLE)
+    k_sole = int(np.argmax(lab.any(axis=(0, 1))))
+    bone = np.argwhere(lab == TABLE.label_of_bone("MT2")) * np.array(sp) - np.array([0, 0, 0.5 * sp[2]])
+    tri = _sole(lambda x, y: np.full_like(x, k_sole * sp[2] - 0.5 * sp[2]), size=lab.shape[0] * sp[0])
+    assert surface_thickness(tri, bone) == pytest.approx(t_img, abs=1e-12)

@@ -138,6 +138,32 @@ def test_study_run_writes_every_section(tiny_run):
         assert float(row.split(",")[3]) == pytest.approx(1000 * s["contacts"]["plate"]["peak_pressure_MPa"], rel=1e-5)
 
 
+def test_mri_section_overlays_and_thickness_strain(tiny_run):
+    """The model over the loaded images, and the thickness under MTH2 from the model's deformed
+    surface and from the loaded labels: unloaded, the labels give the phantom's designed
+    sub-MTH2 soft tissue (8 mm, footfe.phantom) to one 0.25 mm voxel; under load both
+    measures thin monotonically and agree on the strain to 5 %-points (the same deformation
+    measured on the 9 mm mesh's surface and on the warped fine labels)."""
+    import csv
+
+    from footfe.phantom import Forefoot
+
+    out = tiny_run["out"]
+    sec = json.loads((out / "stages" / "mri_experiment" / "section.json").read_text())
+    paths = [b.get("path", "") for b in sec["blocks"]]
+    assert "stages/mri_experiment/model_vs_image.png" in paths and "stages/mri_experiment/thickness_strain.png" in paths
+    with open(out / "stages" / "mri_experiment" / "thickness.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["level"] for r in rows] == ["0 N (unloaded)", "75N", "150N"]
+    design = Forefoot().rays[1].sub_head_soft_tissue
+    assert float(rows[0]["images thickness mm"]) == pytest.approx(design, abs=0.25)
+    for key in ("model strain %", "images strain %"):
+        e = [float(r[key]) for r in rows]
+        assert e[0] == 0.0 and 0 < e[1] < e[2], (key, e)
+    for r in rows[1:]:
+        assert abs(float(r["model strain %"]) - float(r["images strain %"])) < 5.0, r
+
+
 def test_kill_after_first_fe_stage_resumes_without_recomputing(tiny_run):
     assert tiny_run["killed"], "the run ended before it could be killed"
     assert not tiny_run["report_after_kill"]  # a killed run leaves nothing that looks complete

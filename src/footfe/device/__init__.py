@@ -13,10 +13,10 @@ Example
 
 from .piston import SEAL_LIMIT_MPA, STUDY_HORIZONTAL_AREA, STUDY_VERTICAL_AREA, PistonCalibration
 from .protocol import LoadingProtocol, ProtocolStep, SealPressureWarning, build_protocol
-from .thickness import thickness_series, thickness_strain, tissue_thickness
+from .thickness import surface_thickness, thickness_series, thickness_strain, tissue_thickness
 
 __all__ = [
     "SEAL_LIMIT_MPA", "STUDY_HORIZONTAL_AREA", "STUDY_VERTICAL_AREA", "PistonCalibration",
     "LoadingProtocol", "ProtocolStep", "SealPressureWarning", "build_protocol",
-    "thickness_series", "thickness_strain", "tissue_thickness",
+    "surface_thickness", "thickness_series", "thickness_strain", "tissue_thickness",
 ]

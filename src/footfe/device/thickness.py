@@ -12,6 +12,12 @@ label volumes (:class:`footfe.imaging.image.Image` + :class:`footfe.anatomy.Labe
   height in mm along the loading axis) the plate is used instead of the skin;
 - thickness = min over columns of (bone face - surface), in mm.
 
+From a model (:func:`surface_thickness`, plain arrays, e.g. a deformed mesh): at each
+node of the bone, the distance along the loading axis down to the lowest crossing of the
+foot's outer surface (triangles) in that node's column; thickness = min over the nodes.
+Both measure the same thing -- the thinnest soft tissue between the bone's lower face and
+the plantar surface -- the images to within a voxel along the axis, the mesh at its nodes.
+
 Thickness strain (Eq. 2.1): ``eps = 100 * (t0 - ti) / t0`` in %, t0 unloaded, ti loaded;
 positive in compression.
 
@@ -27,6 +33,9 @@ Example
 >>> t0 = tissue_thickness(Image(lab, spacing=(1, 1, 0.5)), LabelTable.default())
 >>> t0, thickness_strain(t0, 3.0)
 (4.0, 25.0)
+>>> sq = np.array([[[0, 0, 0], [9, 0, 0], [9, 9, 0]], [[0, 0, 0], [9, 9, 0], [0, 9, 0]]], float)  # sole z = 0
+>>> surface_thickness(sq, [[3.0, 3.0, 4.5], [5.0, 4.0, 4.0], [20.0, 4.0, 1.0]])  # the last is off the sole
+4.0
 """
 
 from __future__ import annotations
@@ -43,6 +52,56 @@ def thickness_strain(t0: float, ti) -> float | np.ndarray:
         raise ValueError(f"thickness strain: unloaded thickness t0 must be positive mm, got {t0!r}")
     out = 100.0 * (t0 - np.asarray(ti, dtype=float)) / t0
     return float(out) if np.ndim(out) == 0 else out
+
+
+def surface_thickness(triangles, bone_points, axis=(0.0, 0.0, 1.0)) -> float:
+    """Minimum soft-tissue thickness (mm) under a bone, from a surface (e.g. a model's).
+
+    Parameters
+    ----------
+    triangles : (t, 3, 3) float
+        The foot's outer surface as triangles (mm), e.g. the deformed boundary quads of
+        a mesh split by :func:`footfe.analysis.pressure_map.surface_triangles`.
+    bone_points : (k, 3) float
+        The bone's nodes (mm), at the same configuration.
+    axis : 3-vector
+        Loading direction, plantar -> dorsal.
+
+    For each bone point the lowest crossing (along ``axis``) of the surface in its column
+    is the plantar surface there; points over no triangle are skipped. Raises
+    ``ValueError`` when no bone point lies over the surface.
+    """
+    tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    pts = np.asarray(bone_points, dtype=float).reshape(-1, 3)
+    a = np.asarray(axis, dtype=float).reshape(-1)
+    if a.shape != (3,) or np.linalg.norm(a) == 0:
+        raise ValueError(f"loading axis must be a non-zero 3-vector, got {axis!r}")
+    a = a / np.linalg.norm(a)
+    e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(a, e1)
+    T = np.stack([tri @ e1, tri @ e2], axis=-1)  # (t, 3, 2) projected
+    H = tri @ a  # (t, 3) heights
+    Q, hq = np.stack([pts @ e1, pts @ e2], axis=-1), pts @ a
+    v0, a1, a2 = T[:, 0], T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
+    det = a1[:, 0] * a2[:, 1] - a1[:, 1] * a2[:, 0]
+    ok = np.abs(det) > 1e-12  # triangles seen edge-on cover no column
+    v0, a1, a2, det, H = v0[ok], a1[ok], a2[ok], det[ok], H[ok]
+    lo, hi = T[ok].min(axis=1), T[ok].max(axis=1)
+    best = np.inf
+    for q, h in zip(Q, hq):
+        near = np.flatnonzero(np.all((lo <= q + 1e-9) & (hi >= q - 1e-9), axis=1))
+        r = q - v0[near]
+        l1 = (r[:, 0] * a2[near, 1] - r[:, 1] * a2[near, 0]) / det[near]
+        l2 = (a1[near, 0] * r[:, 1] - a1[near, 1] * r[:, 0]) / det[near]
+        hit = (l1 >= -1e-9) & (l2 >= -1e-9) & (l1 + l2 <= 1 + 1e-9)
+        if hit.any():
+            Hn = H[near][hit]
+            z = Hn[:, 0] + l1[hit] * (Hn[:, 1] - Hn[:, 0]) + l2[hit] * (Hn[:, 2] - Hn[:, 0])
+            best = min(best, float(h - z.min()))
+    if not np.isfinite(best):
+        raise ValueError("surface thickness: no bone point lies over the surface")
+    return best
 
 
 def _axis_of(image: Image, axis) -> tuple[int, int]:

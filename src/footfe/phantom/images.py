@@ -54,7 +54,7 @@ def phantom_images(phantom: Forefoot, spacing=STUDY_SPACING, seed: int = 0, subv
 
 
 def loaded_images(images: dict[str, Image], mesh, displacements, spacing: float = 1.0, margin: float = 10.0,
-                  label_keys=("labels",)) -> list[dict[str, Image]]:
+                  label_keys=("labels",), grid: Image | None = None) -> list[dict[str, Image]]:
     """The image set under load: ``images`` warped by each nodal displacement set (mm).
 
     Parameters
@@ -70,6 +70,9 @@ def loaded_images(images: dict[str, Image], mesh, displacements, spacing: float 
     spacing, margin : float
         Grid (mm) on which the displacement field is interpolated (see
         :meth:`~footfe.imaging.warp.DisplacementField.series_from_mesh`).
+    grid : Image, optional
+        That grid given directly (e.g. a small box around the region the images cover,
+        far cheaper than the mesh's whole bounding box at a fine spacing).
     """
     from ..imaging.warp import DisplacementField, warp_series
 
@@ -77,5 +80,6 @@ def loaded_images(images: dict[str, Image], mesh, displacements, spacing: float 
     cells = getattr(mesh, "cells", None)
     if cells is not None and getattr(mesh, "cell_type", "hexahedron") != "hexahedron":
         raise ValueError("loaded_images: the mesh must be hexahedral (3D)")
-    fields = DisplacementField.series_from_mesh(points, displacements, cells=cells, spacing=spacing, margin=margin)
+    fields = DisplacementField.series_from_mesh(points, displacements, cells=cells, grid=grid, spacing=spacing,
+                                                margin=margin)
     return warp_series(images, fields, label_keys=label_keys)

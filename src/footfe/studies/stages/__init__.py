@@ -24,10 +24,10 @@ from .subject import subject_stage
 
 __all__ = ["REPORT_TITLES"]
 
-register_stage("subject", "The subject: images, labels, mesh", tables=("subject", "mesh"))(subject_stage)
+register_stage("subject", "The subject: images, labels, mesh", tables=("subject", "mesh"), version=2)(subject_stage)
 register_stage("gait", "Gait-lab input", tables=("gait",))(gait_stage)
 register_stage("mri_experiment", "The MRI experiment (plate under load)", tables=("mri_experiment",),
-               needs=("subject",))(mri_stage)
+               needs=("subject",), version=2)(mri_stage)
 register_stage("identification", "Identification of the tissue parameters", tables=("identification",),
                available=False)(None)
 register_stage("bone_configuration", "Bone configuration search", tables=("bone_configuration",),

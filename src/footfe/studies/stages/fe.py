@@ -13,6 +13,7 @@ import numpy as np
 
 from ...analysis.peaks import peak_table, pressure_peak_point, tissue_peaks
 from . import figures
+from .mri_images import image_section
 from .subject import load_mesh
 
 __all__ = ["gait_instant_stage", "mri_stage"]
@@ -43,7 +44,8 @@ def _run(ctx, model):
 
 
 def mri_stage(ctx) -> dict:
-    """Scenario A per load level: plate force vs travel, peak plantar pressure, contact maps."""
+    """Scenario A per load level: plate force vs travel, peak plantar pressure, contact maps, the
+    model over the loaded images and the thickness strain under MTH2 (:mod:`.mri_images`)."""
     from ..scenarios import mri_experiment_model
 
     cfg = ctx.config["mri_experiment"]
@@ -79,9 +81,10 @@ def mri_stage(ctx) -> dict:
     last = res.steps[-1]
     _surface_renders(ctx, ctx.folder / f"{ctx.stage.key}_{len(res.steps)}_{last.name}.vtu",
                      [("contact_pressure", f"contact pressure at {last.name} (MPa)", "plasma")])
-    ctx.text("Image overlays of model vs loaded image and the thickness strain under MTH2 need the loaded "
-             "images of a subject; not shown in this version.", "note")
-    return {"levels": [r[0] for r in rows], "peak_pressure_kPa": [r[3] for r in rows], "travel_mm": travel}
+    plate_z = float(res.mesh["points"][ip, 2])
+    thickness = image_section(ctx, mesh, res, [plate_z + t for t in travel])
+    return {"levels": [r[0] for r in rows], "peak_pressure_kPa": [r[3] for r in rows], "travel_mm": travel,
+            **thickness}
 
 
 def _surface_renders(ctx, vtu, fields) -> None:

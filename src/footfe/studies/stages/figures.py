@@ -5,6 +5,8 @@ Every figure has a legend or colour bar for each contour, curve and colour it sh
 * :func:`new_figure` / :func:`save` -- one figure, written as PNG and closed;
 * :func:`label_overlay` -- image slices with the label map over them and a legend of
   the tissues and bones, plus the mesh outline cut by the same plane;
+* :func:`model_overlay` -- model vs loaded image: loaded slices with their labels and the
+  deformed mesh's outline and tissue interfaces (one panel per level and plane);
 * :func:`mesh_view` -- the mesh's outer surface coloured by tissue (3D, with legend);
 * :func:`cell_section` -- the cells cut by a plane ``y = y0`` drawn in the x-z plane and
   coloured by an element field (colour bar), bones grey;
@@ -25,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["TISSUE_COLOURS", "cell_section", "label_overlay", "mesh_view", "new_figure", "node_map", "save"]
+__all__ = ["TISSUE_COLOURS", "cell_section", "label_overlay", "mesh_view", "model_overlay", "new_figure",
+           "node_map", "save"]
 
 #: One colour per tissue (bones share one), used in every figure.
 TISSUE_COLOURS = {"skin": "#e6a57e", "fat": "#f2d15a", "muscle": "#c0392b", "toe": "#8e6bbf", "bone": "#d9d9d9",
@@ -70,16 +73,9 @@ def _extent(img, a: int, b: int) -> list[float]:
     return [o[a] - s[a] / 2, o[a] + (n[a] - 0.5) * s[a], o[b] - s[b] / 2, o[b] + (n[b] - 0.5) * s[b]]
 
 
-def label_overlay(path, image, labels, table, planes, mesh=None, title: str = "") -> Path:
-    """Slices of ``image`` (grey) with the ``labels`` (coloured, semi-transparent) and the
-    mesh outline over them; ``planes`` is a list of ``(name, axis, physical position mm)``.
-    The legend names every tissue colour and both outline colours."""
-    from matplotlib.collections import LineCollection
+def _tissue_colours(labels, table):
+    """(tissues present, label -> colour index, colour map) of a label image."""
     from matplotlib.colors import ListedColormap
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    from ...phantom.montage import plane_sections
 
     tissue_of = {0: None}
     for lab in np.unique(labels.array):
@@ -90,37 +86,99 @@ def label_overlay(path, image, labels, table, planes, mesh=None, title: str = ""
     for lab, t in tissue_of.items():
         if t is not None:
             index[lab] = tissues.index(t) + 1
-    cmap = ListedColormap([(0, 0, 0, 0)] + [TISSUE_COLOURS[t] for t in tissues])
-    ncol = 2 if len(planes) > 2 else len(planes)
-    fig, axes = new_figure(int(np.ceil(len(planes) / ncol)), ncol, size=(5.2, 3.6))
-    axes = np.atleast_1d(axes).ravel()
-    vmax = float(np.percentile(image.array, 99.5)) or 1.0
-    for ax, (name, axis, pos) in zip(axes, planes):
-        idx = int(np.clip(np.rint((pos - image.origin[axis]) / image.spacing[axis]), 0, image.shape[axis] - 1))
-        a, b = [c for c in range(3) if c != axis]
-        ax.imshow(np.take(image.array, idx, axis=axis).T, origin="lower", cmap="gray", vmin=0, vmax=vmax,
-                  extent=_extent(image, a, b), interpolation="nearest")
-        lab = index[np.take(labels.array, idx, axis=axis)]
-        ax.imshow(lab.T, origin="lower", cmap=cmap, vmin=0, vmax=len(tissues), alpha=0.45,
-                  extent=_extent(labels, a, b), interpolation="nearest")
-        at = float(image.origin[axis] + idx * image.spacing[axis])
-        if mesh is not None:
-            for segments, (colour, width, _) in zip(plane_sections(mesh, axis, at)[::-1], _OUTLINES):
-                ax.add_collection(LineCollection(segments, colors=colour, linewidths=width), autolim=False)
-        ax.set(title=f"{name}: {'xyz'[axis]} = {at:.1f} mm", xlabel=f"{'xyz'[a]} (mm)", ylabel=f"{'xyz'[b]} (mm)")
-    handles = [Patch(color=TISSUE_COLOURS[t], alpha=0.7, label=f"label: {t}") for t in tissues]
+    return tissues, index, ListedColormap([(0, 0, 0, 0)] + [TISSUE_COLOURS[t] for t in tissues])
+
+
+def _slice_panel(ax, image, labels, colours, axis: int, pos: float, mesh=None, vmax=None) -> float:
+    """One panel: the slice of ``image`` nearest ``pos`` (mm along ``axis``) in grey, the
+    labels over it and the mesh outline cut by the same plane; returns the slice position."""
+    from matplotlib.collections import LineCollection
+
+    from ...phantom.montage import plane_sections
+
+    tissues, index, cmap = colours
+    idx = int(np.clip(np.rint((pos - image.origin[axis]) / image.spacing[axis]), 0, image.shape[axis] - 1))
+    a, b = [c for c in range(3) if c != axis]
+    vmax = vmax or float(np.percentile(image.array, 99.5)) or 1.0
+    ax.imshow(np.take(image.array, idx, axis=axis).T, origin="lower", cmap="gray", vmin=0, vmax=vmax,
+              extent=_extent(image, a, b), interpolation="nearest")
+    lab = index[np.take(labels.array, idx, axis=axis)]
+    ax.imshow(lab.T, origin="lower", cmap=cmap, vmin=0, vmax=len(tissues), alpha=0.45,
+              extent=_extent(labels, a, b), interpolation="nearest")
+    at = float(image.origin[axis] + idx * image.spacing[axis])
     if mesh is not None:
-        handles += [Line2D([], [], color=c, label=text) for c, _, text in _OUTLINES]
+        for segments, (colour, width, _) in zip(plane_sections(mesh, axis, at)[::-1], _OUTLINES):
+            ax.add_collection(LineCollection(segments, colors=colour, linewidths=width), autolim=False)
+    ax.set(xlabel=f"{'xyz'[a]} (mm)", ylabel=f"{'xyz'[b]} (mm)")
+    return at
+
+
+def _finish(fig, axes, used: int, handles, title: str, path) -> Path:
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=8, frameon=False)
     if title:
         fig.suptitle(title, fontsize=10)
-    for ax in axes[len(planes):]:
+    for ax in axes[used:]:
         ax.axis("off")
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     plt = _plt()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def label_overlay(path, image, labels, table, planes, mesh=None, title: str = "") -> Path:
+    """Slices of ``image`` (grey) with the ``labels`` (coloured, semi-transparent) and the
+    mesh outline over them; ``planes`` is a list of ``(name, axis, physical position mm)``.
+    The legend names every tissue colour and both outline colours."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    colours = _tissue_colours(labels, table)
+    ncol = 2 if len(planes) > 2 else len(planes)
+    fig, axes = new_figure(int(np.ceil(len(planes) / ncol)), ncol, size=(5.2, 3.6))
+    axes = np.atleast_1d(axes).ravel()
+    vmax = float(np.percentile(image.array, 99.5)) or 1.0
+    for ax, (name, axis, pos) in zip(axes, planes):
+        at = _slice_panel(ax, image, labels, colours, axis, pos, mesh, vmax)
+        ax.set_title(f"{name}: {'xyz'[axis]} = {at:.1f} mm")
+    handles = [Patch(color=TISSUE_COLOURS[t], alpha=0.7, label=f"label: {t}") for t in colours[0]]
+    if mesh is not None:
+        handles += [Line2D([], [], color=c, label=text) for c, _, text in _OUTLINES]
+    return _finish(fig, axes, len(planes), handles, title, path)
+
+
+def model_overlay(path, panels, table, title: str = "") -> Path:
+    """Model vs loaded image: per panel the loaded image slice (grey) with its labels
+    (coloured) and the *deformed* mesh's outline and tissue interfaces cut by the same
+    plane, plus the plate as a dashed line where given.
+
+    ``panels``: dicts with ``title``, ``image``, ``labels`` (the loaded images), ``mesh``
+    (a FootMesh at the deformed node positions), ``axis``, ``position`` (mm) and optional
+    ``plate`` (its height, mm along z). One row per load level is the caller's choice
+    (``ncols`` per row = panels sharing a level). The legend names the image labels, the
+    model's two outline kinds and the plate."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    colours = _tissue_colours(panels[0]["labels"], table)
+    ncol = min(len(panels), int(panels[0].get("ncols", 2)))
+    fig, axes = new_figure(int(np.ceil(len(panels) / ncol)), ncol, size=(5.0, 3.4))
+    axes = np.atleast_1d(axes).ravel()
+    vmax = float(np.percentile(panels[0]["image"].array, 99.5)) or 1.0
+    plate = False
+    for ax, pn in zip(axes, panels):
+        axis = pn["axis"]
+        at = _slice_panel(ax, pn["image"], pn["labels"], colours, axis, pn["position"], pn["mesh"], vmax)
+        if pn.get("plate") is not None and axis != 2:
+            ax.axhline(pn["plate"], color="#00bcd4", ls="--", lw=1.0)
+            plate = True
+        ax.set_title(f"{pn['title']}: {'xyz'[axis]} = {at:.1f} mm", fontsize=9)
+    handles = [Patch(color=TISSUE_COLOURS[t], alpha=0.7, label=f"loaded image label: {t}") for t in colours[0]]
+    handles += [Line2D([], [], color=c, label=f"model: {text.replace('mesh ', '')} (deformed)")
+                for c, _, text in _OUTLINES]
+    if plate:
+        handles.append(Line2D([], [], color="#00bcd4", ls="--", label="model: plate surface"))
+    return _finish(fig, axes, len(panels), handles, title, path)
 
 
 def _boundary_faces(cells: np.ndarray):

@@ -126,5 +126,9 @@ def subject_stage(ctx) -> dict:
     ax.legend()
     ctx.figure(figures.save(fig, ctx.path("quality.png")), "Distribution of the cells' scaled Jacobian.")
     ctx.provenance = {"mesh_s": t_mesh, "images_s": t_img}
+    have_labels, have_image = labels is not None, labels is not None and image is not None
     return {"mesh_pickle": ctx.rel(ctx.path("mesh.pkl")), "n_cells": int(mesh.n_cells),
+            "labels_file": ctx.rel(ctx.path("labels.nii.gz")) if have_labels else None,
+            "image_file": ctx.rel(ctx.path("image.nii.gz")) if have_image else None,
+            "phantom": sub["source"] == "phantom",
             "landmarks": {k: [float(v) for v in np.ravel(x)] for k, x in (landmarks or {}).items()}}
