@@ -1,54 +1,50 @@
-"""Ripple of synthetic profiles with known ripple, against the Savitzky-Golay filter's own response."""
+"""footfe's one ripple measure on constructed profiles with a known ripple amplitude, on
+uniform and on graded (mesh-like) sampling, and the surface profile sampler."""
 
 import numpy as np
 import pytest
-from scipy.signal import savgol_coeffs
 
-from footfe.analysis.ripple import profile_along_line, ripple
-
-
-def response(window_samples, order, wavelength_samples):
-    """Gain H of the (symmetric) Savitzky-Golay filter at a wavelength: sum c_k cos(w k)."""
-    c = savgol_coeffs(window_samples, order)
-    k = np.arange(window_samples) - window_samples // 2
-    return float((c * np.cos(2 * np.pi * k / wavelength_samples)).sum())
+from footfe.analysis.ripple import profile_along_line, ripple, smooth_fit
 
 
-def test_polynomial_profiles_have_no_ripple():
-    s = np.linspace(0.0, 50.0, 501)
-    for order in (2, 3, 4):
-        p = 0.2 + 0.01 * s - 3e-4 * s**2 + (2e-6 * s**3 if order >= 3 else 0) + (1e-8 * s**4 if order >= 4 else 0)
-        r = ripple(s, p, window=7.0, order=order, trim=False)
-        assert r.max_amplitude < 1e-9 * np.abs(p).max()   # round-off of the end-window fits
+def test_quadratics_are_followed_exactly():
+    rng = np.random.default_rng(0)
+    x = np.sort(rng.uniform(0.0, 50.0, 300))  # irregular spacing
+    p = 0.2 + 0.01 * x - 3e-4 * x**2
+    np.testing.assert_allclose(smooth_fit(x, p, 3.0), p, atol=1e-12)
+    assert ripple(x, p, 3.0).max < 1e-12
 
 
-@pytest.mark.parametrize("wavelength", [0.5, 1.0, 2.0])
-def test_sinusoidal_ripple_on_a_cubic(wavelength):
-    ds, A = 0.1, 0.01
-    s = np.arange(0.0, 60.0 + ds / 2, ds)
-    p = 0.3 + 2e-3 * s - 1e-4 * s**2 + 1e-6 * s**3 + A * np.cos(2 * np.pi * s / wavelength)   # samples hit the crests
-    r = ripple(s, p, window=8.0)
-    n = int(round(r.window / ds))
-    gain = abs(1 - response(n, 3, wavelength / ds))
-    # the interior residual is the sinusoid scaled by |1 - H|
-    assert r.max_amplitude == pytest.approx(A * gain, rel=1e-3)
-    assert r.rms == pytest.approx(A * gain / np.sqrt(2), rel=0.01)
-    wave = np.cos(2 * np.pi * s / wavelength)
-    assert r.peak_to_peak == pytest.approx(A * gain * np.ptp(wave), rel=2e-3)   # 2 A gain unless the troughs fall between samples
-    assert 0.9 < gain < 1.1
+@pytest.mark.parametrize("graded", [False, True])
+@pytest.mark.parametrize("wavelength", [0.5, 1.0])
+def test_known_sinusoidal_ripple_on_a_smooth_profile(wavelength, graded):
+    """A + A sin(2 pi x / L) over a smooth Gaussian bump: RMS A / sqrt(2) within 3 %, max A
+    within 5 % (one sample: the uneven grid's leakage shows), the bump alone < 1 % of A."""
+    t = np.linspace(0, 1, 600)
+    x = 60 * (t + 0.08 * np.sin(2 * np.pi * t)) if graded else 60 * t  # graded: spacing varies 3x, as a mesh
+    smooth = 0.25 + 0.15 * np.exp(-(((x - 30) / 20) ** 2))
+    A = 0.02
+    r = ripple(x, smooth + A * np.sin(2 * np.pi * x / wavelength), scale=3.0)
+    assert r.rms == pytest.approx(A / np.sqrt(2), rel=0.03)
+    assert r.max == pytest.approx(A, rel=0.05)
+    assert ripple(x, smooth, scale=3.0).max < 0.01 * A
+    assert r.x.min() >= x.min() + 3.0 and r.x.max() <= x.max() - 3.0
+    assert r.relative == pytest.approx(r.rms / smooth[(x >= 3) & (x <= 57)].mean(), rel=0.01)
 
 
 def test_node_to_node_ripple_on_a_hertz_profile():
-    """A +-A oscillation from node to node over a smooth half-ellipse: ripple ~ A, smooth part ~ none."""
+    """A +-A alternation from node to node over a half-ellipse: ripple A (RMS and max),
+    ``where`` keeps samples out of the statistics, not out of the fit."""
     a, p0, A = 10.0, 0.5, 0.02
     s = np.arange(-9.0, 9.0 + 1e-9, 0.25)
     base = p0 * np.sqrt(1 - (s / a) ** 2)
     alt = A * np.cos(np.pi * np.arange(s.size))
-    r = ripple(s, base + alt, window=3.0)
-    gain = abs(1 - response(int(round(r.window / 0.25)), 3, 2.0))
-    assert r.rms == pytest.approx(A * gain, rel=0.03)
-    assert ripple(s, base, window=3.0).rms < 0.01 * A
-    assert r.relative_rms == pytest.approx(r.rms / np.abs(base + alt)[6:-6].max(), rel=0.05)
+    r = ripple(s, base + alt, scale=1.5)
+    assert r.rms == pytest.approx(A, rel=0.03)
+    # the ellipse's steep flanks (|s| > 6) are what a quadratic follows least: +10 % there
+    core = ripple(s, base + alt, scale=1.5, where=np.abs(s) <= 6)
+    assert core.x.min() >= -6 and core.max == pytest.approx(A, rel=0.02) and core.rms == pytest.approx(A, rel=0.02)
+    assert ripple(s, base, scale=1.5).rms < 0.05 * A
 
 
 def test_profile_along_line_is_exact_for_a_linear_field():
@@ -68,7 +64,11 @@ def test_profile_along_line_is_exact_for_a_linear_field():
 
 def test_ripple_errors():
     s = np.arange(10.0)
-    with pytest.raises(ValueError, match="uniform"):
-        ripple(np.r_[0.0, 1.0, 3.0], np.zeros(3), 1.0)
-    with pytest.raises(ValueError, match="longer than the profile"):
-        ripple(s, np.zeros(10), 50.0)
+    with pytest.raises(ValueError, match="fewer than 3"):
+        ripple(s, np.zeros(10), 5.0)
+    with pytest.raises(ValueError, match="finite"):
+        ripple(s, np.r_[np.zeros(9), np.nan], 1.0)
+    with pytest.raises(ValueError, match="differ in length"):
+        ripple(s, np.zeros(9), 1.0)
+    with pytest.raises(ValueError, match="'where'"):
+        ripple(s, np.zeros(10), 1.0, where=[True])

@@ -5,14 +5,16 @@ import pytest
 
 from footfe import materials as mats
 from footfe.mesh import FootMesh
-from footfe.studies.convergence import richardson, ripple
+from footfe.studies.convergence import richardson
 from footfe.studies.plane_strain import (
     DENSITIES,
     PlaneStrainRay,
     density_study,
+    DensityStudy,
     layered_materials,
     section_labels,
     section_mesh,
+    uniform_materials,
 )
 from footfe.studies.plane_strain_ripples import graded_transition, profile_ripple, ripple_study
 
@@ -81,18 +83,36 @@ def test_richardson_refuses_oscillating_sequences():
         richardson([1.0, 0.5], [1.0, 1.1])
 
 
-@pytest.mark.parametrize("wavelength", [0.5, 1.0])
-def test_ripple_recovers_a_known_amplitude_on_a_graded_grid(wavelength):
-    t = np.linspace(0, 1, 600)
-    x = 60 * (t + 0.08 * np.sin(2 * np.pi * t))  # spacing graded by a factor 3, as a mesh
-    smooth = 0.25 + 0.15 * np.exp(-(((x - 30) / 20) ** 2))
-    A = 0.02
-    r = ripple(x, smooth + A * np.sin(2 * np.pi * x / wavelength), scale=3.0)
-    assert r.rms == pytest.approx(A / np.sqrt(2), rel=0.03)
-    assert r.max == pytest.approx(A, rel=0.05)  # one sample: leakage of the uneven grid shows
-    # the smooth part alone (the fit's bias grows with scale^4 times the 4th derivative)
-    assert ripple(x, smooth, scale=3.0).max < 0.01 * A
-    assert r.x.min() >= x.min() + 3.0 and r.x.max() <= x.max() - 3.0
+def test_richardson_reports_missing_values_instead_of_raising():
+    """A NaN among the three finest values (a mesh without that tissue or contact) is a
+    reported row, not an error; a NaN on a coarser mesh is not used at all."""
+    est = richardson([1.0, 0.5, 0.25], [1.0, float("nan"), 1.1])
+    assert not est.converging and np.isnan(est.value) and est.reason == "no value on 1 of the 3 finest meshes"
+    h = np.array([2.0, 1.3, 0.7, 0.45])
+    f = 1.5 - 0.3 * h**1.7
+    f[0] = np.nan
+    assert richardson(h, f).value == pytest.approx(1.5, abs=1e-12)
+
+
+def test_density_study_reports_a_row_with_no_value():
+    """``DensityStudy.richardson`` / ``table`` / ``to_dict`` with a quantity missing on one
+    mesh (no PH2-base contact on the coarsest, say): that row says so, the others extrapolate."""
+    from footfe.studies.plane_strain import SectionResult
+
+    def res(n, h, f, x2):  # plantar nodes at x = 40 and x2 mm (PH2 base at 52)
+        return SectionResult(n_cells=n, h_mm=h, h_mth2_mm=h, travel_mm=3.8, force_N=f, peak_pressure_MPa=0.4,
+                             peak_pressure_x_mm=40.0, x_mm=np.array([40.0, x2]), pressure_MPa=np.array([0.4, 0.2]),
+                             peaks={}, landmarks_x_mm={"PH2_base_centre": 52.0, "MTH2_centre": 40.0})
+
+    hs = np.array([1.4, 0.8, 0.45])
+    study = DensityStudy([res(1000, hs[0], 9 - hs[0] ** 0.7, 60.0), res(3000, hs[1], 9 - hs[1] ** 0.7, 52.0),
+                          res(12000, hs[2], 9 - hs[2] ** 0.7, 51.0)], 3.8)
+    rich = study.richardson()
+    assert rich["floor force N/mm"].value == pytest.approx(9.0, abs=1e-9)
+    near = [k for k, e in rich.items() if "within 5 mm" in k][0]
+    assert rich[near].reason == "no value on 1 of the 3 finest meshes"
+    assert "no value on 1 of the 3 finest meshes" in study.table()
+    assert study.to_dict()["richardson"][near]["value"] is None
 
 
 # ----------------------------------------------------------------- the section
@@ -165,14 +185,32 @@ def test_force_within_bound_across_the_study_densities():
     assert est.converging and est.order > 0
 
 
-def test_ripple_study_runs_each_variant(labels):
+def test_ripple_study_layered_ripples_uniform_does_not(labels):
+    """The study's finding on a 600-cell section: the layered materials' plantar pressure
+    ripples (measured RMS 6.4 kPa), the uniform material's hardly (1.2 kPa); each ripple is
+    measured inside the contact interval, 3 mm (the fit's width) from its ends."""
     rs = ripple_study((600,), travel=2.5, increments=3, layers=2, labels=labels[0], landmarks=labels[1])
     rip = rs.ripples()
-    assert set(rip) == {"layered", "uniform", "graded"}
-    for v, rows in rip.items():
-        assert rows[0]["rms"] > 0 and rows[0]["max"] >= rows[0]["rms"], v
-    assert "graded" in rs.table()
-    assert profile_ripple(rs.results["layered"][0]).rms == pytest.approx(rip["layered"][0]["rms"])
+    assert set(rip) == {"layered", "uniform", "graded"} and "graded" in rs.table()
+    assert rip["layered"][0]["rms"] > 3 * rip["uniform"][0]["rms"], rip
+    for v, (r,) in rs.results.items():
+        on = r.x_mm[r.pressure_MPa > 0]
+        measured = profile_ripple(r).x
+        assert measured.min() >= on.min() + 3.0 and measured.max() <= on.max() - 3.0, v
+
+
+def test_ripple_study_takes_the_floor_friction(labels):
+    """``model_options`` reach every solve: the uniform section with friction 0.5 gives the
+    density study's force for the same model, and differs from the frictionless one."""
+    opts = {"friction": 0.5}
+    rub = ripple_study((300,), travel=2.5, increments=3, variants=("uniform",), labels=labels[0],
+                       landmarks=labels[1], model_options=opts).results["uniform"][0]
+    ref = density_study((300,), travel=2.5, increments=3, materials=uniform_materials(), variant="uniform",
+                        labels=labels[0], landmarks=labels[1], model_options=opts).results[0]
+    free = ripple_study((300,), travel=2.5, increments=3, variants=("uniform",), labels=labels[0],
+                        landmarks=labels[1]).results["uniform"][0]
+    assert rub.force_N == pytest.approx(ref.force_N, rel=1e-9)
+    assert abs(rub.force_N - free.force_N) > 1e-3 * free.force_N
 
 
 @pytest.mark.parametrize("name", ["convergence", "plane_strain", "plane_strain_ripples"])

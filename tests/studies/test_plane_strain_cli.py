@@ -49,3 +49,31 @@ def test_small_run_writes_json_csv_png(tmp_path):
     assert csv[0].startswith("n_cells,") and any(",fat,pressure," in ln for ln in csv)
     assert (out / "convergence.png").read_bytes()[:4] == b"\x89PNG"
     assert "peak plantar pressure kPa" in res.output
+
+
+def test_ripples_take_the_friction(tmp_path, monkeypatch):
+    """``--ripples --friction 0.4``: the ripple solves get the friction as the density study's
+    do (the comparison used to run frictionless whatever --friction said)."""
+    import footfe.studies.plane_strain as ps
+    import footfe.studies.plane_strain_ripples as psr
+
+    seen = {}
+
+    def record(name, result):
+        def fn(*args, **kw):
+            seen[name] = kw.get("model_options")
+            return result
+        return fn
+
+    class Stub:
+        def table(self):
+            return "table"
+
+    monkeypatch.setattr(ps, "density_study", record("density", Stub()))
+    monkeypatch.setattr(psr, "ripple_study", record("ripples", Stub()))
+    monkeypatch.setattr(ps, "section_labels", lambda: (None, None))
+    _load_commands()
+    res = CliRunner().invoke(app, ["plane-strain", "--densities", "300", "--ripples", "--ripple-densities", "300",
+                                   "--friction", "0.4"])
+    assert res.exit_code == 0, res.output
+    assert seen == {"density": {"friction": 0.4}, "ripples": {"friction": 0.4}}

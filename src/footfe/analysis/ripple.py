@@ -1,35 +1,31 @@
 """Ripple of a plantar pressure profile: the part a smooth fit does not follow (mm, MPa).
 
 Contact pressure on a coarse mesh often oscillates from node to node (element-scale
-"ripple") on top of the physical profile. Along a line, :func:`ripple` splits a
-uniformly sampled profile ``p(s)`` into a smooth part -- a Savitzky-Golay filter
-(:func:`scipy.signal.savgol_filter`: a least-squares polynomial of degree ``order``
-over a moving window of ``window`` mm, evaluated at its centre; ``mode="interp"`` fits
-the end windows) -- and the high-pass residual ``r = p - smooth``, and reports
+"ripple") on top of the physical profile. This module holds footfe's one ripple measure,
+used by the 2D ray study (:mod:`footfe.studies.plane_strain_ripples`, nodal profiles on
+graded meshes) and for 3D profiles sampled along a line (:func:`profile_along_line`):
 
-* ``rms = sqrt(mean(r^2))`` and ``max_amplitude = max |r|`` (a sinusoidal ripple of
-  amplitude A much shorter than the window gives ``A / sqrt(2)`` and ``A``),
-* ``peak_to_peak = max r - min r``,
-* ``relative_rms = rms / max |p|``,
+* :func:`smooth_fit` -- a local quadratic regression with Gaussian weights
+  ``exp(-d^2 / (2 scale^2))`` (cut at 4 ``scale``), evaluated at every sample; it follows
+  any quadratic exactly and takes samples at any spacing (uniform or not, any order);
+* :func:`ripple` -- the high-pass residual ``r = p - smooth_fit(p)`` over the samples at
+  least ``scale`` from both ends of the profile (a one-sided fit is biased there) and that
+  ``where`` selects (default all; e.g. ``p > 0`` keeps a contact edge's kink out), with
+  ``rms = sqrt(mean r^2)``, ``max = max |r|``, the profile's ``mean`` there and
+  ``relative = rms / mean``.
 
-over the samples whose whole window lies inside the profile (the end windows are fitted
-off-centre and smooth less; ``trim=False`` keeps them) and that ``where`` selects
-(default all; e.g. ``p > 0`` keeps the contact edge, where the pressure has a kink that
-no polynomial follows, out of the statistics).
-A polynomial profile of degree <= ``order`` has no ripple. Choose ``window`` a few
-elements long and shorter than the contact patch.
-
-:func:`profile_along_line` samples a nodal field on a surface (linear on the triangles
-of :func:`footfe.analysis.pressure_map.surface_triangles`, in plate coordinates) along a
-segment.
+A sinusoid of amplitude A and wavelength well below ``scale`` (``scale / 3`` keeps 99.9 %
+of it) gives ``rms = A / sqrt(2)`` and ``max = A``; one of wavelength ``4 scale`` is
+mostly smooth. Choose ``scale`` a few elements long and shorter than the contact patch
+(the 2D study: 3 mm).
 
 Example
 -------
 >>> import numpy as np
->>> s = np.arange(0.0, 40.0, 0.1)
->>> r = ripple(s, 0.3 - 1e-4 * (s - 20) ** 2 + 0.01 * np.sin(2 * np.pi * s / 1.0), window=6.0)
->>> round(r.rms, 4), round(r.max_amplitude, 3)
-(0.0074, 0.01)
+>>> x = np.arange(0.0, 40.0, 0.25)
+>>> r = ripple(x, 0.2 + 0.001 * x + 0.01 * np.sin(2 * np.pi * x / 1.0), scale=3.0)
+>>> round(r.max / 0.01, 2), round(r.rms / 0.01 * 2 ** 0.5, 2)
+(1.0, 1.0)
 """
 
 from __future__ import annotations
@@ -40,58 +36,96 @@ import numpy as np
 
 from .pressure_map import plate_frame, surface_triangles
 
-__all__ = ["Ripple", "ripple", "profile_along_line"]
+__all__ = ["Ripple", "ripple", "smooth_fit", "profile_along_line"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Ripple:
-    """Smooth part, residual and ripple statistics of a profile (see the module notes)."""
+    """Ripple of a profile (units of the profile's values; see the module notes).
 
-    s: np.ndarray
-    smooth: np.ndarray
-    residual: np.ndarray
-    rms: float
-    max_amplitude: float
-    peak_to_peak: float
-    relative_rms: float
-    window: float
-    order: int
-
-
-def ripple(s, p, window: float, order: int = 3, where=None, trim: bool = True) -> Ripple:
-    """Ripple of the profile ``p`` sampled at uniformly spaced positions ``s`` (mm).
-
-    ``window`` (mm) is rounded to an odd number of samples (at least ``order + 2``).
+    Attributes
+    ----------
+    rms, max : float
+        RMS and largest magnitude of the residual over the measured samples.
+    mean : float
+        Mean of the profile over them (for a relative ripple ``rms / mean``).
+    x, residual : arrays
+        Abscissae of the measured samples and the residual ``profile - smooth`` there.
+    scale : float
+        Width of the Gaussian weights of the fit.
     """
-    from scipy.signal import savgol_filter
 
-    s = np.asarray(s, dtype=float).reshape(-1)
-    p = np.asarray(p, dtype=float).reshape(-1)
-    if s.shape != p.shape or s.size < 3:
-        raise ValueError(f"ripple: need matching positions and values (>= 3), got {s.shape} and {p.shape}")
-    ds = np.diff(s)
-    if not np.all(ds > 0) or np.ptp(ds) > 1e-6 * ds.mean():
-        raise ValueError("ripple: positions must increase with a uniform spacing")
-    if order < 0:
-        raise ValueError(f"ripple: polynomial order must be >= 0, got {order}")
-    n = int(round(window / ds.mean()))
-    n = max(n + (n + 1) % 2, order + 2 + (order + 1) % 2)
-    if n > s.size:
-        raise ValueError(f"ripple: the {window:g} mm window ({n} samples) is longer than the profile ({s.size} samples)")
-    smooth = savgol_filter(p, n, order, mode="interp")
-    r = p - smooth
-    sel = np.ones(s.size, bool) if where is None else np.asarray(where, dtype=bool).reshape(-1).copy()
-    if sel.shape != s.shape:
-        raise ValueError(f"ripple: 'where' needs {s.size} entries, got {sel.size}")
-    if trim:
-        sel[: n // 2] = sel[s.size - n // 2:] = False
-    if not sel.any():
-        raise ValueError("ripple: no sample left for the statistics (profile too short for the window, or 'where' empty)")
-    rs = r[sel]
-    scale = float(np.abs(p[sel]).max())
-    rms = float(np.sqrt(np.mean(rs**2)))
-    return Ripple(s, smooth, r, rms, float(np.abs(rs).max()), float(np.ptp(rs)),
-                  rms / scale if scale > 0 else 0.0, float(n * ds.mean()), int(order))
+    rms: float
+    max: float
+    mean: float
+    x: np.ndarray
+    residual: np.ndarray
+    scale: float = 3.0
+
+    @property
+    def relative(self) -> float:
+        """``rms / mean`` (NaN for a zero mean)."""
+        return float(self.rms / self.mean) if self.mean else float("nan")
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no arrays)."""
+        return {"rms": self.rms, "max": self.max, "mean": self.mean, "relative": self.relative,
+                "n_points": int(self.x.size)}
+
+
+def smooth_fit(x, y, scale: float) -> np.ndarray:
+    """Local quadratic regression of ``y(x)`` with Gaussian weights ``exp(-d^2 / (2 scale^2))``
+    evaluated at every ``x`` (passes quadratics exactly)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    d = x[None, :] - x[:, None]  # (eval point, sample)
+    w = np.exp(-0.5 * (d / scale) ** 2)
+    w[np.abs(d) > 4 * scale] = 0.0
+    # weighted moments of the local basis (1, d, d^2)
+    m = [np.einsum("ij,ij->i", w, d**k) for k in range(5)]
+    b = [np.einsum("ij,ij,j->i", w, d**k, y) for k in range(3)]
+    A = np.stack([np.stack([m[i + j] for j in range(3)], -1) for i in range(3)], -2)
+    B = np.stack(b, -1)
+    return np.linalg.solve(A, B[..., None])[..., 0, 0]
+
+
+def ripple(x, y, scale: float = 3.0, where=None) -> Ripple:
+    """Ripple of the profile ``y(x)``: residual against :func:`smooth_fit` of width ``scale``.
+
+    Parameters
+    ----------
+    x : (n,) float
+        Abscissae (e.g. mm along the section), any order and spacing.
+    y : (n,) float
+        Profile values (e.g. contact pressure, MPa).
+    scale : float
+        Width of the Gaussian weights (units of x).
+    where : (n,) bool, optional
+        Samples to measure (the fit uses all); default all.
+
+    Only samples at least ``scale`` from both ends of ``x`` are measured; fewer than 3 of
+    them raise ``ValueError``.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if x.shape != y.shape:
+        raise ValueError(f"ripple: x and y differ in length ({x.size} vs {y.size})")
+    if not scale > 0:
+        raise ValueError(f"ripple: scale must be > 0, got {scale!r}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("ripple: positions and values must be finite (drop the samples off the surface first)")
+    sel = np.ones(x.size, bool) if where is None else np.asarray(where, dtype=bool).ravel()
+    if sel.shape != x.shape:
+        raise ValueError(f"ripple: 'where' needs {x.size} entries, got {sel.size}")
+    o = np.argsort(x, kind="stable")
+    x, y, sel = x[o], y[o], sel[o]
+    inner = (x >= x[0] + scale) & (x <= x[-1] - scale) & sel
+    if np.count_nonzero(inner) < 3:
+        raise ValueError(f"ripple: the profile ({x[-1] - x[0]:.3g} long) has fewer than 3 selected points "
+                         f"farther than scale={scale} from its ends")
+    res = (y - smooth_fit(x, y, scale))[inner]
+    return Ripple(float(np.sqrt(np.mean(res**2))), float(np.abs(res).max()), float(y[inner].mean()), x[inner], res,
+                  float(scale))
 
 
 def profile_along_line(points, facets, values, start, end, spacing: float, normal=(0.0, 0.0, 1.0)):

@@ -85,7 +85,7 @@ def plane_strain_cmd(
         study = density_study(counts, travel=travel, increments=increments, labels=labels, landmarks=landmarks,
                               model_options=opts, progress=show)
         rip = ripple_study(rcounts, travel=travel, increments=increments, layers=layers, labels=labels,
-                           landmarks=landmarks, progress=show) if ripples else None
+                           landmarks=landmarks, progress=show, model_options=opts) if ripples else None
     except (ValueError, SolveFailed) as exc:
         typer.echo(f"footfe plane-strain: the solve failed: {exc}", err=True)
         raise typer.Exit(1) from None

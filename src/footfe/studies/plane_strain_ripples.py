@@ -5,7 +5,7 @@ on finer meshes, with or without friction, penalty or Lagrange contact) and smoo
 contours with uniform materials. This module measures them on the plane-strain section of
 :mod:`footfe.studies.plane_strain`:
 
-* the ripple of a solve is :func:`footfe.studies.convergence.ripple` of its plantar
+* the ripple of a solve is :func:`footfe.analysis.ripple.ripple` of its plantar
   pressure profile over the contact interval (first to last node in contact): RMS and
   largest residual (MPa) against a local quadratic fit of width ``scale`` (3 mm);
 * ``layered``: the study's skin / fat pad / muscle / toe presets; ``uniform``: every soft
@@ -32,9 +32,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..analysis.ripple import ripple
 from ..materials.models import Ogden
 from ..solve import SolveFailed
-from .convergence import ripple
 from .plane_strain import TRAVEL_MM, PlaneStrainRay, layered_materials, section_labels, section_mesh, uniform_materials
 
 __all__ = ["VARIANTS", "RippleStudy", "graded_transition", "profile_ripple", "ripple_study"]
@@ -75,7 +75,7 @@ def graded_transition(mesh, materials: dict, layers: int = 3, outer: str = "skin
 
 
 def profile_ripple(result, scale: float = 3.0):
-    """:func:`~footfe.studies.convergence.ripple` of a :class:`SectionResult`'s plantar
+    """:func:`~footfe.analysis.ripple.ripple` of a :class:`SectionResult`'s plantar
     pressure over its contact interval (MPa)."""
     x, p = result.x_mm, result.pressure_MPa
     on = np.flatnonzero(p > 0)
@@ -150,9 +150,11 @@ class RippleStudy:
 
 def ripple_study(counts=(1160, 3633), *, travel: float = TRAVEL_MM, increments: int = 4, variants=VARIANTS,
                  layers: int = 3, scale: float = 3.0, labels=None, landmarks=None, progress=None,
-                 solver_options: dict | None = None) -> RippleStudy:
+                 solver_options: dict | None = None, model_options: dict | None = None) -> RippleStudy:
     """Solve each material set of ``variants`` at each element count (see module docs); a
-    solve that fails is recorded (None, with the reason in ``failures``), not raised."""
+    solve that fails is recorded (None, with the reason in ``failures``), not raised.
+    ``model_options`` go to every :class:`PlaneStrainRay` (e.g. ``{"friction": 0.5}``), as
+    in :func:`~footfe.studies.plane_strain.density_study`."""
     unknown = sorted(set(variants) - set(VARIANTS))
     if unknown:
         raise ValueError(f"unknown material variant(s) {unknown}; choose from {list(VARIANTS)}")
@@ -168,7 +170,8 @@ def ripple_study(counts=(1160, 3633), *, travel: float = TRAVEL_MM, increments: 
             if v == "graded":
                 m, mat = graded_transition(mesh, mat, layers)
             try:
-                r = PlaneStrainRay(m, mat, variant=v, solver_options=solver_options).solve(travel, increments)
+                r = PlaneStrainRay(m, mat, variant=v, solver_options=solver_options,
+                                   **(model_options or {})).solve(travel, increments)
             except SolveFailed as exc:  # recorded: one variant that does not converge is a finding
                 out[v].append(None)
                 failures.setdefault(v, {})[c] = str(exc)
