@@ -154,9 +154,9 @@ def model_overlay(path, panels, table, title: str = "") -> Path:
 
     ``panels``: dicts with ``title``, ``image``, ``labels`` (the loaded images), ``mesh``
     (a FootMesh at the deformed node positions), ``axis``, ``position`` (mm) and optional
-    ``plate`` (its height, mm along z). One row per load level is the caller's choice
-    (``ncols`` per row = panels sharing a level). The legend names the image labels, the
-    model's two outline kinds and the plate."""
+    ``plate`` (its height, mm along z; drawn in sagittal and coronal panels); ``ncols`` in
+    the first panel sets the panels per row (default 2, e.g. one row per load level). The
+    legend names the image labels, the model's two outline kinds and the plate."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 

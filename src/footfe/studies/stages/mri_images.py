@@ -79,7 +79,7 @@ def _thickness_labels(ctx, labels):
     """Labels for the thickness and the displacement grid to warp them with: for the phantom
     a 0.5 x 0.5 x 0.25 mm box around MTH2 rasterised from its implicit geometry (the
     subject's voxels, 2 mm by default, would quantise a ~1 mm compression away) and a
-    0.5 mm grid over the box; else the subject's labels and None (a grid at the images'
+    1 mm grid over the box; else the subject's labels and None (a grid at the images'
     spacing)."""
     if not ctx.inputs["subject"].get("phantom"):
         return labels, None, "the subject's label volume"
@@ -88,11 +88,14 @@ def _thickness_labels(ctx, labels):
 
     ff = Forefoot()
     c = ff.landmarks()["MTH2_centre"]
-    lo, hi = np.array([c[0] - 10.0, c[1] - 8.0, 0.0]), np.array([c[0] + 10.0, c[1] + 8.0, 26.0])
+    # the head's lower half and the soft tissue below it: the fewer voxels, the cheaper the warp
+    lo, hi = np.array([c[0] - 8.0, c[1] - 6.0, 0.0]), np.array([c[0] + 8.0, c[1] + 6.0, c[2] + 4.0])
     box = ff.rasterize(spacing=(0.5, 0.5, 0.25), bounds=[lo, hi])
+    # the displacement sampled at 1 mm: the FE field is trilinear in cells of >= 2 mm, and a
+    # finer grid only adds grid points to locate in the mesh
     margin = 4.0  # more than the tissue moves, so every loaded voxel's reference point is on the grid
-    n = np.ceil((hi - lo + 2 * margin) / 0.5).astype(int) + 1
-    grid = Image(np.zeros(tuple(n), dtype=np.uint8), (0.5, 0.5, 0.5), tuple(lo - margin))
+    n = np.ceil((hi - lo + 2 * margin) / 1.0).astype(int) + 1
+    grid = Image(np.zeros(tuple(n), dtype=np.uint8), (1.0, 1.0, 1.0), tuple(lo - margin))
     return box, grid, "the phantom rasterised at 0.5 x 0.5 x 0.25 mm around MTH2"
 
 
@@ -116,7 +119,12 @@ def image_section(ctx, mesh, res, plate_heights) -> dict:
     levels = [s.name for s in res.steps]
     step = float(max(2.0, min(labels.spacing)))  # displacement grid: no finer than the images need
     ctx.log("warping the subject's images to each load level")
-    loaded = loaded_images(refs, mesh, us, spacing=step)
+    try:
+        loaded = loaded_images(refs, mesh, us, spacing=step)
+    except ValueError as exc:  # e.g. a subject's tetrahedral mesh file, or a mesh outside the images
+        ctx.text(f"No model-vs-image overlays and no image thickness strain: {exc}.", "note")
+        return {}
+    ctx.log("drawing the model over the loaded images")
     p = model_vs_image_figure(ctx.path("model_vs_image.png"), mesh, us, levels, loaded, table, plate_heights)
     origin = ("On the phantom the loaded images are its reference images warped by this solution's displacements "
               "(a twin experiment's scans), so agreement here checks the image chain, not the model; measured "
@@ -127,6 +135,7 @@ def image_section(ctx, mesh, res, plate_heights) -> dict:
     ctx.figure(p, "Model vs loaded image at each load level: the loaded MRI slice (grey) with its labels (colours) "
                   "and the deformed mesh cut by the same plane (red: outer surface, yellow: tissue interfaces; "
                   "dashed: the plate), sagittal and coronal through MTH2. " + origin)
+    ctx.log("thickness under MTH2 from the model and from the loaded labels")
     thick, grid, where = _thickness_labels(ctx, labels)
     loaded_thick = [lv["labels"] for lv in loaded_images({"labels": thick}, mesh, us, spacing=step, grid=grid)]
     try:
