@@ -204,6 +204,8 @@ def test_editing_one_section_recomputes_only_that_stage(tiny_run, tmp_path):
     ("[gait]\nsource = \"files\"\nc3d = [\"nowhere.c3d\"]\n", "[gait] c3d: file nowhere.c3d does not exist"),
     ("[foam]\nthickness = 1\n", "unknown table [foam]"),
     ("[interventions]\nfoam_mat = true\n", "[interventions] foam_mat: not available in this version"),
+    ("[mri_experiment]\nloaded_labels = [\"bad.toml\"]\n", "[mri_experiment] loaded_labels: 1 label volumes for 4 "
+     "load levels; give one per level"),
 ])
 def test_malformed_study_file_fails_before_any_work(tmp_path, edit, names):
     f = tmp_path / "bad.toml"
@@ -215,6 +217,39 @@ def test_malformed_study_file_fails_before_any_work(tmp_path, edit, names):
     assert err.strip().count("\n") == 0 and "Traceback" not in err
     assert names in err and err.startswith("footfe study run: bad.toml")
     assert not out.exists()  # nothing was started
+
+
+def test_measured_loaded_scans_replace_the_warped_images(tmp_path):
+    """Loaded scans given in the study file are what the model is compared with: "scans"
+    showing no compression at all (the unloaded phantom labels at every level) give 0 %
+    image strain while the model's thickness strain grows -- the misfit the section must
+    show (with the default warped images both grow together, see above)."""
+    import csv
+
+    from footfe.anatomy import LabelTable
+    from footfe.imaging import write_labels
+    from footfe.phantom import Forefoot
+    from footfe.phantom.images import phantom_images
+
+    labels = phantom_images(Forefoot(), spacing=(3.0, 3.0, 3.0), seed=0, subvoxel=1.5)["labels"]
+    files = []
+    for name in ("l75.nii.gz", "l150.nii.gz"):
+        write_labels(labels, LabelTable.default(), tmp_path / name)
+        files.append(name)
+    f = tmp_path / "scans.toml"
+    f.write_text(default_text({"subject": {"spacing": [3.0, 3.0, 3.0]}, "mesh": {"element_size": 9.0},
+                               "mri_experiment": {"loads": [75.0, 150.0], "loaded_labels": files},
+                               "gait_instant": {"enabled": False}, "mesh_study": {"enabled": False}}))
+    out = tmp_path / "out"
+    r = footfe("study", "run", f, "--out", out, "--quiet")
+    assert r.returncode == 0, r.stderr
+    with open(out / "stages" / "mri_experiment" / "thickness.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [float(r["images strain %"]) for r in rows] == [0.0, 0.0, 0.0]
+    model = [float(r["model strain %"]) for r in rows]
+    assert model[0] == 0.0 and 5.0 < model[1] < model[2], model
+    sec = json.loads((out / "stages" / "mri_experiment" / "section.json").read_text())
+    assert any("measured scans of the study file" in b.get("caption", "") for b in sec["blocks"])
 
 
 def test_malformed_study_file_in_a_real_process(tmp_path):

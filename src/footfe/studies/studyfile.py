@@ -101,6 +101,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "enabled": Key("bool", True, "scenario A: the foot between the dorsal cast and the plate"),
         "loads": Key("floats", [75.0, 150.0, 225.0, 300.0], "plate force of each load level", unit="N", positive=True),
         "increments": Key("int", 8, "1 / size of the first increment of the first level", positive=True),
+        "loaded_labels": Key("paths", [], "measured label volume under each load level, in level order (its JSON "
+                             "label table beside it); default: the subject's images warped by the model"),
+        "loaded_images": Key("paths", [], "measured MRI under each load level, on the grids of loaded_labels "
+                             "(optional)"),
     },
     "identification": {"enabled": Key("bool", False, NOT_AVAILABLE)},
     "bone_configuration": {"enabled": Key("bool", False, NOT_AVAILABLE)},
@@ -202,6 +206,16 @@ def _check_consistency(s: dict, file: str) -> None:
     if gait["pressure"] and len(gait["pressure"]) != len(gait["c3d"]):
         raise StudyFileError(f"{_where(file, 'gait', 'pressure')}: {len(gait['pressure'])} pressure files for "
                              f"{len(gait['c3d'])} C3D trials; give one per trial")
+    mri = s["mri_experiment"]
+    if mri["loaded_labels"] and len(mri["loaded_labels"]) != len(mri["loads"]):
+        raise StudyFileError(f"{_where(file, 'mri_experiment', 'loaded_labels')}: {len(mri['loaded_labels'])} "
+                             f"label volumes for {len(mri['loads'])} load levels; give one per level")
+    if mri["loaded_labels"] and sub["source"] == "files" and sub["labels"] is None:
+        raise StudyFileError(f"{_where(file, 'mri_experiment', 'loaded_labels')}: needs the subject's unloaded "
+                             "labels ([subject] labels) as the reference")
+    if mri["loaded_images"] and len(mri["loaded_images"]) != len(mri["loaded_labels"]):
+        raise StudyFileError(f"{_where(file, 'mri_experiment', 'loaded_images')}: give one MRI per loaded label "
+                             f"volume ({len(mri['loaded_labels'])}), got {len(mri['loaded_images'])}")
     if not s["gait_instant"]["grf"][2] > 0:
         raise StudyFileError(f"{_where(file, 'gait_instant', 'grf')}: the vertical GRF (third value) must be > 0 N")
     counts = s["mesh_study"]["densities"]

@@ -6,9 +6,9 @@ carried to each load level by :func:`footfe.phantom.images.loaded_images`, i.e. 
 the solved nodal displacements of that level. On the phantom these are the images a
 twin experiment would "scan" (as :mod:`footfe.studies.twin` builds them): they come from
 this very solution, so the overlays and the thickness comparison check the image chain
-(warp, voxel size, mesh outline) -- they cannot show a misfit of the model. With measured
-loaded scans of a subject the same figures would show the fit; the study file has no
-input for those yet, and the section says so.
+(warp, voxel size, mesh outline) -- they cannot show a misfit of the model, and the section
+says so. Measured loaded scans (``[mri_experiment] loaded_labels``, one label volume per
+level, and optionally ``loaded_images``) replace them: then the figures show the fit.
 
 * :func:`model_vs_image_figure` -- per level, the loaded MRI slice (sagittal and coronal
   through MTH2) with its labels and the deformed mesh's outline and tissue interfaces;
@@ -99,6 +99,24 @@ def _thickness_labels(ctx, labels):
     return box, grid, "the phantom rasterised at 0.5 x 0.5 x 0.25 mm around MTH2"
 
 
+def _measured(ctx):
+    """The measured loaded scans of the study file (``[mri_experiment] loaded_labels`` /
+    ``loaded_images``) as one ``{"labels", "t1"}`` dict per level, or None."""
+    from ...imaging import read_image, read_labels
+
+    cfg = ctx.config["mri_experiment"]
+    if not cfg.get("loaded_labels"):
+        return None
+    images = cfg.get("loaded_images") or [None] * len(cfg["loaded_labels"])
+    out = []
+    for lab, img in zip(cfg["loaded_labels"], images):
+        d = {"labels": read_labels(lab)[0]}
+        if img is not None:
+            d["t1"] = read_image(img)
+        out.append(d)
+    return out
+
+
 def image_section(ctx, mesh, res, plate_heights) -> dict:
     """The overlays and the thickness table / plot of the MRI stage's section (module
     docstring); returns the thickness rows' outputs for the stage's dict."""
@@ -118,26 +136,37 @@ def image_section(ctx, mesh, res, plate_heights) -> dict:
     us = [np.asarray(s.u[:n]) for s in res.steps]
     levels = [s.name for s in res.steps]
     step = float(max(2.0, min(labels.spacing)))  # displacement grid: no finer than the images need
-    ctx.log("warping the subject's images to each load level")
-    try:
-        loaded = loaded_images(refs, mesh, us, spacing=step)
-    except ValueError as exc:  # e.g. a subject's tetrahedral mesh file, or a mesh outside the images
-        ctx.text(f"No model-vs-image overlays and no image thickness strain: {exc}.", "note")
-        return {}
+    measured = _measured(ctx)
+    if measured is not None:
+        loaded = measured
+    else:
+        ctx.log("warping the subject's images to each load level")
+        try:
+            loaded = loaded_images(refs, mesh, us, spacing=step)
+        except ValueError as exc:  # e.g. a subject's tetrahedral mesh file, or a mesh outside the images
+            ctx.text(f"No model-vs-image overlays and no image thickness strain: {exc}.", "note")
+            return {}
     ctx.log("drawing the model over the loaded images")
     p = model_vs_image_figure(ctx.path("model_vs_image.png"), mesh, us, levels, loaded, table, plate_heights)
-    origin = ("On the phantom the loaded images are its reference images warped by this solution's displacements "
-              "(a twin experiment's scans), so agreement here checks the image chain, not the model; measured "
-              "loaded scans of a subject cannot be given in this version's study file." if sub.get("phantom") else
-              "The loaded images are the subject's unloaded images warped by this solution's displacements (measured "
-              "loaded scans cannot be given in this version's study file), so they check the image chain, not the "
-              "model's fit.")
+    if measured is not None:
+        origin = "The loaded images are the measured scans of the study file ([mri_experiment] loaded_labels)."
+    else:
+        origin = ("On the phantom the loaded images are its reference images warped by this solution's displacements "
+                  "(a twin experiment's scans), so agreement here checks the image chain, not the model. " if
+                  sub.get("phantom") else "The loaded images are the subject's unloaded images warped by this "
+                  "solution's displacements, so they check the image chain, not the model's fit. ")
+        origin += "Measured loaded scans go in [mri_experiment] loaded_labels / loaded_images."
     ctx.figure(p, "Model vs loaded image at each load level: the loaded MRI slice (grey) with its labels (colours) "
                   "and the deformed mesh cut by the same plane (red: outer surface, yellow: tissue interfaces; "
                   "dashed: the plate), sagittal and coronal through MTH2. " + origin)
     ctx.log("thickness under MTH2 from the model and from the loaded labels")
-    thick, grid, where = _thickness_labels(ctx, labels)
-    loaded_thick = [lv["labels"] for lv in loaded_images({"labels": thick}, mesh, us, spacing=step, grid=grid)]
+    if measured is not None:
+        thick, where = labels, "the measured loaded labels against the subject's unloaded ones"
+        loaded_thick = [lv["labels"] for lv in measured]
+    else:
+        thick, grid, where = _thickness_labels(ctx, labels)
+        where += ", warped as above"
+        loaded_thick = [lv["labels"] for lv in loaded_images({"labels": thick}, mesh, us, spacing=step, grid=grid)]
     try:
         rows = thickness_rows(mesh, us, levels, thick, loaded_thick, table)
     except ValueError as exc:
@@ -148,8 +177,8 @@ def image_section(ctx, mesh, res, plate_heights) -> dict:
                             "images strain %", "images - model mm"], rows,
               "Soft-tissue thickness under MTH2 (the MT2 bone's lowest face to the plantar surface, minimum over "
               "its columns) and the thickness strain 100 (t0 - t) / t0 (Eq. 2.1): from the model's deformed "
-              f"surface at the bone's nodes, and from the loaded labels ({where}, warped as above; to one voxel "
-              "along z). The unloaded difference is the mesh's own geometry against the labels.")
+              f"surface at the bone's nodes, and from the loaded labels ({where}; to one voxel along z). The "
+              "unloaded difference is the mesh's own geometry against the labels.")
     fig, axes = figures.new_figure(1, 2, size=(4.6, 3.6))
     for ax, (k, what) in zip(axes[0], ((1, "thickness (mm)"), (2, "thickness strain (%)"))):
         ax.plot(forces, [r[k] for r in rows], "o-", label="model (deformed mesh surface)")
