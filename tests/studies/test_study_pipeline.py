@@ -138,6 +138,32 @@ def test_study_run_writes_every_section(tiny_run):
         assert float(row.split(",")[3]) == pytest.approx(1000 * s["contacts"]["plate"]["peak_pressure_MPa"], rel=1e-5)
 
 
+def test_mri_section_overlays_and_thickness_strain(tiny_run):
+    """The model over the loaded images, and the thickness under MTH2 from the model's deformed
+    surface and from the loaded labels: unloaded, the labels give the phantom's designed
+    sub-MTH2 soft tissue (8 mm, footfe.phantom) to one 0.25 mm voxel; under load both
+    measures thin monotonically and agree on the strain to 5 %-points (the same deformation
+    measured on the 9 mm mesh's surface and on the warped fine labels)."""
+    import csv
+
+    from footfe.phantom import Forefoot
+
+    out = tiny_run["out"]
+    sec = json.loads((out / "stages" / "mri_experiment" / "section.json").read_text())
+    paths = [b.get("path", "") for b in sec["blocks"]]
+    assert "stages/mri_experiment/model_vs_image.png" in paths and "stages/mri_experiment/thickness_strain.png" in paths
+    with open(out / "stages" / "mri_experiment" / "thickness.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["level"] for r in rows] == ["0 N (unloaded)", "75N", "150N"]
+    design = Forefoot().rays[1].sub_head_soft_tissue
+    assert float(rows[0]["images thickness mm"]) == pytest.approx(design, abs=0.25)
+    for key in ("model strain %", "images strain %"):
+        e = [float(r[key]) for r in rows]
+        assert e[0] == 0.0 and 0 < e[1] < e[2], (key, e)
+    for r in rows[1:]:
+        assert abs(float(r["model strain %"]) - float(r["images strain %"])) < 5.0, r
+
+
 def test_kill_after_first_fe_stage_resumes_without_recomputing(tiny_run):
     assert tiny_run["killed"], "the run ended before it could be killed"
     assert not tiny_run["report_after_kill"]  # a killed run leaves nothing that looks complete
@@ -178,6 +204,8 @@ def test_editing_one_section_recomputes_only_that_stage(tiny_run, tmp_path):
     ("[gait]\nsource = \"files\"\nc3d = [\"nowhere.c3d\"]\n", "[gait] c3d: file nowhere.c3d does not exist"),
     ("[foam]\nthickness = 1\n", "unknown table [foam]"),
     ("[interventions]\nfoam_mat = true\n", "[interventions] foam_mat: not available in this version"),
+    ("[mri_experiment]\nloaded_labels = [\"bad.toml\"]\n", "[mri_experiment] loaded_labels: 1 label volumes for 4 "
+     "load levels; give one per level"),
 ])
 def test_malformed_study_file_fails_before_any_work(tmp_path, edit, names):
     f = tmp_path / "bad.toml"
@@ -189,6 +217,39 @@ def test_malformed_study_file_fails_before_any_work(tmp_path, edit, names):
     assert err.strip().count("\n") == 0 and "Traceback" not in err
     assert names in err and err.startswith("footfe study run: bad.toml")
     assert not out.exists()  # nothing was started
+
+
+def test_measured_loaded_scans_replace_the_warped_images(tmp_path):
+    """Loaded scans given in the study file are what the model is compared with: "scans"
+    showing no compression at all (the unloaded phantom labels at every level) give 0 %
+    image strain while the model's thickness strain grows -- the misfit the section must
+    show (with the default warped images both grow together, see above)."""
+    import csv
+
+    from footfe.anatomy import LabelTable
+    from footfe.imaging import write_labels
+    from footfe.phantom import Forefoot
+    from footfe.phantom.images import phantom_images
+
+    labels = phantom_images(Forefoot(), spacing=(3.0, 3.0, 3.0), seed=0, subvoxel=1.5)["labels"]
+    files = []
+    for name in ("l75.nii.gz", "l150.nii.gz"):
+        write_labels(labels, LabelTable.default(), tmp_path / name)
+        files.append(name)
+    f = tmp_path / "scans.toml"
+    f.write_text(default_text({"subject": {"spacing": [3.0, 3.0, 3.0]}, "mesh": {"element_size": 9.0},
+                               "mri_experiment": {"loads": [75.0, 150.0], "loaded_labels": files},
+                               "gait_instant": {"enabled": False}, "mesh_study": {"enabled": False}}))
+    out = tmp_path / "out"
+    r = footfe("study", "run", f, "--out", out, "--quiet")
+    assert r.returncode == 0, r.stderr
+    with open(out / "stages" / "mri_experiment" / "thickness.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [float(r["images strain %"]) for r in rows] == [0.0, 0.0, 0.0]
+    model = [float(r["model strain %"]) for r in rows]
+    assert model[0] == 0.0 and 5.0 < model[1] < model[2], model
+    sec = json.loads((out / "stages" / "mri_experiment" / "section.json").read_text())
+    assert any("measured scans of the study file" in b.get("caption", "") for b in sec["blocks"])
 
 
 def test_malformed_study_file_in_a_real_process(tmp_path):
