@@ -53,7 +53,7 @@ from ..solve.results import derived
 from .locations import anatomical_sites, cell_centroids, depth_in_tissue, describe, tissue_groups
 
 __all__ = ["QUANTITIES", "Peak", "invariants", "weighted_percentile", "pressure_peak_point",
-           "tissue_peaks", "peak_table", "region_table"]
+           "tissue_peaks", "run_peaks", "peak_table", "region_table"]
 
 #: quantity -> (key of footfe.solve.results.derived, sense of the peak)
 QUANTITIES = {
@@ -198,6 +198,25 @@ def tissue_peaks(points, cells, tissue, values: dict, landmarks: dict, *, groups
                                 cen[c].copy(), name[0], float(dist[0]), depth, t,
                                 describe(gname, depth, name[0], float(dist[0]), near), d3, d2))
     return out
+
+
+def run_peaks(result, landmarks: dict, step: int = -1, contact: str | None = None, **kwargs) -> list[Peak]:
+    """:func:`tissue_peaks` of one step of a :class:`~footfe.analysis.RunResult` whose
+    fields were collected: the foot's cells only (not a mat's), distances from the
+    pressure peak of ``contact`` (default the model's first contact: the plate, floor or
+    mat under the foot); ``kwargs`` go to :func:`tissue_peaks`."""
+    s = result.steps[step]
+    if not s.cell or not s.contacts:
+        raise ValueError(f"step {s.name!r} holds no element or contact fields (run with a FieldCollector)")
+    pts, cells = np.asarray(result.mesh["points"]), np.asarray(result.mesh["cells"])
+    tissue = np.asarray(result.mesh["tissue"]).astype(str)
+    foot = np.all(cells < int(result.mesh["n_foot_points"]), axis=1)
+    values = {name: np.asarray(s.cell[key])[:, 0] if key == "principal" else np.asarray(s.cell[key])
+              for name, (key, _) in QUANTITIES.items()}
+    cf = s.contacts[contact or next(iter(s.contacts))]
+    kwargs.setdefault("pressure_peak", pressure_peak_point(pts[cf.nodes], cf.pressure))
+    return tissue_peaks(pts, cells[foot], tissue[foot], {k: v[foot] for k, v in values.items()}, landmarks,
+                        **kwargs)
 
 
 def peak_table(peaks: list[Peak]) -> list[dict]:

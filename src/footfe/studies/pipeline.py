@@ -156,7 +156,8 @@ class StageContext:
     """What a stage function gets: ``config`` (the checked study file), ``folder`` (its
     output folder), ``out`` (the study's output folder), ``inputs`` (outputs of the
     stages it needs), ``checkpoint_dir`` (for :class:`footfe.analysis.Checkpoint`),
-    ``progress`` (the reporter, see :mod:`footfe.studies.progress`) and the section it
+    the executor of independent solves (:meth:`executor_options`), ``progress`` (the
+    reporter, see :mod:`footfe.studies.progress`) and the section it
     builds (``blocks``)."""
 
     def __init__(self, stage: Stage, config: dict, out: Path, inputs: dict, progress):
@@ -198,6 +199,13 @@ class StageContext:
                 w.writerow([f"{v:.6g}" if isinstance(v, float) else ("" if v is None else v) for v in r])
         self.blocks.append({"kind": "table", "path": self.rel(p), "caption": caption})
         return p
+
+    def executor_options(self) -> dict:
+        """``kind``, ``workers``, ``scheduler`` of the study file's ``[study]`` table (serial
+        when it has none), for :func:`footfe.analysis.executor.make_executor`. Not part of a
+        stage's cache hash: every executor gives the same results."""
+        st = self.config.get("study", {})
+        return {"kind": st.get("executor") or "serial", "workers": st.get("workers"), "scheduler": st.get("scheduler")}
 
     def log(self, message: str) -> None:
         """A line in the progress display and the log file."""

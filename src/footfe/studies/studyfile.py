@@ -3,8 +3,9 @@
 A study file has one table per stage, in the study's order (``[subject]``, ``[mesh]``,
 ``[gait]``, ``[mri_experiment]``, ``[identification]``, ``[bone_configuration]``,
 ``[gait_instant]``, ``[interventions]``, ``[sensitivity]``, ``[mesh_study]``) plus
-``[study]`` (name, executor). :data:`SCHEMA` lists every key with its type, unit,
-default and meaning; :func:`default_text` writes it as a commented file (``footfe study
+``[study]`` (name; executor, workers, scheduler: where independent solves run, checked
+with :func:`footfe.analysis.executor.check_executor` before any work). :data:`SCHEMA`
+lists every key with its type, unit, default and meaning; :func:`default_text` writes it as a commented file (``footfe study
 init``) and :func:`load_study` reads one (stdlib :mod:`tomllib`) and checks it whole:
 an unknown table or key, a value of the wrong type or unit, or a missing input file
 raises :class:`StudyFileError` with one line naming the key or the file.
@@ -36,6 +37,8 @@ import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+from ..analysis.executor import EXECUTOR_KINDS, check_executor
 
 __all__ = ["SCHEMA", "Key", "StudyFileError", "default_text", "load_study", "study_from_text"]
 
@@ -72,8 +75,12 @@ NOT_AVAILABLE = "not available in this version of footfe: keep false"
 SCHEMA: dict[str, dict[str, Key]] = {
     "study": {
         "name": Key("str", "phantom study", "title of the report"),
-        "executor": Key("str", "serial", "where FE solves run (local / dask are not available in this version)",
-                        choices=("serial",)),
+        "executor": Key("str", "serial", "where independent FE solves (the sensitivity cases) run: 'serial' (this "
+                        "process), 'processes' (local processes) or 'dask' (a dask.distributed cluster)",
+                        choices=EXECUTOR_KINDS),
+        "workers": Key("int", None, "local processes (processes, or dask without a scheduler); default: "
+                       "the pool's choice, 2 for dask", positive=True),
+        "scheduler": Key("str", None, "address of a running dask scheduler, e.g. 'tcp://host:8786' (executor = 'dask')"),
     },
     "subject": {
         "source": Key("str", "phantom", "'phantom' (the built-in forefoot) or 'files' (labels + image + optional mesh)",
@@ -111,7 +118,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "increments": Key("int", 5, "1 / size of the first increment", positive=True),
     },
     "interventions": {"foam_mat": Key("bool", False, NOT_AVAILABLE)},
-    "sensitivity": {"enabled": Key("bool", False, NOT_AVAILABLE)},
+    "sensitivity": {
+        "enabled": Key("bool", False, "Table 4.3: +10 % of mu and alpha of skin, fat, muscle and all three at the gait "
+                       "instant (4 more solves; off by default to keep the demo short)"),
+        "increase": Key("float", 10.0, "increase of mu and alpha in each case", unit="%", positive=True),
+    },
     "mesh_study": {
         "enabled": Key("bool", True, "2D plane strain of the 2nd ray at several densities (Table 4.4)"),
         "densities": Key("floats", [1160.0, 3633.0], "distinct whole element counts of the section (the study's: "
@@ -208,6 +219,12 @@ def _check_consistency(s: dict, file: str) -> None:
     if any(c != int(c) or c < 50 for c in counts) or len(set(counts)) != len(counts):
         raise StudyFileError(f"{_where(file, 'mesh_study', 'densities')}: give distinct whole element counts >= 50, "
                              f"got {counts}")
+    st = s["study"]
+    try:
+        check_executor(st["executor"], st["workers"], st["scheduler"])
+    except ValueError as exc:
+        key = "scheduler" if st["scheduler"] is not None and "scheduler" in str(exc) else "executor"
+        raise StudyFileError(f"{_where(file, 'study', key)}: {exc}") from None
     for table, keys in SCHEMA.items():
         for key, spec in keys.items():
             if spec.doc == NOT_AVAILABLE and s[table][key]:

@@ -1,8 +1,8 @@
 """The study's stages, registered in the study's order on :data:`footfe.studies.pipeline.STAGES`.
 
-Landed: ``subject``, ``gait``, ``mri_experiment``, ``gait_instant``, ``mesh_study``.
-Registered as not available (their report sections say so): ``identification``,
-``bone_configuration``, ``interventions``, ``sensitivity``. An analysis that lands replaces its
+Landed: ``subject``, ``gait``, ``mri_experiment``, ``gait_instant``, ``sensitivity`` (off
+unless the study file switches it on), ``mesh_study``. Registered as not available (their
+report sections say so): ``identification``, ``bone_configuration``, ``interventions``. An analysis that lands replaces its
 placeholder in place, keeping the order::
 
     from footfe.studies.pipeline import register_stage
@@ -20,6 +20,7 @@ from ..pipeline import STAGES, register_stage
 from .fe import gait_instant_stage, mri_stage
 from .gait_lab import gait_stage
 from .mesh_study import mesh_study_stage
+from .sensitivity import sensitivity_stage
 from .subject import subject_stage
 
 __all__ = ["REPORT_TITLES"]
@@ -36,8 +37,8 @@ register_stage("gait_instant", "Internal stress at the gait instant (barefoot)",
                needs=("subject",), version=2)(gait_instant_stage)
 register_stage("interventions", "Barefoot vs interventions (foam mat, ...)", tables=("interventions",),
                available=False, enabled=lambda c: True)(None)
-register_stage("sensitivity", "Sensitivity to the tissue parameters", tables=("sensitivity",),
-               available=False)(None)
+register_stage("sensitivity", "Sensitivity to the tissue parameters",
+               tables=("sensitivity", "gait_instant"), needs=("subject",))(sensitivity_stage)
 register_stage("mesh_study", "2D mesh study (plane strain, 2nd ray)", tables=("mesh_study",))(mesh_study_stage)
 
 #: Report headings in the study's order (the provenance block comes last).

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...analysis.peaks import peak_table, pressure_peak_point, tissue_peaks
+from ...analysis.peaks import peak_table, run_peaks
 from . import figures
 from .subject import load_mesh
 
@@ -116,15 +116,7 @@ def gait_instant_stage(ctx) -> dict:
               "max principal stress (MPa)": s.cell["principal"][:, 0],
               "max nominal strain (-)": s.cell["max_nominal_strain"]}
     soft = tissue != "bone"
-    cf0 = s.contacts[next(iter(s.contacts))]
-    n_foot = int(res.mesh["n_foot_points"])
-    quantities = {"von_mises": s.cell["von_mises"], "hydrostatic_i1_third": s.cell["i1_third"],
-                  "hydrostatic_pressure": s.cell["pressure"], "max_principal_stress": s.cell["principal"][:, 0],
-                  "max_principal_nominal_strain": s.cell["max_nominal_strain"]}
-    foot = np.all(cells < n_foot, axis=1)  # the foot's cells (not a mat)
-    found = tissue_peaks(pts, cells[foot], tissue[foot], {k: np.asarray(v)[foot] for k, v in quantities.items()},
-                         mesh.landmarks, pressure_peak=pressure_peak_point(pts[cf0.nodes], cf0.pressure))
-    peaks = peak_table(found)
+    peaks = peak_table(run_peaks(res, mesh.landmarks))
     ctx.table("peaks", ["tissue", "quantity", "peak", "99th percentile", "where", "x mm", "y mm", "z mm",
                         "from pressure peak mm"],
               [[p["group"], p["quantity"], p["value"], p["percentile"], p["words"], *p["position"],

@@ -1,0 +1,103 @@
+"""``footfe sensitivity``: the study's material sensitivity (Table 4.3) on the phantom.
+
+Solves the gait instant (or the MRI experiment) with the study's tissue parameters and
+with ``mu`` and ``alpha`` of skin, fat, muscle and all three raised by ``--increase`` %
+(:func:`footfe.studies.sensitivity.sensitivity`); the cases run on ``--executor serial |
+processes | dask`` (``--workers N``, ``--scheduler ADDR`` for a running dask cluster).
+Prints Table 4.3 and the elasticity table; with ``--out DIR`` also writes
+``sensitivity.json``, ``table_4_3.md`` and ``sensitivity.png``, only once every case has
+converged. Every option is checked before the phantom is meshed (one line, exit 2).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import typer
+
+from . import app
+from .checks import fail, numbers, output_folder, positive, volume_warnings, warn
+
+SCENARIOS = ("gait-instant", "mri-experiment")
+
+
+@app.command("sensitivity")
+def sensitivity_cmd(
+    scenario: str = typer.Option("gait-instant", help="gait-instant or mri-experiment."),
+    increase: float = typer.Option(10.0, help="Increase of mu and alpha in each case, %."),
+    element_size: float = typer.Option(6.0, help="Phantom element size (mm): 6 is ~1.3k cells, 4 ~4k, 2 ~26k."),
+    spacing: float = typer.Option(0.5, help="Voxel size (mm) of the phantom's labels before meshing."),
+    loads: str = typer.Option("75,150,225,300", help="MRI experiment plate forces (N), comma separated."),
+    executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
+    workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
+    scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
+    out: Path = typer.Option(None, "--out", "-o", help="Output folder: sensitivity.json, table_4_3.md, PNG."),
+) -> None:
+    """Material sensitivity: +10 % of mu and alpha per tissue, Table 4.3 and elasticities."""
+    from ..analysis.executor import check_executor
+
+    cmd = "sensitivity"
+    try:
+        if scenario not in SCENARIOS:
+            raise ValueError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {scenario!r}")
+        if not (math.isfinite(increase) and 0 < increase <= 100):
+            raise ValueError(f"--increase must be more than 0 and at most 100 %, got {increase:g}")
+        positive(element_size, "--element-size", "mm")
+        positive(spacing, "--spacing", "mm")
+        forces = numbers(loads, "--loads", "plate forces in N separated by commas, e.g. 75,150,225,300")
+        if any(not f > 0 for f in forces):
+            raise ValueError(f"--loads: plate forces must be positive, got {loads!r}")
+        try:
+            check_executor(executor, workers, scheduler)
+        except ValueError as exc:
+            raise ValueError(f"--executor {executor}: {exc}") from None
+        if out is not None:
+            output_folder(out, "--out")
+    except ValueError as exc:
+        fail(cmd, exc)
+
+    import json
+    import tempfile
+
+    from ..analysis.executor import TaskFailed
+    from ..solve import SolveFailed
+    from ..solve.items import NoContactError
+    from ..studies import default_mesh, gait_instant_model, mri_experiment_model
+    from ..studies.sensitivity import sensitivity
+
+    t0 = time.perf_counter()
+    typer.echo(f"footfe {cmd}: meshing the phantom at {element_size:g} mm", err=True)
+    try:
+        mesh = default_mesh(element_size=element_size, spacing=spacing)
+    except ValueError as exc:
+        fail(cmd, f"meshing the phantom failed: {exc}", code=1)
+    for w in volume_warnings(mesh):
+        warn(w)
+    model = (gait_instant_model(mesh) if scenario == "gait-instant" else mri_experiment_model(mesh, loads_N=forces))
+    typer.echo(f"footfe {cmd}: {mesh.n_cells} cells; solving the base case and 4 cases ({executor})", err=True)
+    try:
+        study = sensitivity(model, factor=1.0 + increase / 100.0, executor=executor, workers=workers,
+                            scheduler=scheduler, scenario=scenario.replace("-", " "))
+    except (SolveFailed, NoContactError, TaskFailed, ValueError, OSError) as exc:
+        fail(cmd, f"a solve failed: {exc}", code=1)
+    typer.echo(study.table())
+    typer.echo("")
+    typer.echo(study.elasticity_table())
+    for r in study.check():
+        typer.echo(f"check {r['output']}, {r['case']}: exact {r['exact']:+.4f}, finite difference "
+                   f"{r['finite_difference']:+.4f} (difference {r['difference']:+.4f})")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=out) as tmp:  # a failure leaves no partial set
+            tmp = Path(tmp)
+            doc = json.loads(study.to_json())
+            doc["mesh_cells"] = int(mesh.n_cells)
+            (tmp / "sensitivity.json").write_text(json.dumps(doc, indent=1))
+            (tmp / "table_4_3.md").write_text(study.table() + "\n\n" + study.elasticity_table() + "\n")
+            study.plot(tmp / "sensitivity.png")
+            for f in sorted(tmp.iterdir()):
+                f.replace(out / f.name)
+    typer.echo(f"footfe {cmd}: {study.solves} solves in {study.wall_s:.1f} s; total "
+               f"{time.perf_counter() - t0:.1f} s" + (f"; files in {out}" if out is not None else ""))

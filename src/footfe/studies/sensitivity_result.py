@@ -1,0 +1,232 @@
+"""The result of a material sensitivity study: Table 4.3, elasticities, JSON, a figure (mm, MPa).
+
+:class:`SensitivityStudy` holds, per case (the base first), the section-2 variables as
+written by :func:`footfe.studies.sensitivity.case_outputs`, and the exact one-at-a-time
+elasticities of the base case. Variables are keyed ``"<quantity> | <tissue group>"``
+(e.g. ``"von_mises | fat pad"``) plus ``"peak plantar pressure"`` and the displacement
+outputs ``"reference_travel_mm"`` / ``"max_displacement_mm"``.
+
+* :meth:`SensitivityStudy.table` -- Table 4.3 as markdown: per variable the base value and
+  location, and per case the value, its % change and its location.
+* :meth:`SensitivityStudy.elasticity_table` -- d ln(out) / d ln(p): exact (from du/dp)
+  per parameter for the displacement outputs, finite differences of the +10 % cases
+  (``ln(out_case / out_base) / ln(factor)``, per tissue the sum over ``mu`` and
+  ``alpha``) for every variable, labelled by method.
+* :meth:`SensitivityStudy.check` -- the exact elasticities summed per case against the
+  finite differences of the same case (they agree to first order in ``ln(factor)``).
+
+Example
+-------
+>>> base = {"case": "base", "tissues": [], "factor": 1.0, "peaks": [], "displacement": {"reference_travel_mm": -2.0},
+...         "plantar_pressure": {"value": 0.5, "words": "plantar skin, sub-MTH2"}}
+>>> case = {**base, "case": "fat +10 %", "tissues": ["fat"], "factor": 1.1,
+...         "displacement": {"reference_travel_mm": -1.9}, "plantar_pressure": {"value": 0.55, "words": "x"}}
+>>> s = SensitivityStudy("demo", 1.1, ["fat"], [base, case], exact=[])
+>>> round(s.change("fat +10 %", "peak plantar pressure"), 2)
+10.0
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["SensitivityStudy", "PRESSURE", "DISPLACEMENTS"]
+
+#: Key of the peak plantar pressure variable.
+PRESSURE = "peak plantar pressure"
+#: Keys of the displacement outputs (exact elasticities).
+DISPLACEMENTS = ("reference_travel_mm", "max_displacement_mm")
+
+_UNITS = {"max_principal_nominal_strain": "-", "reference_travel_mm": "mm", "max_displacement_mm": "mm"}
+
+
+def _unit(key: str) -> str:
+    return _UNITS.get(key.split(" | ")[0], "MPa")
+
+
+def _label(key: str) -> str:
+    """A variable key as a table cell (markdown tables split at ``|``)."""
+    return key.replace(" | ", ", ")
+
+
+@dataclass
+class SensitivityStudy:
+    """Cases (dicts, the base first), ``exact`` elasticity rows, and how it ran.
+
+    ``factor`` multiplies ``mu`` and ``alpha``; ``solves`` counts the FE solves
+    (base included); ``wall_s`` the whole study (s); ``base_parameters`` tissue ->
+    ``{"mu": MPa, "alpha": -}``.
+    """
+
+    scenario: str
+    factor: float
+    tissues: list
+    cases: list
+    exact: list = field(default_factory=list)
+    executor: str = "serial"
+    workers: int | None = None
+    solves: int = 0
+    wall_s: float = 0.0
+    base_parameters: dict = field(default_factory=dict)
+
+    # -- reading the cases ---------------------------------------------------------------
+    def case(self, name: str) -> dict:
+        """The case of that name."""
+        for c in self.cases:
+            if c["case"] == name:
+                return c
+        raise KeyError(f"no case {name!r}; cases: {[c['case'] for c in self.cases]}")
+
+    def variables(self) -> list[str]:
+        """Variable keys in table order: the tissue peaks, the plantar pressure, the
+        displacement outputs."""
+        base = self.cases[0]
+        return ([f"{p['quantity']} | {p['group']}" for p in base["peaks"]] + [PRESSURE]
+                + [k for k in DISPLACEMENTS if k in base.get("displacement", {})])
+
+    def entry(self, case: str, var: str) -> tuple[float, str]:
+        """(value, location words) of variable ``var`` in ``case`` (words empty for the
+        displacement outputs)."""
+        c = self.case(case)
+        if var == PRESSURE:
+            return float(c["plantar_pressure"]["value"]), c["plantar_pressure"].get("words", "")
+        if var in DISPLACEMENTS:
+            return float(c["displacement"][var]), ""
+        q, g = var.split(" | ")
+        for p in c["peaks"]:
+            if p["quantity"] == q and p["group"] == g:
+                return float(p["value"]), p["words"]
+        raise KeyError(f"case {case!r} has no variable {var!r}")
+
+    def value(self, case: str, var: str) -> float:
+        """The value of ``var`` in ``case`` (MPa, mm or -)."""
+        return self.entry(case, var)[0]
+
+    def change(self, case: str, var: str) -> float:
+        """% change of ``var`` in ``case`` against the base case."""
+        b = self.value(self.cases[0]["case"], var)
+        return 100.0 * (self.value(case, var) - b) / abs(b) if b != 0 else math.nan
+
+    # -- elasticities --------------------------------------------------------------------
+    def fd_elasticities(self) -> list[dict]:
+        """``ln(out_case / out_base) / ln(factor)`` per case and variable (NaN where the
+        sign changes or the base value is 0)."""
+        rows = []
+        base = self.cases[0]["case"]
+        for c in self.cases[1:]:
+            for var in self.variables():
+                b, v = self.value(base, var), self.value(c["case"], var)
+                e = math.log(v / b) / math.log(c["factor"]) if b != 0 and v / b > 0 else math.nan
+                rows.append({"output": var, "parameter": c["case"], "value": e,
+                             "method": f"finite difference ({c['case']})"})
+        return rows
+
+    def check(self) -> list[dict]:
+        """Per case and displacement output: the exact elasticities of the raised
+        parameters, summed (``mu`` and ``alpha`` of each raised tissue), against the
+        finite difference of that case; ``difference`` = FD - exact."""
+        if not self.exact:
+            return []
+        fd = {(r["output"], r["parameter"]): r["value"] for r in self.fd_elasticities()}
+        rows = []
+        for c in self.cases[1:]:
+            for out in DISPLACEMENTS:
+                ex = [r["value"] for r in self.exact if r["output"] == out
+                      and r["parameter"].split(".")[0] in c["tissues"]]
+                if not ex:
+                    continue
+                e, f = float(np.sum(ex)), fd.get((out, c["case"]), math.nan)
+                rows.append({"output": out, "case": c["case"], "exact": e, "finite_difference": f,
+                             "difference": f - e})
+        return rows
+
+    # -- output --------------------------------------------------------------------------
+    def table(self) -> str:
+        """Table 4.3 as markdown (see the module docstring)."""
+        names = [c["case"] for c in self.cases]
+        head = ["variable", "unit", f"{names[0]} (location)"] + [f"{n}: value (change), location" for n in names[1:]]
+        lines = [f"Material sensitivity, {self.scenario}: mu and alpha x {self.factor:g}", "",
+                 "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for var in self.variables():
+            v0, w0 = self.entry(names[0], var)
+            cells = [_label(var), _unit(var), f"{v0:.4g}" + (f" ({w0})" if w0 else "")]
+            for n in names[1:]:
+                v, w = self.entry(n, var)
+                same = "" if not w or w == w0 else f", {w}"
+                cells.append(f"{v:.4g} ({self.change(n, var):+.1f} %){same}")
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+        lines.append("Locations of the cases are given where they differ from the base case's.")
+        return "\n".join(lines)
+
+    def elasticity_table(self) -> str:
+        """The elasticities as markdown: one row per output, one column per parameter
+        (exact) or case (finite difference)."""
+        rows = self.exact + self.fd_elasticities()
+        cols = list(dict.fromkeys(r["parameter"] for r in rows))
+        outs = list(dict.fromkeys([r["output"] for r in self.exact] + self.variables()))
+        val = {(r["output"], r["parameter"]): r["value"] for r in rows}
+        lines = [f"d ln(output) / d ln(p), {self.scenario}. Columns '<tissue>.<p>': exact, from du/dp of the base "
+                 f"case (displacement outputs only); columns of a case: finite difference of that case "
+                 f"(x {self.factor:g}, mu and alpha together).", "",
+                 "| output | " + " | ".join(cols) + " |", "|" + "---|" * (len(cols) + 1)]
+        for o in outs:
+            cells = [f"{val[(o, c)]:+.3f}" if (o, c) in val and np.isfinite(val[(o, c)]) else "" for c in cols]
+            lines.append(f"| {_label(o)} | " + " | ".join(cells) + " |")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict: the cases, the elasticities (exact and FD), the check."""
+        return {"scenario": self.scenario, "factor": self.factor, "tissues": list(self.tissues),
+                "base_parameters": self.base_parameters, "executor": self.executor, "workers": self.workers,
+                "solves": self.solves, "wall_s": self.wall_s, "cases": self.cases,
+                "elasticities": {"exact": self.exact, "finite_difference": self.fd_elasticities()},
+                "check": self.check()}
+
+    def to_json(self) -> str:
+        """:meth:`to_dict` as JSON text (NaN written as null)."""
+        def clean(o):
+            if isinstance(o, float) and not math.isfinite(o):
+                return None
+            if isinstance(o, dict):
+                return {k: clean(v) for k, v in o.items()}
+            if isinstance(o, (list, tuple)):
+                return [clean(v) for v in o]
+            return o
+
+        return json.dumps(clean(self.to_dict()), indent=1)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SensitivityStudy":
+        """Back from :meth:`to_dict`."""
+        return cls(d["scenario"], d["factor"], d["tissues"], d["cases"], d["elasticities"]["exact"], d["executor"],
+                   d.get("workers"), d.get("solves", 0), d.get("wall_s", 0.0), d.get("base_parameters", {}))
+
+    def plot(self, path):
+        """% change of every variable per case as grouped horizontal bars (PNG); returns ``path``."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        var = self.variables()
+        names = [c["case"] for c in self.cases[1:]]
+        y = np.arange(len(var))
+        h = 0.8 / max(len(names), 1)
+        fig, ax = plt.subplots(figsize=(8.0, 0.32 * len(var) + 1.6))
+        for k, n in enumerate(names):
+            ax.barh(y + (k - (len(names) - 1) / 2) * h, [self.change(n, v) for v in var], height=h, label=n)
+        ax.axvline(0.0, color="k", lw=0.6)
+        ax.set_yticks(y, [_label(v) for v in var], fontsize=7)
+        ax.invert_yaxis()
+        ax.set_xlabel("change against the base case (%)")
+        ax.set_title(f"Material sensitivity, {self.scenario}: mu and alpha x {self.factor:g}", fontsize=9)
+        ax.legend(fontsize=7, title="case", title_fontsize=7)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
