@@ -2,6 +2,7 @@
 elasticities agree with finite differences of complete solves to first order, the tables
 read what the cases hold, and the command checks its options before any work."""
 
+import dataclasses
 import json
 import math
 
@@ -66,6 +67,18 @@ def test_a_case_is_the_solve_of_its_materials(model, serial):
     assert serial.value("fat +10 %", "reference_travel_mm") == pytest.approx(travel, rel=1e-8)
     # stiffer tissue under the same plate force: the plate travels less
     assert abs(travel) < abs(serial.value("base", "reference_travel_mm"))
+
+
+def test_with_friction_a_case_follows_the_base_path_from_zero(model):
+    """With friction the converged state depends on the load path (stick anchors): by
+    default a case is then solved from zero like the base case, not warm-started, and
+    equals a fresh solve of its materials."""
+    fric = dataclasses.replace(model, contacts=[Plate(diameter=60.0, friction=0.5), Cast()])
+    st = sensitivity(fric, tissues=("fat",), exact=False, options=TOL)
+    base = compile(fric)
+    res = Job(base.with_materials({"fat": scaled_material(OGDEN["fat"], 1.1)}), options=TOL).run()
+    assert st.value("fat +10 %", "reference_travel_mm") == pytest.approx(
+        float(res.steps[-1].u[base.points["plate"], 2]), rel=1e-8)
 
 
 def test_exact_elasticities_agree_with_finite_differences_to_first_order(model, serial):
@@ -151,3 +164,33 @@ def test_command_on_a_coarse_phantom_writes_its_files(tmp_path):
     assert {r["case"] for r in doc["check"]} == {"skin +10 %", "fat +10 %", "muscle +10 %", "all +10 %"}
     assert (out / "sensitivity.png").is_file() and "| peak plantar pressure |" in (out / "table_4_3.md").read_text()
     assert "Material sensitivity, gait instant" in res.stdout and "total" in res.stdout
+
+
+def test_the_study_stage_runs_on_the_study_files_executor_and_is_cached(tmp_path):
+    """The registered stage on a very coarse phantom, its cases on two local processes (the
+    study file's executor), then read back from the cache; the executor is not part of the
+    cache key (every executor gives the same results)."""
+    from footfe.studies.pipeline import STAGES, Registry, run_pipeline
+    from footfe.studies.stages import REPORT_TITLES  # noqa: F401  (registers the stages)
+    from footfe.studies.studyfile import default_text, study_from_text
+
+    reg = Registry()
+    for key in ("subject", "sensitivity"):
+        st = STAGES[key]
+        reg.register(key, st.title, tables=st.tables, needs=st.needs, version=st.version)(st.fn)
+    over = {"subject": {"spacing": [3.0, 3.0, 3.0]}, "mesh": {"element_size": 9.0},
+            "sensitivity": {"enabled": True}, "study": {"executor": "processes", "workers": 2}}
+    cfg = study_from_text(default_text(over), tmp_path)
+    r = run_pipeline(cfg, tmp_path, registry=reg)
+    assert r.records["sensitivity"]["status"] == "done"
+    assert r.records["sensitivity"]["provenance"]["executor"] == "processes"
+    folder = tmp_path / "stages" / "sensitivity"
+    sec = json.loads((folder / "section.json").read_text())
+    kinds = [b["kind"] for b in sec["blocks"]]
+    assert kinds.count("table") == 2 and "figure" in kinds
+    rows = (folder / "sensitivity.csv").read_text().splitlines()
+    assert rows[0].startswith("variable,base,location,skin +10 %") and any("peak plantar pressure" in x for x in rows)
+    doc = json.loads((folder / "sensitivity.json").read_text())
+    assert doc["solves"] == 5 and len(doc["check"]) == 8
+    cfg2 = study_from_text(default_text({**over, "study": {"executor": "serial"}}), tmp_path)
+    assert run_pipeline(cfg2, tmp_path, registry=reg).records["sensitivity"]["cached"]

@@ -152,7 +152,8 @@ def exact_elasticities(problem, record, materials: dict) -> list[dict]:
 class CaseTask:
     """One case to solve anywhere (picklable): the base ``model``, ``key`` (its spec
     hash, the per-process cache key), the case's ``materials`` (tissue -> Material),
-    ``warm`` (the base case's displacements per step) and solver ``options``."""
+    ``warm`` (the base case's displacements per step, or None: solve from zero) and solver
+    ``options``."""
 
     key: str
     model: Model
@@ -180,7 +181,8 @@ def solve_case(task: CaseTask) -> dict:
     with _LOCK:
         base = _compiled(task.key, task.model)
         problem = base.with_materials(task.materials)
-        res = Job(problem, [FieldCollector(), WarmStart(task.warm)], options=task.options).run()
+        plugins = [FieldCollector()] + ([WarmStart(task.warm)] if task.warm is not None else [])
+        res = Job(problem, plugins, options=task.options).run()
         return case_outputs(problem, res)
 
 
@@ -200,7 +202,7 @@ def _check_tissues(model: Model, tissues) -> dict:
 
 def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, executor: str = "serial",
                 workers: int | None = None, scheduler: str | None = None, exact: bool = True, options=None,
-                plugins=(), scenario: str = "") -> SensitivityStudy:
+                plugins=(), scenario: str = "", warm_start: bool | None = None) -> SensitivityStudy:
     """Solve the base case and the +10 % cases of ``model`` (see the module docstring).
 
     Parameters
@@ -214,6 +216,11 @@ def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, exe
     options : solver options of every solve; plugins : extra plugins of the base solve
         (e.g. a progress display)
     scenario : a name for the tables ("gait instant", "MRI experiment")
+    warm_start : start each case from the base solution; default: only when every contact
+        is frictionless. With friction the converged state depends on the load path (the
+        stick anchors), so a case started from the base solution in one increment is not
+        the case solved from zero, and its difference from the base is biased; the cases
+        then follow the base case's path from zero.
     """
     check_executor(executor, workers, scheduler)
     cases = study_cases(tissues, factor)
@@ -227,7 +234,9 @@ def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, exe
     base = case_outputs(problem, base_res)
     elasticities = exact_elasticities(problem, base_res.steps[-1], mats) if params else []
     key = spec_hash(problem, options)
-    warm = [s.u for s in base_res.steps]
+    if warm_start is None:
+        warm_start = not any(getattr(c, "friction", 0.0) for c in model.contacts)
+    warm = [s.u for s in base_res.steps] if warm_start else None
     tasks = [CaseTask(key, model, {t: scaled_material(mats[t], c.factor) for t in c.tissues}, warm, options, c.name)
              for c in cases[1:]]
     if executor == "serial":
