@@ -151,6 +151,7 @@ def test_command_refuses_a_file_as_out(tmp_path):
     assert res.exit_code == 2 and "is an existing file" in res.stderr
 
 
+@pytest.mark.slow
 def test_command_on_a_coarse_phantom_writes_its_files(tmp_path):
     """The whole command on a very coarse phantom (3 mm voxels, 9 mm cells), the cases on
     two local processes."""
@@ -189,7 +190,7 @@ def test_the_study_stage_runs_on_the_study_files_executor_and_is_cached(tmp_path
     kinds = [b["kind"] for b in sec["blocks"]]
     assert kinds.count("table") == 2 and "figure" in kinds
     rows = (folder / "sensitivity.csv").read_text().splitlines()
-    assert rows[0].startswith("variable,base,location,skin +10 %") and any("peak plantar pressure" in x for x in rows)
+    assert rows[0].startswith("variable,unit,base,location,skin +10 %") and any("peak plantar pressure" in x for x in rows)
     doc = json.loads((folder / "sensitivity.json").read_text())
     assert doc["solves"] == 5 and len(doc["check"]) == 8
     cfg2 = study_from_text(default_text({**over, "study": {"executor": "serial"}}), tmp_path)

@@ -23,6 +23,18 @@ from .checks import fail, numbers, output_folder, positive, volume_warnings, war
 SCENARIOS = ("gait-instant", "mri-experiment")
 
 
+class _Increments:
+    """Job plugin of the base case: one line per converged increment (the command is never
+    silent for long)."""
+
+    def __init__(self, say):
+        self.say = say
+
+    def increment(self, job, index: int, entry: dict) -> None:
+        self.say(f"base case, step {entry.get('step', index)}: load fraction {float(entry.get('t', 0.0)):.2f}, "
+                 f"{entry.get('iterations')} Newton iterations")
+
+
 @app.command("sensitivity")
 def sensitivity_cmd(
     scenario: str = typer.Option("gait-instant", help="gait-instant or mri-experiment."),
@@ -77,9 +89,13 @@ def sensitivity_cmd(
         warn(w)
     model = (gait_instant_model(mesh) if scenario == "gait-instant" else mri_experiment_model(mesh, loads_N=forces))
     typer.echo(f"footfe {cmd}: {mesh.n_cells} cells; solving the base case and 4 cases ({executor})", err=True)
+    def say(message: str) -> None:
+        typer.echo(f"footfe {cmd}: {message}", err=True)
+
     try:
         study = sensitivity(model, factor=1.0 + increase / 100.0, executor=executor, workers=workers,
-                            scheduler=scheduler, scenario=scenario.replace("-", " "))
+                            scheduler=scheduler, scenario=scenario.replace("-", " "), plugins=[_Increments(say)],
+                            log=say)
     except (SolveFailed, NoContactError, TaskFailed, ValueError, OSError) as exc:
         fail(cmd, f"a solve failed: {exc}", code=1)
     typer.echo(study.table())

@@ -14,8 +14,10 @@ The cases are independent solves and go through one
 task (:class:`CaseTask`, :func:`solve_case`) gets the base model, its materials and the
 base case's displacements, compiles the base model once per process (kept for the next
 task there), swaps the materials with :meth:`~footfe.analysis.Problem.with_materials`
-(same penalties as the base) and starts from the base solution (:class:`WarmStart`). In
-the serial case the base case's own Problem is reused. The same arithmetic runs wherever a
+(same penalties as the base) and, with frictionless contacts, starts from the base
+solution (:class:`WarmStart`); with friction the converged state depends on the load path,
+so a case follows the base case's increments from zero. In the serial case the base
+case's own Problem is reused. The same arithmetic runs wherever a
 case runs, so every executor gives the same numbers up to round-off.
 
 The base case also carries the exact sensitivities du/dp of every ``mu`` / ``alpha``
@@ -202,7 +204,7 @@ def _check_tissues(model: Model, tissues) -> dict:
 
 def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, executor: str = "serial",
                 workers: int | None = None, scheduler: str | None = None, exact: bool = True, options=None,
-                plugins=(), scenario: str = "", warm_start: bool | None = None) -> SensitivityStudy:
+                plugins=(), scenario: str = "", warm_start: bool | None = None, log=None) -> SensitivityStudy:
     """Solve the base case and the +10 % cases of ``model`` (see the module docstring).
 
     Parameters
@@ -221,6 +223,7 @@ def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, exe
         stick anchors), so a case started from the base solution in one increment is not
         the case solved from zero, and its difference from the base is biased; the cases
         then follow the base case's path from zero.
+    log : ``log(message)`` is called when the base case and when the cases are done
     """
     check_executor(executor, workers, scheduler)
     cases = study_cases(tissues, factor)
@@ -233,6 +236,9 @@ def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, exe
     base_res = Job(problem, base_plugins, options=options).run()
     base = case_outputs(problem, base_res)
     elasticities = exact_elasticities(problem, base_res.steps[-1], mats) if params else []
+    if log is not None:
+        log(f"base case solved in {base_res.wall_s:.1f} s ({base['newton_iterations']} Newton iterations); "
+            f"{len(cases) - 1} cases on the {executor} executor")
     key = spec_hash(problem, options)
     if warm_start is None:
         warm_start = not any(getattr(c, "friction", 0.0) for c in model.contacts)
@@ -249,6 +255,8 @@ def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, exe
     finally:
         with _LOCK:
             _COMPILED.clear()
+    if log is not None:
+        log(f"{len(outs)} cases solved ({time.perf_counter() - t0:.1f} s in all)")
     results = [{"case": c.name, "tissues": list(c.tissues), "factor": c.factor, **o}
                for c, o in zip(cases, [base] + outs)]
     return SensitivityStudy(scenario=scenario, factor=factor, tissues=list(tissues), cases=results,

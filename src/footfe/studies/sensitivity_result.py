@@ -102,6 +102,11 @@ class SensitivityStudy:
                 return float(p["value"]), p["words"]
         raise KeyError(f"case {case!r} has no variable {var!r}")
 
+    @staticmethod
+    def unit(var: str) -> str:
+        """The unit of variable ``var``: MPa (stresses, pressure), mm or - (strain)."""
+        return _unit(var)
+
     def value(self, case: str, var: str) -> float:
         """The value of ``var`` in ``case`` (MPa, mm or -)."""
         return self.entry(case, var)[0]

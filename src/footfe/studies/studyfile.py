@@ -122,6 +122,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "enabled": Key("bool", False, "Table 4.3: +10 % of mu and alpha of skin, fat, muscle and all three at the gait "
                        "instant (4 more solves; off by default to keep the demo short)"),
         "increase": Key("float", 10.0, "increase of mu and alpha in each case", unit="%", positive=True),
+        "scenario": Key("str", "gait_instant", "the loading: 'gait_instant' (its table's GRF) or 'mri_experiment' "
+                        "(its table's plate loads)", choices=("gait_instant", "mri_experiment")),
     },
     "mesh_study": {
         "enabled": Key("bool", True, "2D plane strain of the 2nd ray at several densities (Table 4.4)"),

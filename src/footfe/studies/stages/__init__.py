@@ -38,7 +38,7 @@ register_stage("gait_instant", "Internal stress at the gait instant (barefoot)",
 register_stage("interventions", "Barefoot vs interventions (foam mat, ...)", tables=("interventions",),
                available=False, enabled=lambda c: True)(None)
 register_stage("sensitivity", "Sensitivity to the tissue parameters",
-               tables=("sensitivity", "gait_instant"), needs=("subject",))(sensitivity_stage)
+               tables=("sensitivity", "gait_instant", "mri_experiment"), needs=("subject",))(sensitivity_stage)
 register_stage("mesh_study", "2D mesh study (plane strain, 2nd ray)", tables=("mesh_study",))(mesh_study_stage)
 
 #: Report headings in the study's order (the provenance block comes last).

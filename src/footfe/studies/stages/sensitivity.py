@@ -1,11 +1,11 @@
-"""The sensitivity stage: Table 4.3 at the gait instant (:mod:`footfe.studies.sensitivity`).
+"""The sensitivity stage: Table 4.3 (:mod:`footfe.studies.sensitivity`).
 
 The base case and the cases with ``mu`` and ``alpha`` of skin, fat, muscle and all three
 raised by ``[sensitivity] increase`` % (default 10) are solved on the subject's mesh with
-the ``[gait_instant]`` loading, the cases on the study file's executor (``[study]
+the loading of ``[sensitivity] scenario`` (the ``[gait_instant]`` GRF by default, or the
+``[mri_experiment]`` plate loads), the cases on the study file's executor (``[study]
 executor``, ``workers``, ``scheduler``). Writes ``sensitivity.json``, Table 4.3 and the
-elasticities as CSV, and the %-change figure. Units mm, N, MPa (kPa in the tables where
-the study gives kPa).
+elasticities as CSV, and the %-change figure. Units mm, N, MPa (each row names its unit).
 """
 
 from __future__ import annotations
@@ -18,35 +18,39 @@ __all__ = ["sensitivity_stage"]
 def sensitivity_stage(ctx) -> dict:
     """Solve the sensitivity cases; Table 4.3, the elasticity table, the figure."""
     from ..progress import ProgressPlugin
-    from ..scenarios import gait_instant_model
+    from ..scenarios import gait_instant_model, mri_experiment_model
     from ..sensitivity import sensitivity
     from .subject import load_mesh
 
-    cfg, gi = ctx.config["sensitivity"], ctx.config["gait_instant"]
+    cfg = ctx.config["sensitivity"]
     mesh = load_mesh(ctx.out, ctx.inputs["subject"])
-    model = gait_instant_model(mesh, grf_N=tuple(gi["grf"]), increments=gi["increments"])
+    sc = ctx.config[cfg["scenario"]]
+    if cfg["scenario"] == "gait_instant":
+        model = gait_instant_model(mesh, grf_N=tuple(sc["grf"]), increments=sc["increments"])
+    else:
+        model = mri_experiment_model(mesh, loads_N=sc["loads"], increments=sc["increments"])
+    scenario = cfg["scenario"].replace("_", " ")
     ex = ctx.executor_options()
     ctx.log(f"base case and 4 cases (executor: {ex['kind']})")
     study = sensitivity(model, factor=1.0 + cfg["increase"] / 100.0, executor=ex["kind"], workers=ex["workers"],
-                        scheduler=ex["scheduler"], plugins=[ProgressPlugin(ctx.progress)], scenario="gait instant")
+                        scheduler=ex["scheduler"], plugins=[ProgressPlugin(ctx.progress)], scenario=scenario)
     (ctx.folder / "sensitivity.json").write_text(study.to_json())
     names = [c["case"] for c in study.cases]
     rows = []
     for var in study.variables():
-        kpa = 1000.0 if var == "peak plantar pressure" else 1.0
         v0, w0 = study.entry(names[0], var)
-        row = [var, kpa * v0, w0]
+        row = [var, study.unit(var), v0, w0]
         for n in names[1:]:
             v, w = study.entry(n, var)
-            row += [kpa * v, study.change(n, var), w]
+            row += [v, study.change(n, var), w]
         rows.append(row)
-    head = ["variable", f"{names[0]}", "location"]
+    head = ["variable", "unit", f"{names[0]}", "location"]
     for n in names[1:]:
         head += [n, f"{n}: change %", f"{n}: location"]
     ctx.table("sensitivity", head, rows,
-              f"Table 4.3: each section-2 variable (per tissue peaks in MPa, strain in -, peak plantar pressure in "
-              f"kPa, travel of the midfoot and largest displacement in mm) with mu and alpha of one tissue, and of "
-              f"all three, times {study.factor:g}: value, change against the base case and location.")
+              f"Table 4.3, {scenario}: each section-2 variable (per tissue peaks, the peak plantar pressure, the "
+              f"travel of the load's reference point and the largest displacement) with mu and alpha of one tissue, "
+              f"and of all three, times {study.factor:g}: value, change against the base case and location.")
     el = study.exact + study.fd_elasticities()
     ctx.table("elasticities", ["output", "parameter or case", "d ln(output) / d ln(p)", "method"],
               [[r["output"], r["parameter"], r["value"], r["method"]] for r in el],
