@@ -72,7 +72,8 @@ def _sensitivity(mesh, workers: int) -> dict:
             "serial_vs_processes_max_rel_difference": _max_rel_difference(ser, par),
             "check": ser.check(), "base_newton_iterations": ser.cases[0]["newton_iterations"],
             "peak_pressure_change_pct": {c["case"]: ser.change(c["case"], "peak plantar pressure")
-                                         for c in ser.cases[1:]}}
+                                         for c in ser.cases[1:]},
+            "table_4_3": ser.table().splitlines()}
 
 
 def _plane_strain(densities) -> dict:
