@@ -49,6 +49,7 @@ from ..analysis import FieldCollector, Job, Sensitivity, WarmStart, compile, spe
 from ..analysis.executor import check_executor, make_executor
 from ..analysis.locations import anatomical_sites, site_words
 from ..analysis.peaks import run_peaks
+from ..analysis.sensitivity import parse_parameter
 from ..model.spec import Model
 from .sensitivity_result import SensitivityStudy
 
@@ -129,7 +130,9 @@ def case_outputs(problem, result) -> dict:
 
 def exact_elasticities(problem, record, materials: dict) -> list[dict]:
     """d ln(out) / d ln(p) of the displacement outputs of ``record`` (a StepRecord with
-    ``sensitivity``) for every parameter it holds, from the exact du/dp.
+    ``sensitivity``) for every parameter it holds, from the exact du/dp; the terms of a
+    multi-term Ogden parameter (``"skin.mu[1]"``) are scaled together, as
+    :func:`scaled_material` does, so their elasticities add up under ``"skin.mu"``.
 
     Travel ``w = u[ref, z]``: ``dw = du[ref, z]``; largest displacement ``|u_i|`` at its
     node ``i``: ``d|u_i| = u_i . du_i / |u_i|`` (exact while the largest stays at node ``i``).
@@ -139,15 +142,16 @@ def exact_elasticities(problem, record, materials: dict) -> list[dict]:
     ref = _reference_point(problem)
     i = int(np.argmax(np.linalg.norm(u[:n], axis=1)))
     out = _displacement_outputs(problem, u)
-    rows = []
+    total: dict = {}
     for name, du in record.sensitivity.items():
-        tissue, param = name.split(".")
-        p = float(np.atleast_1d(getattr(materials[tissue], param))[0])
+        tissue, param, term = parse_parameter(name)
+        p = float(np.atleast_1d(getattr(materials[tissue], param))[term])
         d = {"reference_travel_mm": float(du[ref, 2]),
              "max_displacement_mm": float(u[i] @ du[i] / np.linalg.norm(u[i]))}
-        for key, dv in d.items():
-            rows.append({"output": key, "parameter": name, "value": p * dv / out[key], "method": "exact"})
-    return rows
+        for key, dv in d.items():  # every term of a parameter scaled alike: sum p_i d out / d p_i
+            k = (key, f"{tissue}.{param}")
+            total[k] = total.get(k, 0.0) + p * dv / out[key]
+    return [{"output": o, "parameter": name, "value": v, "method": "exact"} for (o, name), v in total.items()]
 
 
 @dataclass
@@ -231,7 +235,8 @@ def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, exe
     options = dict(options or {})
     t0 = time.perf_counter()
     problem = compile(model)
-    params = [f"{t}.{p}" for t in tissues for p in PARAMETERS] if exact else []
+    params = [f"{t}.{p}[{i}]" for t in tissues for p in PARAMETERS
+              for i in range(len(np.atleast_1d(getattr(mats[t], p))))] if exact else []
     base_plugins = [FieldCollector()] + ([Sensitivity(params)] if params else []) + list(plugins)
     base_res = Job(problem, base_plugins, options=options).run()
     base = case_outputs(problem, base_res)
