@@ -36,6 +36,7 @@ from ..model.kinematics import rigid_displacements
 from ..model.spec import Cast, Floor, FoamMat, Model, Plate, lateral_y
 from ..solve.bodies import TissueBodies
 from ..solve.items import NodeToSurfaceContact, RigidChain, RigidDiskContact, RigidPlaneContact, RigidSurfaceContact
+from ..solve.approach import TravelApproach
 from ..solve.stepping import RampStep
 from .geometry import cast_contact_geometry, foot_nodes, mat_mesh
 from .problem import Penalties, Problem, resolve_material
@@ -69,6 +70,7 @@ class _Parts:
     loads: dict = field(default_factory=dict)
     bone_bcs: dict = field(default_factory=dict)
     chain: RigidChain | None = None
+    approaches: dict = field(default_factory=dict)  # contact name -> TravelApproach of its first step
     symmetric: bool = True
     notes: list = field(default_factory=list)
 
@@ -246,6 +248,11 @@ def _contacts(model: Model, geo: _Geometry, bodies: TissueBodies, penalties: Pen
                 if force:
                     parts.loads[c.name] = fem.PointLoad(field_, [p])
                     parts.items.append(parts.loads[c.name])
+                    if c.approach == "travel":
+                        # a quarter element edge of probe travel at most (smooth = 1 % edge)
+                        parts.approaches[c.name] = TravelApproach(
+                            point_boundary(p, skip=(1, 1, 0)), parts.loads[c.name], 3 * p + 2, axis=2,
+                            max_travel=25.0 * smooth)
                 else:
                     parts.boundaries[f"{c.name}:z"] = point_boundary(p, skip=(1, 1, 0))
             else:
@@ -307,7 +314,7 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
 def _steps(model: Model, geo: _Geometry, parts: _Parts) -> list[RampStep]:
     """Stage 7: one ramp step per load step."""
     steps = []
-    for s in model.steps:
+    for index, s in enumerate(model.steps):
         ramp = {}
         for c in model.contacts:
             if isinstance(c, Plate):
@@ -329,7 +336,9 @@ def _steps(model: Model, geo: _Geometry, parts: _Parts) -> list[RampStep]:
                 centre = geo.mesh.landmarks.get(key, geo.mesh.points[geo.bone_nodes[b]].mean(axis=0))
             u = rigid_displacements(geo.mesh.points[geo.bone_nodes[b]], pose.rotation, centre, pose.translation)
             ramp[parts.bone_bcs[b]] = u.ravel()
-        steps.append(RampStep(s.name, ramp, increments=s.increments, grow=s.grow))
+        # the first step forms the plate contact: probe by travel (Plate.approach)
+        approach = next(iter(parts.approaches.values()), None) if index == 0 else None
+        steps.append(RampStep(s.name, ramp, increments=s.increments, grow=s.grow, approach=approach))
     return steps
 
 

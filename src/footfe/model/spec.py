@@ -106,16 +106,26 @@ class Plate(_RigidSupport):
         is an unknown. Displacement control: ``plate_travel`` (mm, upwards) per step.
     centre_xy : (2,) mm or None
         Plate centre; None centres it under the plantar nodes.
+    approach : "travel" or "force"
+        How a force-controlled plate starts the first step: ``"travel"`` prescribes its
+        travel for one probe increment (sized from the condensed plate stiffness to
+        carry the load at the start stiffness, at most a quarter of the plantar element edge),
+        then applies the rest of the load as force (:mod:`footfe.solve.approach`; fewer
+        Newton iterations while the contact forms); ``"force"`` ramps the force from
+        zero in the step's increments.
     """
 
     diameter: float = STUDY_PLATE_DIAMETER
     control: str = "force"
     centre_xy: tuple | None = None
+    approach: str = "travel"
     name: str = "plate"
 
     def __post_init__(self):
         if self.control not in ("force", "displacement"):
             raise ValueError(f"Plate.control must be 'force' or 'displacement', got {self.control!r}")
+        if self.approach not in ("travel", "force"):
+            raise ValueError(f"Plate.approach must be 'travel' or 'force', got {self.approach!r}")
         if not self.diameter > 0:
             raise ValueError(f"Plate.diameter must be > 0 mm, got {self.diameter!r}")
         super().__post_init__()

@@ -145,8 +145,9 @@ class LinearSolver:
         self.n_solve = 0
         self.n_analysis = 0
         self.perturbed_pivots = 0
-        #: optional sparse matrix whose pattern the first analysis includes (e.g. every
-        #: dof coupling a contact may create), so later factorizations reuse it
+        #: optional sparse matrix whose pattern every analysis of a matrix of a new shape
+        #: includes (e.g. every dof coupling a contact may create), so later
+        #: factorizations of that shape reuse it
         self.seed = None
 
     @property
@@ -196,7 +197,8 @@ class LinearSolver:
                 and np.array_equal(self._A.indptr, A.indptr)
                 and np.array_equal(self._A.indices, A.indices)
             )
-            if self._A is None and self.seed is not None and self.seed.shape == A.shape:
+            new_shape = self._A is None or self._A.shape != A.shape
+            if new_shape and self.seed is not None and self.seed.shape == A.shape:
                 seed = sp.triu(self.seed, format="csr") if self.symmetric else sp.csr_matrix(self.seed)
                 seed.sum_duplicates()
                 seed.sort_indices()

@@ -21,7 +21,13 @@ __all__ = ["NewtonSolver"]
 class NewtonSolver(Assembler):
     """Increment solver; configured and driven by :class:`footfe.solve.Solver` (which
     sets the options documented there: ``linear``, ``method``, tolerances, ``max_iter``,
-    ``max_updates``, ``line_search``, reuse options, ``check``)."""
+    ``max_updates``, ``line_search``, reuse options, ``check``).
+
+    ``fresh_tangent``: set True by a caller that has just assembled ``self.K`` and
+    factorized its free block at the current state and partition; the next increment
+    then starts from that factorization (without a predictor) instead of repeating it."""
+
+    fresh_tangent = False
 
     def _increment(self, boundaries, predictor=None) -> dict:
         import felupe as fem
@@ -46,13 +52,17 @@ class NewtonSolver(Assembler):
             and self._last_iterations <= self.reuse_max_iterations
             and self.K is not None
         )
-        if reuse:
+        if self.fresh_tangent and not predicted:
+            # the caller factorized the tangent at this very state and partition
+            K = self.K
+        elif reuse:
             # keep the factorization (and the tangent for the predictor) of an earlier
             # increment: the previous increment converged fast enough with it
             K = self.K
         else:
             K = self.assemble_matrix()
             self._factorize(K[dof1][:, dof1])
+        self.fresh_tangent = False
         # linearized out-of-balance of the free dofs including the prescribed increment
         g = r[dof1] + (K[dof1][:, dof0] @ du0 if du0.size else 0.0)
         fref0 = max(float(norm(g)), self.atol_force)

@@ -99,6 +99,9 @@ class RampStep:
         Dirichlet boundaries active in this step; None keeps the solver's.
     start : dict or None
         Start values of ramped items for the first step that ramps them.
+    approach : TravelApproach or None
+        Start the step with a travel-controlled probe of a force-controlled body, then
+        ramp its load from what the probe carries (:mod:`footfe.solve.approach`).
     """
 
     name: str
@@ -107,6 +110,7 @@ class RampStep:
     boundaries: dict | None = None
     grow: bool = False
     start: dict | None = None
+    approach: object = None
 
     def __post_init__(self):
         if int(self.increments) < 1:
@@ -317,6 +321,13 @@ class Solver(NewtonSolver):
                 self.item_values[id(obj)] = v
 
     # -- driver --------------------------------------------------------------------------
+    def accept_increment(self) -> None:
+        """Make the current (converged) trial state of every item its converged state."""
+        for item in self.items:
+            upd = getattr(item.results, "update_statevars", None)
+            if upd is not None:
+                upd()
+
     def state(self) -> dict:
         """The solver's state after a converged step, enough to continue a solve in a new
         process exactly as it would have gone on (see :meth:`set_state`): the unknowns,
@@ -385,6 +396,17 @@ class Solver(NewtonSolver):
                     raise ValueError(f"warm start of step {step.name!r}: expected {self.ndof} unknowns, got {guess.shape}")
                 dt = 1.0
             incs = []
+            if step.approach is not None and guess is None:
+                probes, carried = step.approach.run(self, step, boundaries, starts, history)
+                if probes:
+                    # the rest of the load as one increment from the probe's equilibrium
+                    key = id(step.approach.load)
+                    start = np.array(np.broadcast_to(starts[key], np.shape(step.ramp[step.approach.load])), dtype=float)
+                    start.reshape(-1)[step.approach.axis] = carried
+                    starts[id(step.approach.load)] = start
+                    self._apply(step, starts, 0.0)
+                    incs += probes
+                    dt = 1.0
             while t < 1.0 - 1e-12:
                 dt = min(dt, 1.0 - t)
                 cp = self.checkpoint()
@@ -424,10 +446,7 @@ class Solver(NewtonSolver):
                 incs.append({"t": t + dt, "iterations": info["iterations"], "residuals": info["residuals"]})
                 if self.verbose:
                     print(f"[footfe.solve] {step.name} t={t + dt:.4f}: {info['iterations']} it, |r|={info['residuals'][-1]:.2e}")
-                for item in self.items:
-                    upd = getattr(item.results, "update_statevars", None)
-                    if upd is not None:
-                        upd()
+                self.accept_increment()
                 self._last_dx, self._last_dt = self.values() - cp[0], dt
                 t += dt
                 inc += 1

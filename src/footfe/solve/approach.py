@@ -1,0 +1,147 @@
+"""Travel-controlled approach of a force-controlled rigid body (units mm, N).
+
+A force-controlled body that starts barely touching (the loading plate at first touch)
+is a badly posed start for Newton: the load acts on a contact patch that still has to
+form, the first increments are small and need many iterations each, and overshoots
+invert elements (cutbacks). :class:`TravelApproach` starts such a step differently:
+
+1. the body's controlled coordinate is prescribed (its dof joins the Dirichlet set);
+   the travel of this *probe* is ``share`` times the step's load over the condensed
+   stiffness of that coordinate at the start, ``k0 = K_pp - K_pf K_ff^-1 K_fp`` (at
+   most ``max_travel``; cut back on a failed probe);
+2. the converged probe is an exact equilibrium under the load that the body then
+   carries (its reaction); the step's force ramp continues from that load, usually as
+   one increment.
+
+The converged state at the end of the step solves the same equations as a purely
+force-controlled path. Without friction it is the same state to the Newton tolerance;
+with friction the state depends on the increments (the stick reference points are
+interpolated within an increment), as it does between two force-controlled runs with
+different increments (measured in docs/solve.md).
+
+Example
+-------
+>>> import numpy as np, felupe as fem
+>>> from footfe.solve import RampStep, Solver, PrincipalStretchMaterial
+>>> from footfe.solve.approach import TravelApproach
+>>> mesh = fem.Cube(n=3)
+>>> field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
+>>> body = fem.SolidBodyNearlyIncompressible(PrincipalStretchMaterial.ogden(1.0, 2.0), field, bulk=100.0)
+>>> top = np.flatnonzero(mesh.points[:, 2] == 1)
+>>> load = fem.PointLoad(field, top[:1])
+>>> fixed = {"bottom": fem.Boundary(field[0], fz=0), "top": fem.Boundary(field[0], mask=np.isin(np.arange(mesh.npoints), top[1:]))}
+>>> probe = fem.Boundary(field[0], mask=np.arange(mesh.npoints) == top[0], skip=(1, 1, 0))
+>>> step = RampStep("push", {load: [0.0, 0.0, 0.01]}, approach=TravelApproach(probe, load, 3 * top[0] + 2, axis=2))
+>>> res = Solver(field, [body, load], fixed).solve([step])
+>>> [inc.get("approach", False) for inc in res.steps[0].increments]
+[True, False]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assembly import Diverged, dot
+
+__all__ = ["TravelApproach"]
+
+
+@dataclass
+class TravelApproach:
+    """The travel-controlled start of a force-controlled step (see module docstring).
+
+    Parameters
+    ----------
+    boundary : felupe.Boundary
+        Prescribes the controlled coordinate (one point, one axis) during the probe; its
+        value is set by the approach (mm of displacement).
+    load : item
+        The load item the step ramps on that coordinate (e.g. ``felupe.PointLoad``),
+        whose value is a 3-vector (N).
+    dof : int
+        Global index of the controlled degree of freedom.
+    axis : int
+        Component of the load vector acting on ``dof``.
+    share : float
+        Share (0..1] of the step's load change the probe aims at with the start
+        stiffness ``k0`` (the rest is one force-controlled increment). A contact patch
+        stiffens less than ``k0`` predicts as it grows, so the probe carries less.
+    max_travel : float, mm
+        Largest probe travel (protects a sole that touches at one node, where the
+        condensed stiffness is tiny).
+    """
+
+    boundary: object
+    load: object
+    dof: int
+    axis: int = 2
+    share: float = 1.0
+    max_travel: float = np.inf
+
+    def __post_init__(self):
+        if not 0.0 < self.share <= 1.0:
+            raise ValueError(f"approach share must be in (0, 1], got {self.share!r}")
+        if not self.max_travel > 0:
+            raise ValueError(f"approach max_travel must be > 0 mm, got {self.max_travel!r}")
+        self.dof, self.axis = int(self.dof), int(self.axis)
+
+    def run(self, solver, step, boundaries: dict, starts: dict, history: list) -> tuple[list, float]:
+        """Probe ``step`` with ``solver`` (a :class:`footfe.solve.Solver` whose field is
+        at the step's start): returns the converged probe increments (entries as the
+        solver's; none if every probe failed, the state is then the start) and the load
+        (N, component ``axis``) the body carries at the end. Failed probes are appended
+        to ``history``. The solver's dof partition is back to ``boundaries`` afterwards."""
+        import felupe as fem
+
+        key = id(self.load)
+        if key not in starts:
+            raise ValueError(f"step {step.name!r}: the approach's load is not ramped by the step")
+        target = np.ravel(step.ramp[self.load])
+        lam0 = float(np.broadcast_to(starts[key], target.shape)[self.axis])
+        target = float(target[self.axis])
+        probe = {**boundaries, "approach": self.boundary}
+        dof0, dof1 = solver.dof0, solver.dof1
+        solver.dof0, solver.dof1 = fem.dof.partition(solver.field, probe)
+        try:
+            x0 = solver.values()
+            self.boundary.update(float(x0[self.dof]))
+            r = solver.assemble_vector()
+            carried0 = float(r[self.dof]) + lam0  # internal force on the body (N)
+            K = solver.assemble_matrix()
+            solver._factorize(K[solver.dof1][:, solver.dof1])
+            solver.fresh_tangent = True  # the probe's first iteration uses it
+            col = K[solver.dof1][:, [self.dof]].toarray().ravel()
+            k0 = float(K[self.dof, self.dof]) - dot(K[[self.dof]][:, solver.dof1].toarray().ravel(),
+                                                    solver.linear.solve(col))
+            want = self.share * (target - carried0)
+            travel = self.max_travel if not k0 > 0 else min(abs(want) / k0, self.max_travel)
+            travel *= np.sign(want) if want else 1.0
+            for _ in range(solver.max_cutbacks + 1):
+                cp = solver.checkpoint()
+                self.boundary.update(float(x0[self.dof]) + travel)
+                try:
+                    info = solver._increment(probe, None)
+                    break
+                except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
+                    solver.fresh_tangent = False
+                    solver.restore(cp)
+                    solver._last_iterations = None
+                    history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
+                                    "reason": f"approach travel {travel:.4g} mm: {exc}",
+                                    "residuals": list(solver._residuals)})
+                    travel *= solver.cutback_factor
+            else:
+                return [], lam0
+            solver.accept_increment()
+            carried = float(solver.r[self.dof]) + lam0
+            entries = [{"t": 0.0, "iterations": info["iterations"], "residuals": info["residuals"],
+                            "approach": True, "travel_mm": travel, "load_N": carried}]
+            # no extrapolation of the probe into the force-controlled rest: measured, it
+            # costs iterations (docs/solve.md)
+            solver._last_dx = solver._last_dt = None
+            return entries, carried
+        finally:
+            solver.fresh_tangent = False
+            solver.dof0, solver.dof1 = dof0, dof1
