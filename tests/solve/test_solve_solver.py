@@ -317,3 +317,34 @@ def test_single_precision_factorization_converges_to_the_same_answer():
         assert ("single" in res.linear_solver) == (precision == "single")
     exact = mats.uniaxial(mats.get("toe"), [0.7]).nominal[0, 0]
     assert abs(out["single"] - exact) < 1e-6 * abs(exact) and abs(out["double"] - exact) < 1e-6 * abs(exact)
+
+
+@pytest.mark.parametrize("precision", ["double", "single"])
+def test_pardiso_keeps_one_analysis_per_matrix_size(precision):
+    """Alternating between two system sizes (a probe with one dof more prescribed, then
+    the full system) re-uses each size's symbolic analysis; the solutions stay exact."""
+    if not pardiso_available():
+        pytest.skip("PARDISO not available")
+    from scipy.sparse.linalg import spsolve
+
+    rng = np.random.default_rng(3)
+
+    def spd(n):
+        M = sp.random(n, n, density=0.05, random_state=rng) + sp.eye(n) * n
+        return sp.csr_matrix(M + M.T)
+
+    A, B = spd(60), spd(59)
+    lin = LinearSolver("pardiso", symmetric=True, precision=precision)
+    for _ in range(3):
+        for M in (A, B):
+            lin.factorize(M)
+            b = rng.standard_normal(M.shape[0])
+            assert np.allclose(lin.solve(b), spsolve(M.tocsc(), b), rtol=1e-10, atol=1e-12)
+    assert lin.n_analysis == 2 and lin.n_factorize == 6
+    one = LinearSolver("pardiso", symmetric=True, precision=precision, shapes=1)
+    for M in (A, B, A):
+        one.factorize(M)
+    assert one.n_analysis == 3  # one kept size: every switch is a new analysis
+    lin.release()
+    with pytest.raises(RuntimeError, match="before factorize"):
+        lin.solve(np.ones(60))

@@ -61,3 +61,18 @@ def test_compile_attaches_the_approach_to_the_first_step_only(foot):
     old = compile(mri_experiment_model(foot, loads_N=(2.0,), materials=MATERIALS,
                                        plate=Plate(diameter=60.0, approach="force")))
     assert old.steps[0].approach is None
+
+
+def test_repeated_solves_of_one_problem_reuse_both_analyses(foot):
+    """The probe and the force-controlled steps have different dof partitions; a second
+    solve of the same problem (identification, studies) analyses neither again and
+    reproduces the first."""
+    from footfe.solve import pardiso_available
+
+    if not pardiso_available():
+        pytest.skip("symbolic analyses are PARDISO's")
+    problem = compile(mri_experiment_model(foot, loads_N=(2.0,), materials=MATERIALS, plate=Plate(diameter=60.0)))
+    first, second = (run(problem, fields=False) for _ in range(2))
+    assert first.solver["timings"]["n_analysis"] == 2
+    assert second.solver["timings"]["n_analysis"] == 0
+    assert np.array_equal(first.steps[0].u, second.steps[0].u)

@@ -105,19 +105,23 @@ class TravelApproach:
         dof0, dof1 = solver.dof0, solver.dof1
         solver.dof0, solver.dof1 = fem.dof.partition(solver.field, probe)
         try:
+            solver._apply(step, starts, 0.0)  # every ramped object at its start value
             x0 = solver.values()
             self.boundary.update(float(x0[self.dof]))
             r = solver.assemble_vector()
-            carried0 = float(r[self.dof]) + lam0  # internal force on the body (N)
             K = solver.assemble_matrix()
-            solver._factorize(K[solver.dof1][:, solver.dof1])
+            f = solver.dof1
+            solver._factorize(K[f][:, f])
             solver.fresh_tangent = True  # the probe's first iteration uses it
-            col = K[solver.dof1][:, [self.dof]].toarray().ravel()
-            k0 = float(K[self.dof, self.dof]) - dot(K[[self.dof]][:, solver.dof1].toarray().ravel(),
-                                                    solver.linear.solve(col))
-            want = self.share * (target - carried0)
-            travel = self.max_travel if not k0 > 0 else min(abs(want) / k0, self.max_travel)
-            travel *= np.sign(want) if want else 1.0
+            # linearized load the body carries in equilibrium at travel d: c + k0 d (the
+            # start need not be an equilibrium: an initial overlap preloads the contact)
+            Kpf = K[[self.dof]][:, f].toarray().ravel()
+            k0 = float(K[self.dof, self.dof]) - dot(Kpf, solver.linear.solve(K[f][:, [self.dof]].toarray().ravel()))
+            c = float(r[self.dof]) - dot(Kpf, solver.linear.solve(r[f])) + lam0
+            want = self.share * (target - c)
+            if not (want > 0 and k0 > 0):
+                return [], lam0  # the start already carries the load: force control
+            travel = min(want / k0, self.max_travel)
             for _ in range(solver.max_cutbacks + 1):
                 cp = solver.checkpoint()
                 self.boundary.update(float(x0[self.dof]) + travel)
@@ -127,6 +131,7 @@ class TravelApproach:
                 except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
                     solver.fresh_tangent = False
                     solver.restore(cp)
+                    solver._apply(step, starts, 0.0)
                     solver._last_iterations = None
                     history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
                                     "reason": f"approach travel {travel:.4g} mm: {exc}",
@@ -135,7 +140,7 @@ class TravelApproach:
             else:
                 return [], lam0
             solver.accept_increment()
-            carried = float(solver.r[self.dof]) + lam0
+            carried = float(solver.r[self.dof]) + lam0  # the load item is at lam0
             entries = [{"t": 0.0, "iterations": info["iterations"], "residuals": info["residuals"],
                             "approach": True, "travel_mm": travel, "load_N": carried}]
             # no extrapolation of the probe into the force-controlled rest: measured, it

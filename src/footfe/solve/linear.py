@@ -107,6 +107,12 @@ class LinearSolver:
         systems a Newton or BFGS iteration may need more steps. The Newton convergence
         test always uses the double-precision residual, so results are never less
         accurate. Speed and accuracy are measured in docs/solve.md.
+    shapes : int
+        PARDISO: factorizations of this many matrix sizes are kept, each with its
+        symbolic analysis (least recently used dropped), so a solver that alternates
+        between dof partitions (a travel-controlled probe, then force control) analyses
+        each once per problem, not once per switch. Each costs the memory of its
+        factors.
 
     Attributes
     ----------
@@ -119,7 +125,8 @@ class LinearSolver:
         PARDISO's perturbed pivots of the last factorization (> 0: near-singular).
     """
 
-    def __init__(self, backend: str = "auto", symmetric: bool = True, precision: str = "double", refine: int = 2):
+    def __init__(self, backend: str = "auto", symmetric: bool = True, precision: str = "double", refine: int = 2,
+                 shapes: int = 2):
         if precision not in ("double", "single"):
             raise ValueError(f"precision must be 'double' or 'single', got {precision!r}")
         if int(refine) < 0:
@@ -135,6 +142,10 @@ class LinearSolver:
         # single precision is a PARDISO feature (iparm(28)); SciPy always runs double
         self.precision = precision if backend == "pardiso" else "double"
         self.refine = int(refine)
+        if int(shapes) < 1:
+            raise ValueError(f"shapes must be >= 1, got {shapes}")
+        self.shapes = int(shapes)
+        self._slots: dict = {}  # matrix size -> (PARDISO handle, analysed pattern), by recent use
         self._full = None
         self._pardiso = None
         self._lu = None
@@ -173,7 +184,8 @@ class LinearSolver:
         if self.backend == "pardiso":
             import pypardiso
 
-            if self._pardiso is None:  # one handle per LinearSolver (its init searches for MKL)
+            self._select(A.shape[0])
+            if self._pardiso is None:  # one handle per kept shape (its init searches for MKL)
                 self._pardiso = pypardiso.PyPardisoSolver(mtype=-2 if self.symmetric else 11)
                 if self.precision == "single":
                     # user-set iparm: MKL's defaults for this mtype, plus iparm(28) = 1
@@ -216,6 +228,7 @@ class LinearSolver:
                 self._pardiso._call_pardiso(A, np.zeros((A.shape[0], 1), dtype=A.dtype))
             except pypardiso.pardiso_wrapper.PyPardisoError as exc:
                 self._A = None
+                self._slots[A.shape[0]] = (self._pardiso, None)
                 raise np.linalg.LinAlgError(f"PARDISO factorization failed (error {exc.value})") from None
             self.n_analysis += 0 if same_pattern else 1
             # PARDISO perturbs tiny pivots instead of failing on a (near-)singular matrix;
@@ -223,6 +236,7 @@ class LinearSolver:
             # rejects a garbage step)
             self.perturbed_pivots = int(self._pardiso.iparm[13])
             self._A = A
+            self._slots[A.shape[0]] = (self._pardiso, A)
         else:
             from scipy.sparse.linalg import splu
 
@@ -256,12 +270,27 @@ class LinearSolver:
         self.n_solve += 1
         return np.asarray(x).reshape(b.shape)
 
+    def _select(self, n: int) -> None:
+        """Make the kept factorization of size ``n`` the active one (none yet: a new
+        handle is made by :meth:`factorize`), dropping the least recently used beyond
+        ``shapes``."""
+        if n in self._slots:
+            self._pardiso, self._A = self._slots.pop(n)
+        else:
+            self._pardiso = self._A = None
+            while len(self._slots) >= self.shapes:
+                old = self._slots.pop(next(iter(self._slots)))[0]
+                old.free_memory(everything=True)
+        self._slots[n] = (self._pardiso, self._A)  # most recent last
+
     def _solve32(self, b):
         x = self._pardiso._call_pardiso(self._A, np.asfortranarray(b, dtype=np.float32))
         return np.asarray(x, dtype=float).reshape(b.shape)
 
     def release(self) -> None:
         """Free the factorization memory."""
-        if self._pardiso is not None:
-            self._pardiso.free_memory(everything=True)
+        for handle, _ in self._slots.values():
+            if handle is not None:
+                handle.free_memory(everything=True)
+        self._slots = {}
         self._pardiso = self._lu = self._A = None

@@ -13,9 +13,33 @@ from __future__ import annotations
 
 import numpy as np
 
+import scipy.sparse as sp
+
 from .assembly import Assembler, Diverged, as_matrix, dot, norm
 
 __all__ = ["NewtonSolver"]
+
+
+def structural_pattern(items, ndof: int, npoints: int, dim: int):
+    """Pattern (csr of ones, ``(ndof, ndof)``) of every coupling the cells of the solid
+    bodies among ``items`` (FElupe ``SolidBody`` / ``SolidBodyNearlyIncompressible`` on
+    the global point numbering, ``npoints``) create between the ``dim`` dofs of their
+    nodes (the first ``npoints * dim`` of the system); None without bodies."""
+    import felupe as fem
+
+    cells = [np.asarray(it.field[0].region.mesh.cells) for it in items
+             if isinstance(it, (fem.SolidBody, fem.SolidBodyNearlyIncompressible))]
+    if not cells:
+        return None
+    rows = np.concatenate([np.repeat(np.arange(len(c)) + sum(map(len, cells[:i])), c.shape[1])
+                           for i, c in enumerate(cells)])
+    cols = np.concatenate([c.ravel() for c in cells])
+    C = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(rows) and rows.max() + 1, npoints))
+    N = (C.T @ C).tocsr()
+    N.data[:] = 1.0
+    P = sp.kron(N, np.ones((dim, dim)), format="csr")
+    P.resize((ndof, ndof))
+    return P
 
 
 class NewtonSolver(Assembler):
@@ -220,15 +244,18 @@ class NewtonSolver(Assembler):
         return best
 
     def _seed_pattern(self):
-        """Union of the items' ``sparsity()`` patterns (csr, full system) or None: the
-        couplings an item may add later (contact candidates), analysed up front."""
-        P = None
+        """Union of the mesh's structural pattern (every dof pair of nodes sharing a
+        cell: entries that are exactly zero in the first tangent, e.g. on a regular
+        undeformed mesh, become non-zero later) and the items' ``sparsity()`` patterns
+        (the couplings an item may add later, contact candidates): csr, full system, all
+        analysed up front."""
+        P = structural_pattern(self.items, self.ndof, *self.field[0].values.shape)
         for item in self.items:
             f = getattr(item, "sparsity", None)
             if f is None:
                 continue
             item.field.link(self.field)
-            Pi = as_matrix(f(), self.ndof)
+            Pi = abs(as_matrix(f(), self.ndof))
             P = Pi if P is None else P + Pi
         return P
 
