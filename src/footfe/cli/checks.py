@@ -108,3 +108,18 @@ def volume_warnings(mesh) -> list[str]:
     return [f"at element size {q.element_size:.3g} mm the mesh volume of {listed} is off by more than "
             f"{100 * VOLUME_WARN:.0f} % from the labels; --element-size {SIZE_WITHIN_2PCT:g} (about 26000 cells) "
             f"keeps every tissue and bone of the phantom (labels at 0.5 mm) within 2 % (docs/mesh.md)"]
+
+
+def phantom_mesh(command: str, element_size: float | None = None, n_cells: int = 26_000, spacing: float = 0.5):
+    """The default phantom meshed for ``footfe <command>``
+    (:func:`footfe.studies.default_mesh`), its volume warnings on stderr; a meshing failure
+    ends the command with one line (exit 1)."""
+    from ..studies import default_mesh
+
+    try:
+        m = default_mesh(element_size=element_size, n_cells=n_cells, spacing=spacing)
+    except ValueError as exc:
+        fail(command, f"meshing the phantom failed: {exc}", code=1)
+    for w in volume_warnings(m):
+        warn(w)
+    return m

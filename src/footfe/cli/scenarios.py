@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import fail, numbers, output_folder, positive, volume_warnings, warn
+from .checks import fail, numbers, output_folder, phantom_mesh, positive
 
 #: joints of the study's chain (``footfe.model.joints``): TMT1..5, MTP1..5
 JOINTS = tuple(f"{j}{i}" for j in ("TMT", "MTP") for i in range(1, 6))
@@ -41,16 +41,8 @@ def _check_common(mesh: Path | None, n_cells: int, element_size: float | None, i
 
 def _load_mesh(command: str, mesh: Path | None, n_cells: int, element_size: float | None):
     """The phantom mesh (with its volume warning) or the mesh file (a bad file: exit 2)."""
-    from ..studies import default_mesh
-
     if mesh is None:
-        try:
-            m = default_mesh(element_size=element_size, n_cells=n_cells)
-        except ValueError as exc:
-            fail(command, f"meshing the phantom failed: {exc}", code=1)
-        for w in volume_warnings(m):
-            warn(w)
-        return m
+        return phantom_mesh(command, element_size, n_cells)
     from ..mesh.io import read_mesh
 
     try:

@@ -18,7 +18,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import fail, numbers, output_folder, positive, volume_warnings, warn
+from .checks import fail, numbers, output_folder, phantom_mesh, positive
 
 SCENARIOS = ("gait-instant", "mri-experiment")
 
@@ -76,17 +76,12 @@ def sensitivity_cmd(
     from ..analysis.executor import TaskFailed
     from ..solve import SolveFailed
     from ..solve.items import NoContactError
-    from ..studies import default_mesh, gait_instant_model, mri_experiment_model
+    from ..studies import gait_instant_model, mri_experiment_model
     from ..studies.sensitivity import sensitivity
 
     t0 = time.perf_counter()
     typer.echo(f"footfe {cmd}: meshing the phantom at {element_size:g} mm", err=True)
-    try:
-        mesh = default_mesh(element_size=element_size, spacing=spacing)
-    except ValueError as exc:
-        fail(cmd, f"meshing the phantom failed: {exc}", code=1)
-    for w in volume_warnings(mesh):
-        warn(w)
+    mesh = phantom_mesh(cmd, element_size, spacing=spacing)
     model = (gait_instant_model(mesh) if scenario == "gait-instant" else mri_experiment_model(mesh, loads_N=forces))
     typer.echo(f"footfe {cmd}: {mesh.n_cells} cells; solving the base case and 4 cases ({executor})", err=True)
     def say(message: str) -> None:
