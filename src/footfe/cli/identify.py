@@ -26,7 +26,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import fail, numbers, output_folder, positive
+from .checks import fail, numbers, output_folder, positive, timed
 
 STARTS = ("mean", "stiff", "soft", "all")
 METHODS = ("gauss-newton", "lbfgs", "study")
@@ -178,6 +178,7 @@ def _parallel(workers, scheduler, setup_args, space, start, method, store, key, 
 
 
 @app.command("identify")
+@timed("identify")
 def identify_cmd(
     phantom: bool = typer.Option(False, "--phantom", help="Twin experiment on the phantom (truth: the study's final set)."),
     images: Path = typer.Option(None, help="Folder of unloaded / loaded images (see footfe.cli.identify)."),

@@ -6,9 +6,11 @@ import importlib.metadata as md
 import platform
 
 from . import app
+from .checks import timed
 
 
 @app.command()
+@timed("info")
 def info() -> None:
     """Print footfe's version, Python and the versions of its core libraries."""
     from rich.console import Console
