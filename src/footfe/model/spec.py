@@ -108,11 +108,11 @@ class Plate(_RigidSupport):
         Plate centre; None centres it under the plantar nodes.
     approach : "travel" or "force"
         How a force-controlled plate starts the first step: ``"travel"`` prescribes its
-        travel for one probe increment (sized from the condensed plate stiffness to
-        carry the load at the start stiffness, at most a quarter of the plantar element edge),
-        then applies the rest of the load as force (:mod:`footfe.solve.approach`; fewer
-        Newton iterations while the contact forms); ``"force"`` ramps the force from
-        zero in the step's increments.
+        travel for one probe increment (sized so that the linearized start carries half
+        the load, at most a quarter of the plantar element edge), then applies the rest
+        of the load as force (:mod:`footfe.solve.approach`; fewer Newton iterations
+        while the contact forms); ``"force"`` ramps the force from zero in the step's
+        increments (the path before; the same converged states without friction).
     """
 
     diameter: float = STUDY_PLATE_DIAMETER

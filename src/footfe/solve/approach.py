@@ -66,8 +66,9 @@ class TravelApproach:
         Component of the load vector acting on ``dof``.
     share : float
         Share (0..1] of the step's load change the probe aims at with the start
-        stiffness ``k0`` (the rest is one force-controlled increment). A contact patch
-        stiffens less than ``k0`` predicts as it grows, so the probe carries less.
+        stiffness ``k0`` (the rest is one force-controlled increment). The linearization
+        at a preloaded start overestimates what the probe carries (4 mm phantom, 75 N:
+        35 N at share 1), and a long probe costs iterations; 0.5 measured best there.
     max_travel : float, mm
         Largest probe travel (protects a sole that touches at one node, where the
         condensed stiffness is tiny).
@@ -77,7 +78,7 @@ class TravelApproach:
     load: object
     dof: int
     axis: int = 2
-    share: float = 1.0
+    share: float = 0.5
     max_travel: float = np.inf
 
     def __post_init__(self):
