@@ -23,7 +23,7 @@ WITH_EXAMPLES = (
     | {"footfe.materials"} | {f"footfe.materials.{m}" for m in ("models", "energy", "homogeneous", "stability",
                                                                    "presets", "curves", "fitting")}
     | {f"footfe.solve.{m}" for m in ("kernels", "linear", "bodies", "results", "sensitivity", "stepping", "assembly",
-                                     "verification")}
+                                     "verification", "approach")}
     | {f"footfe.solve.items.{m}" for m in ("rigid_contact", "surface_contact", "rigid_chain", "contact_output")}
     | {f"footfe.analysis.{m}" for m in ("compile", "geometry", "job", "results", "sensitivity", "summary")}
     | {f"footfe.model.{m}" for m in ("spec", "joints", "kinematics", "examples")} | {"footfe.inverse.forward"}

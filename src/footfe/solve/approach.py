@@ -2,16 +2,19 @@
 
 A force-controlled body that starts barely touching (the loading plate at first touch)
 is a badly posed start for Newton: the load acts on a contact patch that still has to
-form, the first increments are small and need many iterations each, and overshoots
-invert elements (cutbacks). :class:`TravelApproach` starts such a step differently:
+form, an initial overlap preloads the patch (the start is no equilibrium), the first
+increments are small and need many iterations each, and overshoots invert elements
+(cutbacks). :class:`TravelApproach` starts such a step differently:
 
-1. the body's controlled coordinate is prescribed (its dof joins the Dirichlet set);
-   the travel of this *probe* is ``share`` times the step's load over the condensed
-   stiffness of that coordinate at the start, ``k0 = K_pp - K_pf K_ff^-1 K_fp`` (at
-   most ``max_travel``; cut back on a failed probe);
-2. the converged probe is an exact equilibrium under the load that the body then
-   carries (its reaction); the step's force ramp continues from that load, usually as
-   one increment.
+1. the body's controlled coordinate is prescribed (its dof joins the Dirichlet set) for
+   one *probe* increment; from the tangent at the start, the load the body would carry
+   in equilibrium at travel ``d`` is linearized as ``c + k0 d`` with the condensed
+   stiffness ``k0 = K_pp - K_pf K_ff^-1 K_fp``, and the probe travels
+   ``d = share (F - c) / k0`` (at most ``max_travel``; cut back on a failure; no probe
+   where ``c >= F``, the start already carries the load);
+2. the converged probe is an exact equilibrium under the load the body then carries
+   (its reaction); the step's force ramp continues from that load, as one increment
+   unless it needs cutbacks.
 
 The converged state at the end of the step solves the same equations as a purely
 force-controlled path. Without friction it is the same state to the Newton tolerance;
@@ -29,9 +32,11 @@ Example
 >>> body = fem.SolidBodyNearlyIncompressible(PrincipalStretchMaterial.ogden(1.0, 2.0), field, bulk=100.0)
 >>> top = np.flatnonzero(mesh.points[:, 2] == 1)
 >>> load = fem.PointLoad(field, top[:1])
->>> fixed = {"bottom": fem.Boundary(field[0], fz=0), "top": fem.Boundary(field[0], mask=np.isin(np.arange(mesh.npoints), top[1:]))}
+>>> others = np.isin(np.arange(mesh.npoints), top[1:])
+>>> fixed = {"bottom": fem.Boundary(field[0], fz=0), "top": fem.Boundary(field[0], mask=others)}
 >>> probe = fem.Boundary(field[0], mask=np.arange(mesh.npoints) == top[0], skip=(1, 1, 0))
->>> step = RampStep("push", {load: [0.0, 0.0, 0.01]}, approach=TravelApproach(probe, load, 3 * top[0] + 2, axis=2))
+>>> approach = TravelApproach(probe, load, 3 * top[0] + 2, axis=2)
+>>> step = RampStep("pull", {load: [0.0, 0.0, 0.01]}, approach=approach)
 >>> res = Solver(field, [body, load], fixed).solve([step])
 >>> [inc.get("approach", False) for inc in res.steps[0].increments]
 [True, False]
