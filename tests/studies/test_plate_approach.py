@@ -76,3 +76,21 @@ def test_repeated_solves_of_one_problem_reuse_both_analyses(foot):
     assert first.solver["timings"]["n_analysis"] == 2
     assert second.solver["timings"]["n_analysis"] == 0
     assert np.array_equal(first.steps[0].u, second.steps[0].u)
+
+
+def test_no_probe_where_the_start_already_carries_the_load(foot):
+    """The 0.01 mm overlap of the flat test block carries ~0.2 N in equilibrium: a
+    smaller load is ramped by force from the start, as with approach="force"."""
+    from footfe.analysis.job import Job
+
+    loads = (0.05,)
+    runs = []
+    for approach in ("travel", "force"):
+        problem = compile(mri_experiment_model(foot, loads_N=loads, materials=MATERIALS, increments=2,
+                                               plate=Plate(diameter=60.0, approach=approach)))
+        job = Job(problem)
+        job.run()
+        runs.append(job.records[0])
+    travel, force = runs
+    assert travel.summary["newton_iterations"] == force.summary["newton_iterations"]
+    assert np.array_equal(travel.u, force.u)
