@@ -12,7 +12,6 @@ inverse updates). An increment that cannot converge raises
 from __future__ import annotations
 
 import numpy as np
-
 import scipy.sparse as sp
 
 from .assembly import Assembler, Diverged, as_matrix, dot, norm
@@ -31,10 +30,11 @@ def structural_pattern(items, ndof: int, npoints: int, dim: int):
              if isinstance(it, (fem.SolidBody, fem.SolidBodyNearlyIncompressible))]
     if not cells:
         return None
-    rows = np.concatenate([np.repeat(np.arange(len(c)) + sum(map(len, cells[:i])), c.shape[1])
-                           for i, c in enumerate(cells)])
+    offsets = np.cumsum([0] + [len(c) for c in cells])
+    rows = np.concatenate([np.repeat(np.arange(len(c)) + o, c.shape[1]) for c, o in zip(cells, offsets)])
     cols = np.concatenate([c.ravel() for c in cells])
-    C = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(rows) and rows.max() + 1, npoints))
+    # cell-node incidence C: C^T C couples every two nodes of a cell
+    C = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(offsets[-1], npoints))
     N = (C.T @ C).tocsr()
     N.data[:] = 1.0
     P = sp.kron(N, np.ones((dim, dim)), format="csr")

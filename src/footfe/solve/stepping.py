@@ -403,7 +403,7 @@ class Solver(NewtonSolver):
                     key = id(step.approach.load)
                     start = np.array(np.broadcast_to(starts[key], np.shape(step.ramp[step.approach.load])), dtype=float)
                     start.reshape(-1)[step.approach.axis] = carried
-                    starts[id(step.approach.load)] = start
+                    starts[key] = start
                     self._apply(step, starts, 0.0)
                     incs += probes
                     dt = 1.0
