@@ -1,0 +1,422 @@
+"""Bone configuration at the instant of peak MTH pressure: the search of the study's Table 4.2
+(mm, N, MPa, rad; pressures in the tables in kPa, angles in deg).
+
+The mesh comes from a relaxed foot; at push-off the bones sit differently. With the
+midfoot load held constant, :func:`fit_bone_config` adjusts the dorsi/plantarflexion
+angles of the metatarsals at the TMT joints and of the phalanx groups at the MTP joints
+(those of :func:`footfe.model.joints.study_joints` present in the mesh, or a chosen
+subset) until the model's peak plantar pressure in the 10 masks (MTH1-5, hallux,
+toe2-5) matches the measured peaks:
+
+* the model's contact pressure is integrated over a fixed mat sensor grid
+  (:func:`footfe.analysis.pressure_map`, emed 4 sensors/cm^2 by default) that covers the
+  plantar surface's plan view, so every solve is read on the same sensors;
+* the masks are built once on that grid from the mesh landmarks
+  (:func:`footfe.analysis.map_masks.forefoot_masks` on the plantar footprint), so a
+  probe's residual never jumps because a mask moved;
+* during the search the floor is frictionless and the GRF vertical only (as the study);
+  a final solve with the optimised angles then uses friction 0.5 and the full GRF;
+* the search is a trust-region Gauss-Newton least-squares (``scipy.optimize.least_squares``,
+  ``trf`` with angle bounds) on the residuals ``model - measured`` (kPa); the Jacobian is
+  formed by forward-difference probes, one solve per angle, mapped over a
+  :mod:`footfe.analysis.executor` (serial, processes or dask: identical results), each
+  probe warm-started from the displacements of the last converged base solve.
+
+The joint moments that hold the optimised angles are the joint chain's reactions of the
+final solve (``joint_moment_Nmm`` of the step summary).
+
+Measured peaks of a recorded frame come from :func:`measured_peaks` (masks of
+:func:`footfe.gait.masks.foot_masks` on the whole footprint); :func:`scale_to_phantom`
+rescales a recording's sensor pitch so that its MTH2-to-toe-tip length equals the
+model's (the per-mask peaks do not change; lengths and areas do).
+
+Example
+-------
+>>> import numpy as np
+>>> rms_kpa(np.array([3.0, 4.0]), np.array([0.0, 0.0]))
+3.5355...
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..gait.masks import MTH_REGIONS, TOE_REGIONS
+from ..model.spec import STUDY_GRF_N, Floor
+
+__all__ = ["MASKS", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config", "make_setup",
+           "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
+
+#: The 10 masks of Table 4.2, in its order.
+MASKS = MTH_REGIONS + TOE_REGIONS
+
+#: Friction coefficient of the final solve (the study's).
+FINAL_FRICTION = 0.5
+
+
+def rms_kpa(model, measured) -> float:
+    """Root mean square of ``model - measured`` over the masks (same unit as the inputs)."""
+    d = np.asarray(model, dtype=float) - np.asarray(measured, dtype=float)
+    return float(np.sqrt(np.mean(d**2)))
+
+
+@dataclass(frozen=True)
+class BoneConfigSetup:
+    """Everything a probe solve needs (picklable: sent to the executor's workers).
+
+    Attributes
+    ----------
+    mesh : FootMesh
+    joints : tuple of str, the searched joints (``TMT1``, ``MTP1``, ...)
+    grf : (3,) N, the full GRF (medio-lateral, antero-posterior, vertical)
+    layout : SensorLayout, the fixed mat grid (plan view x, y)
+    masks : dict mask -> (k,) bool over the layout's sensors
+    materials : dict tissue -> Material (None: the study's presets)
+    increments : 1 / size of the first increment of a cold solve
+    options : solver options for the :class:`~footfe.analysis.Job`
+    """
+
+    mesh: object
+    joints: tuple
+    grf: tuple
+    layout: object
+    masks: dict
+    materials: dict | None = None
+    increments: int = 5
+    options: dict = field(default_factory=dict)
+
+
+@dataclass
+class ProbeOutcome:
+    """One solve: ``peaks_kpa`` per mask (:data:`MASKS` order), ``u`` the displacements (for
+    the next warm start), the map image (MPa), joint moments (N mm), Newton iterations,
+    wall time; ``ok`` False with ``reason`` when the solve failed."""
+
+    ok: bool
+    peaks_kpa: np.ndarray | None = None
+    u: np.ndarray | None = None
+    image: np.ndarray | None = None
+    moments_Nmm: dict = field(default_factory=dict)
+    newton: int = 0
+    wall_s: float = 0.0
+    reason: str = ""
+
+
+def _model(setup: BoneConfigSetup, angles, final: bool):
+    from .scenarios import gait_instant_model
+
+    grf = tuple(setup.grf) if final else (0.0, 0.0, float(setup.grf[2]))
+    floor = Floor(friction=FINAL_FRICTION if final else 0.0)
+    return gait_instant_model(setup.mesh, grf_N=grf, joint_angles=dict(zip(setup.joints, map(float, angles))),
+                              floor=floor, materials=setup.materials, increments=setup.increments)
+
+
+def solve_angles(task) -> ProbeOutcome:
+    """Solve the gait instant at joint angles ``angles`` (rad) and read the mask peaks.
+
+    ``task`` is ``(setup, angles, warm_u, final)``: ``warm_u`` (npoints, 3) or None,
+    ``final`` selects friction 0.5 and the full GRF instead of the search conditions.
+    Module-level and picklable, for :meth:`footfe.analysis.executor.Executor.map`;
+    a failed solve returns ``ok=False`` (the search then steps the other way).
+    """
+    from ..analysis import FieldCollector, Job, WarmStart, compile
+    from ..analysis.pressure_map import pressure_map
+    from ..solve import SolveFailed
+
+    setup, angles, warm_u, final = task
+    t0 = time.perf_counter()
+    problem = compile(_model(setup, angles, final))
+    plugins = [FieldCollector()] + ([WarmStart([warm_u])] if warm_u is not None else [])
+    try:
+        res = Job(problem, plugins, options=setup.options).run()
+    except (SolveFailed, ValueError) as exc:
+        return ProbeOutcome(False, wall_s=time.perf_counter() - t0, reason=str(exc))
+    rec = res.steps[0]
+    name = next(iter(rec.contacts))
+    cf = rec.contacts[name]
+    p = np.zeros(len(problem.mesh.points))
+    p[cf.nodes] = cf.pressure
+    pmap = pressure_map(problem.mesh.points + rec.u, problem.facets[name], p, setup.layout)
+    peaks = pmap.region_peaks(setup.masks)
+    return ProbeOutcome(True, 1000.0 * np.array([peaks[m] for m in MASKS]), rec.u, pmap.image(),
+                        dict(rec.summary.get("joint_moment_Nmm", {})), int(rec.summary["newton_iterations"]),
+                        time.perf_counter() - t0)
+
+
+def make_setup(mesh, joints=None, grf_N=STUDY_GRF_N, pitch: float = 5.0, materials=None, increments: int = 5,
+               options: dict | None = None) -> BoneConfigSetup:
+    """A :class:`BoneConfigSetup` on ``mesh``: the joints present (or ``joints``, checked),
+    the fixed sensor grid of ``pitch`` mm (default emed) over the plantar surface's plan
+    view and the 10 masks on it. Raises ValueError in the user's words."""
+    from ..analysis.map_masks import forefoot_masks
+    from ..analysis.pressure_map import pressure_map
+    from ..analysis.sensors import SensorLayout
+    from ..model.joints import JOINT_NAME, study_joints
+
+    present = [j.name for j in study_joints(mesh)]
+    if joints is None:
+        joints = present
+    joints = tuple(joints)
+    bad = [j for j in joints if not JOINT_NAME.match(j)]
+    if bad:
+        raise ValueError(f"unknown joint(s) {', '.join(bad)}; joints are TMT1..TMT5 and MTP1..MTP5")
+    missing = [j for j in joints if j not in present]
+    if missing:
+        raise ValueError(f"the mesh has no bones for joint(s) {', '.join(missing)} (it has {', '.join(present)})")
+    if not joints:
+        raise ValueError("no joint to adjust")
+    if not pitch > 0:
+        raise ValueError(f"sensor pitch must be > 0 mm, got {pitch!r}")
+    plantar = mesh.surface_sets["plantar"]
+    xy = mesh.points[np.unique(plantar)][:, :2]
+    layout = SensorLayout.covering(xy, pitch, margin=2)
+    # the footprint of the whole plantar surface (unit pressure): masks independent of any solve
+    foot = pressure_map(mesh.points, plantar, np.ones(len(mesh.points)), layout, measure="plate")
+    masks = forefoot_masks(foot, mesh.landmarks, threshold=0.05).masks
+    return BoneConfigSetup(mesh, joints, tuple(float(g) for g in grf_N), layout, {m: masks[m] for m in MASKS},
+                           materials, int(increments), dict(options or {}))
+
+
+def measured_peaks(recording, frame: int | None = None) -> tuple[np.ndarray, int]:
+    """Peak pressure (kPa) per mask (:data:`MASKS` order) of a measured recording and the
+    frame read: ``frame`` or, by default, the frame of the highest MTH pressure (the
+    peak-MTH instant). The masks are :func:`footfe.gait.masks.foot_masks` of the
+    recording's footprint (raises :class:`~footfe.gait.errors.GaitDataError` when it
+    has none)."""
+    from ..gait.masks import foot_masks
+
+    masks = foot_masks(recording)
+    p = np.asarray(recording.pressure, dtype=float)
+    if frame is None:
+        frame = int(np.argmax(recording.region_peak(masks.region("MTH"))))
+    if not 0 <= frame < p.shape[0]:
+        raise ValueError(f"frame must be 0..{p.shape[0] - 1}, got {frame}")
+    return np.array([float(p[frame][masks.masks[m]].max()) if masks.masks[m].any() else 0.0 for m in MASKS]), frame
+
+
+def scale_to_phantom(recording, landmarks: dict):
+    """The recording with its sensor positions, pitch and areas scaled so that the length
+    from the centroid of its MTH2 mask to its most anterior contact sensor equals the
+    model's ``PH2_tip`` - ``MTH2_centre`` distance in plan view (pressures unchanged)."""
+    from ..gait.masks import foot_masks
+
+    fm = foot_masks(recording)
+    pos = recording.positions
+    contact = recording.peak_pressure() > 0.02 * recording.peak_pressure().max()
+    u = pos @ fm.axis
+    measured = float(u[contact].max() - u[fm.masks["MTH2"]].mean())
+    model = float(np.linalg.norm(np.subtract(landmarks["PH2_tip"], landmarks["MTH2_centre"])[:2]))
+    s = model / measured
+    pitch = None if recording.pitch is None else tuple(s * np.asarray(recording.pitch, dtype=float))
+    return replace(recording, positions=s * pos, areas=None if recording.areas is None else s**2 * recording.areas,
+                   pitch=pitch, source=f"{recording.source} (scaled x{s:.3f} to the model)"), s
+
+
+@dataclass
+class BoneConfigResult:
+    """The bone configuration search's answer (Table 4.2, Fig. 4.4); see the module docstring.
+
+    Pressures kPa per mask (:data:`MASKS` order), angles deg, moments N mm. ``optimised``
+    is read under the search conditions (frictionless, vertical GRF), ``final`` from the
+    solve with friction 0.5 and the full GRF at the optimised angles.
+    """
+
+    joints: tuple
+    measured: np.ndarray
+    initial: np.ndarray
+    optimised: np.ndarray
+    final: np.ndarray
+    angles_initial_deg: np.ndarray
+    angles_deg: np.ndarray
+    moments_Nmm: dict
+    images: dict
+    layout_origin: tuple
+    pitch: float
+    solves: int
+    newton_iterations: int
+    wall_s: float
+    message: str
+    measured_image: np.ndarray | None = None
+    measured_extent: tuple | None = None
+
+    @property
+    def rms(self) -> dict:
+        """RMS error (kPa) of the initial, optimised and final model against the measured peaks."""
+        return {k: rms_kpa(getattr(self, k), self.measured) for k in ("initial", "optimised", "final")}
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (kPa, deg, N mm)."""
+        return {"masks": list(MASKS), "joints": list(self.joints),
+                "measured_kPa": self.measured.tolist(), "initial_kPa": self.initial.tolist(),
+                "optimised_kPa": self.optimised.tolist(), "final_kPa": self.final.tolist(),
+                "rms_kPa": self.rms, "angles_initial_deg": self.angles_initial_deg.tolist(),
+                "angles_deg": self.angles_deg.tolist(), "joint_moments_Nmm": dict(self.moments_Nmm),
+                "pitch_mm": self.pitch, "solves": self.solves, "newton_iterations": self.newton_iterations,
+                "wall_s": self.wall_s, "message": self.message}
+
+    def to_json(self) -> str:
+        """:meth:`to_dict` as JSON text."""
+        return json.dumps(self.to_dict(), indent=1)
+
+    def table(self) -> str:
+        """Table 4.2 as markdown (peak per mask and RMS), then the angles and joint moments."""
+        cols = ["mask", "measured kPa", "initial kPa", "optimised kPa", "final (friction 0.5, full GRF) kPa"]
+        lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        for i, m in enumerate(MASKS):
+            lines.append(f"| {m} | {self.measured[i]:.0f} | {self.initial[i]:.0f} | {self.optimised[i]:.0f} | "
+                         f"{self.final[i]:.0f} |")
+        r = self.rms
+        lines.append(f"| RMS error | | {r['initial']:.0f} | {r['optimised']:.0f} | {r['final']:.0f} |")
+        lines += ["", "| joint | initial deg | optimised deg | moment N mm (final solve) |", "|---|---|---|---|"]
+        for j, a0, a in zip(self.joints, self.angles_initial_deg, self.angles_deg):
+            mom = self.moments_Nmm.get(j)
+            lines.append(f"| {j} | {a0:.2f} | {a:.2f} | {'' if mom is None else f'{mom:.0f}'} |")
+        return "\n".join(lines)
+
+    def plot(self, path):
+        """Measured / initial / optimised (final solve) maps side by side (Fig. 4.4), PNG;
+        returns ``path``."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        panels = []
+        if self.measured_image is not None:
+            panels.append(("measured", self.measured_image, self.measured_extent))
+        rows, cols = self.images["initial"].shape
+        x0, y0 = self.layout_origin
+        ext = (y0, y0 + cols * self.pitch, x0, x0 + rows * self.pitch)
+        panels += [(f"initial (RMS {self.rms['initial']:.0f} kPa)", 1000.0 * self.images["initial"], ext),
+                   (f"optimised (RMS {self.rms['final']:.0f} kPa)", 1000.0 * self.images["final"], ext)]
+        vmax = max(float(np.nanmax(p[1])) for p in panels)
+        fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 5))
+        for ax, (title, img, e) in zip(np.atleast_1d(axes), panels):
+            im = ax.imshow(img, origin="lower", extent=e, vmin=0, vmax=vmax, cmap="jet", interpolation="nearest")
+            ax.set_title(title, fontsize=9)
+            ax.set_aspect("equal")
+        fig.colorbar(im, ax=list(np.atleast_1d(axes)), label="peak plantar pressure (kPa)", shrink=0.8)
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
+
+
+def _map_tasks(executor, setup, xs, warm_u, final=False):
+    return executor.map(solve_angles, [(setup, np.radians(x), warm_u, final) for x in xs])
+
+
+def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, executor=None, step_deg: float = 1.0,
+                    bound_deg: float = 20.0, max_iterations: int = 10, xtol: float = 1e-3, final: bool = True,
+                    log=None) -> BoneConfigResult:
+    """Search the joint angles that match ``measured_kpa`` (10 peaks, :data:`MASKS` order).
+
+    Parameters
+    ----------
+    setup : BoneConfigSetup (:func:`make_setup`)
+    measured_kpa : (10,) measured peak pressure per mask, kPa
+    x0_deg : start angles (deg, ``setup.joints`` order; default 0: the mesh's pose)
+    executor : :class:`footfe.analysis.executor.Executor` inside its ``with`` block
+        (default serial) for the finite-difference probes
+    step_deg : forward-difference step, deg (backward where the forward probe fails)
+    bound_deg : the angles stay within +/- this
+    max_iterations : Jacobian evaluations at most
+    xtol : stop when a step is smaller than ``xtol`` times the angles' norm (deg)
+    final : also solve with friction 0.5 and the full GRF at the optimum (else the
+        search result is repeated as ``final``)
+    log : ``log(text)`` gets one line per solve batch
+
+    Raises ValueError when the start or the final solve fails.
+    """
+    from scipy.optimize import least_squares
+
+    from ..analysis.executor import make_executor
+
+    say = log or (lambda text: None)
+    meas = np.asarray(measured_kpa, dtype=float).reshape(-1)
+    if meas.shape != (len(MASKS),) or not np.all(np.isfinite(meas)) or np.any(meas < 0):
+        raise ValueError(f"measured peaks must be {len(MASKS)} pressures >= 0 kPa ({', '.join(MASKS)})")
+    n = len(setup.joints)
+    x0 = np.zeros(n) if x0_deg is None else np.asarray(x0_deg, dtype=float).reshape(-1)
+    if x0.shape != (n,):
+        raise ValueError(f"start angles: {n} values needed ({', '.join(setup.joints)}), got {x0.size}")
+    if not (np.isfinite(step_deg) and 0 < step_deg < bound_deg):
+        raise ValueError(f"finite-difference step must be > 0 and < the bound {bound_deg:g} deg, got {step_deg!r}")
+    t0 = time.perf_counter()
+    stats = {"solves": 0, "newton": 0}
+    cache: dict = {}
+    warm = {"u": None}
+    own = executor is None
+    ex = make_executor("serial") if own else executor
+    if own:
+        ex.__enter__()
+
+    def count(outs):
+        stats["solves"] += len(outs)
+        stats["newton"] += sum(o.newton for o in outs)
+
+    def base(x):
+        key = np.round(x, 10).tobytes()
+        if key not in cache:
+            out = _map_tasks(ex, setup, [x], warm["u"])[0]
+            count([out])
+            if not out.ok and warm["u"] is not None:  # a poor warm start: once more from rest
+                out = _map_tasks(ex, setup, [x], None)[0]
+                count([out])
+            if not out.ok:
+                if not cache:
+                    raise ValueError(f"the model does not solve at the start angles: {out.reason}")
+                return None
+            cache[key] = out
+            warm["u"] = out.u
+            say(f"solve {stats['solves']}: angles {np.round(x, 2).tolist()} deg, RMS "
+                f"{rms_kpa(out.peaks_kpa, meas):.1f} kPa")
+        return cache[key]
+
+    def fun(x):
+        out = base(x)
+        # an unsolvable trial step reads as a large residual, so the trust region shrinks
+        return (out.peaks_kpa - meas) if out is not None else np.full(len(MASKS), 1e4)
+
+    def jac(x):
+        b = base(x)
+        h = np.where(x + step_deg > bound_deg, -step_deg, step_deg)
+        probes = _map_tasks(ex, setup, [x + h[i] * np.eye(n)[i] for i in range(n)], b.u)
+        count(probes)
+        bad = [i for i, p in enumerate(probes) if not p.ok]
+        if bad:
+            h[bad] = -h[bad]
+            again = _map_tasks(ex, setup, [x + h[i] * np.eye(n)[i] for i in bad], b.u)
+            count(again)
+            for i, p in zip(bad, again):
+                if not p.ok:
+                    raise ValueError(f"probe of {setup.joints[i]} fails both ways: {p.reason}")
+                probes[i] = p
+        say(f"{n} probes done ({stats['solves']} solves)")
+        return np.column_stack([(p.peaks_kpa - b.peaks_kpa) / h[i] for i, p in enumerate(probes)])
+
+    try:
+        start = base(x0)
+        sol = least_squares(fun, x0, jac=jac, bounds=(-bound_deg, bound_deg), method="trf", x_scale=1.0,
+                            xtol=xtol, ftol=1e-4, gtol=1e-8, max_nfev=4 * max_iterations)
+        best = base(sol.x)
+        fin = best
+        if final:
+            fin = _map_tasks(ex, setup, [sol.x], best.u, True)[0]
+            count([fin])
+            if not fin.ok:
+                fin = _map_tasks(ex, setup, [sol.x], None, True)[0]
+                count([fin])
+            if not fin.ok:
+                raise ValueError(f"the final solve (friction {FINAL_FRICTION:g}, full GRF) failed: {fin.reason}")
+    finally:
+        if own:
+            ex.__exit__(None, None, None)
+    lay = setup.layout
+    return BoneConfigResult(setup.joints, meas, start.peaks_kpa, best.peaks_kpa, fin.peaks_kpa, x0, np.asarray(sol.x),
+                            fin.moments_Nmm, {"initial": start.image, "final": fin.image},
+                            tuple(float(v) for v in lay.origin), float(lay.pitch), stats["solves"], stats["newton"],
+                            time.perf_counter() - t0, str(sol.message))
