@@ -11,40 +11,6 @@ import typer
 from . import app
 
 
-def _load_pressure(path: Path, fmt: str, layout: Optional[Path], insole: str, pitch: Optional[float], rate: Optional[float]):
-    from footfe.gait.errors import GaitDataError
-    from footfe.gait.pressure_io import load_layout_csv, read_emed_asc, read_mun104, read_pedar_asc, read_pressure_array
-
-    if path.is_dir():
-        raise GaitDataError(f"{path}: is a directory, not a pressure file")
-    if not path.is_file():
-        raise GaitDataError(f"{path}: no such pressure file")
-    suffix = path.suffix.lower()
-    if fmt == "auto":
-        if suffix == ".asc":
-            head = path.read_text(errors="replace")[:4000].lower()
-            fmt = "pedar" if "time[secs]" in head else "emed"
-        elif suffix in (".lst", ".txt"):
-            fmt = "emed"
-        elif suffix == ".zip":
-            fmt = "mun104"
-        else:
-            fmt = "array"
-    if fmt == "pedar":
-        lay = load_layout_csv(layout) if layout else None
-        recs = read_pedar_asc(path, layout=lay)
-        if insole not in recs:
-            raise GaitDataError(f"{path}: no {insole} insole in the file")
-        return recs[insole]
-    if fmt == "emed":
-        return read_emed_asc(path)
-    if fmt == "mun104":
-        return read_mun104(path, insole, pitch=pitch or 5.0)
-    if fmt == "array":
-        return read_pressure_array(path, pitch=pitch, rate=rate)
-    raise GaitDataError(f"unknown pressure format {fmt!r} (auto, pedar, emed, array, mun104)")
-
-
 def _trial_table(subject: str, results) -> "object":
     """The per-trial table: the title says what the instant is; empty columns dropped."""
     from rich.table import Table
@@ -123,6 +89,7 @@ def gait(
         write_table_2_2_csv,
         write_table_2_3_csv,
     )
+    from footfe.gait.pressure_io import read_pressure_file
     from footfe.gait.trial import analyse_trial
 
     from .checks import fail, output_file, positive, warn
@@ -176,7 +143,7 @@ def gait(
             inc = None if not inclination else (inclination[0] if len(inclination) == 1 else inclination[k])
             rec = masks = frame = None
             if pressure:
-                rec = _load_pressure(pressure[k], pressure_format, layout, side, pitch, rate)
+                rec = read_pressure_file(pressure[k], pressure_format, layout, side, pitch, rate)
                 masks = foot_masks(rec)
                 if rec.grid_shape is not None:  # pressure plate on the force plate
                     c, s_ = math.cos(math.radians(pressure_angle)), math.sin(math.radians(pressure_angle))
@@ -191,7 +158,7 @@ def gait(
         scheme = LoadingScheme.from_trials(subject, [r for _, r in results])
         device_row = None
         if device_pressure is not None:
-            drec = _load_pressure(device_pressure, pressure_format, layout, side, pitch, rate)
+            drec = read_pressure_file(device_pressure, pressure_format, layout, side, pitch, rate)
             device_row = table_2_3(scheme, device_peak_mth(drec, foot_masks(drec)))
     except (GaitDataError, ValueError, OSError) as exc:
         fail("gait", exc)

@@ -461,3 +461,47 @@ def speedpp2ds_speeds(subject: int) -> tuple[np.ndarray, np.ndarray]:
     cond = np.loadtxt(d / "conditions.csv", delimiter=",", skiprows=1, dtype=int)[:, 1 + int(subject)]
     speed = np.loadtxt(d / "speeds.csv", delimiter=",", skiprows=1)[:, 1 + int(subject)]
     return cond, speed
+
+
+# --------------------------------------------------------------------------- any format
+PRESSURE_FORMATS = ("auto", "pedar", "emed", "array", "mun104")
+
+
+def read_pressure_file(path, fmt: str = "auto", layout=None, side: str = "right", pitch: float | None = None,
+                       rate: float | None = None) -> PressureRecording:
+    """A pressure file in any format above as a recording (kPa).
+
+    ``fmt`` "auto" picks by suffix (``.asc``: pedar or emed by its header; ``.lst`` /
+    ``.txt``: emed; ``.zip``: MUN104; else an array file); ``side`` is the pedar insole
+    or MUN104 template; ``layout`` a pedar layout CSV; ``pitch`` (mm) / ``rate`` (Hz)
+    for array and MUN104 files. Raises :class:`GaitDataError` in the user's words.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise GaitDataError(f"{path}: is a directory, not a pressure file")
+    if not path.is_file():
+        raise GaitDataError(f"{path}: no such pressure file")
+    suffix = path.suffix.lower()
+    if fmt == "auto":
+        if suffix == ".asc":
+            head = path.read_text(errors="replace")[:4000].lower()
+            fmt = "pedar" if "time[secs]" in head else "emed"
+        elif suffix in (".lst", ".txt"):
+            fmt = "emed"
+        elif suffix == ".zip":
+            fmt = "mun104"
+        else:
+            fmt = "array"
+    if fmt == "pedar":
+        lay = load_layout_csv(layout) if layout else None
+        recs = read_pedar_asc(path, layout=lay)
+        if side not in recs:
+            raise GaitDataError(f"{path}: no {side} insole in the file")
+        return recs[side]
+    if fmt == "emed":
+        return read_emed_asc(path)
+    if fmt == "mun104":
+        return read_mun104(path, side, pitch=pitch or 5.0)
+    if fmt == "array":
+        return read_pressure_array(path, pitch=pitch, rate=rate)
+    raise GaitDataError(f"unknown pressure format {fmt!r} ({', '.join(PRESSURE_FORMATS)})")

@@ -28,7 +28,8 @@ final solve (``joint_moment_Nmm`` of the step summary).
 Measured peaks of a recorded frame come from :func:`measured_peaks` (masks of
 :func:`footfe.gait.masks.foot_masks` on the whole footprint); :func:`scale_to_phantom`
 rescales a recording's sensor pitch so that its MTH2-to-toe-tip length equals the
-model's (the per-mask peaks do not change; lengths and areas do).
+model's (a forefoot model has no heel; the per-mask peaks do not change, lengths and
+areas do).
 
 Example
 -------
@@ -198,18 +199,24 @@ def measured_peaks(recording, frame: int | None = None) -> tuple[np.ndarray, int
     return np.array([float(p[frame][masks.masks[m]].max()) if masks.masks[m].any() else 0.0 for m in MASKS]), frame
 
 
-def scale_to_phantom(recording, landmarks: dict):
-    """The recording with its sensor positions, pitch and areas scaled so that the length
-    from the centroid of its MTH2 mask to its most anterior contact sensor equals the
-    model's ``PH2_tip`` - ``MTH2_centre`` distance in plan view (pressures unchanged)."""
+def scale_to_phantom(recording, mesh):
+    """``(recording, factor)``: the recording with its sensor positions, pitch and areas
+    scaled so that its length from the centroid of its MTH2 mask to its most anterior
+    contact sensor equals the model's (``MTH2_centre`` to the most anterior point of the
+    ``mesh``, along the second ray ``MT2_base_centre -> PH2_tip``). A forefoot model has
+    no heel, so this forefoot length stands in for the foot length; pressures and the
+    per-mask peaks do not change, lengths and areas do."""
     from ..gait.masks import foot_masks
 
+    lm = mesh.landmarks
     fm = foot_masks(recording)
     pos = recording.positions
     contact = recording.peak_pressure() > 0.02 * recording.peak_pressure().max()
     u = pos @ fm.axis
     measured = float(u[contact].max() - u[fm.masks["MTH2"]].mean())
-    model = float(np.linalg.norm(np.subtract(landmarks["PH2_tip"], landmarks["MTH2_centre"])[:2]))
+    ray = np.subtract(lm["PH2_tip"], lm["MT2_base_centre"])[:2]
+    ray = ray / np.linalg.norm(ray)
+    model = float(((mesh.points[:, :2] - np.asarray(lm["MTH2_centre"])[:2]) @ ray).max())
     s = model / measured
     pitch = None if recording.pitch is None else tuple(s * np.asarray(recording.pitch, dtype=float))
     return replace(recording, positions=s * pos, areas=None if recording.areas is None else s**2 * recording.areas,
@@ -323,7 +330,8 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
         (default serial) for the finite-difference probes
     step_deg : forward-difference step, deg (backward where the forward probe fails)
     bound_deg : the angles stay within +/- this
-    max_iterations : Jacobian evaluations at most
+    max_iterations : trial steps at most (each accepted step is followed by one round of
+        probes, one solve per joint)
     xtol : stop when a step is smaller than ``xtol`` times the angles' norm (deg)
     final : also solve with friction 0.5 and the full GRF at the optimum (else the
         search result is repeated as ``final``)
@@ -401,7 +409,7 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
     try:
         start = base(x0)
         sol = least_squares(fun, x0, jac=jac, bounds=(-bound_deg, bound_deg), method="trf", x_scale=1.0,
-                            xtol=xtol, ftol=1e-4, gtol=1e-8, max_nfev=4 * max_iterations)
+                            xtol=xtol, ftol=1e-4, gtol=1e-8, max_nfev=int(max_iterations) + 1)
         best = base(sol.x)
         fin = best
         if final:

@@ -37,6 +37,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..model.joints import JOINT_NAME
+
 __all__ = ["SCHEMA", "Key", "StudyFileError", "default_text", "load_study", "study_from_text"]
 
 
@@ -103,7 +105,16 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "increments": Key("int", 8, "1 / size of the first increment of the first level", positive=True),
     },
     "identification": {"enabled": Key("bool", False, NOT_AVAILABLE)},
-    "bone_configuration": {"enabled": Key("bool", False, NOT_AVAILABLE)},
+    "bone_configuration": {
+        "enabled": Key("bool", False, "search the TMT / MTP angles that match measured mask peaks (Table 4.2); "
+                       "opt-in: tens of solves"),
+        "pressure": Key("path", None, "measured pressure recording at the peak-MTH instant (any format footfe gait "
+                        "reads); none: the twin case at twin_angles"),
+        "joints": Key("str", "TMT2,MTP1", "joints to adjust, comma separated ('' = every joint of the mesh)"),
+        "twin_angles": Key("floats", [3.0, -4.0], "twin case: the known angles of the joints, in their order",
+                           unit="deg"),
+        "max_iterations": Key("int", 6, "trial steps of the search at most (each accepted one: one probe solve per joint)", positive=True),
+    },
     "gait_instant": {
         "enabled": Key("bool", True, "scenario B barefoot: GRF on the midfoot, TMT / MTP joints, rigid floor"),
         "grf": Key("floats", [11.0, 13.0, 485.0], "GRF (medio-lateral, antero-posterior, vertical) on the midfoot; "
@@ -204,6 +215,15 @@ def _check_consistency(s: dict, file: str) -> None:
                              f"{len(gait['c3d'])} C3D trials; give one per trial")
     if not s["gait_instant"]["grf"][2] > 0:
         raise StudyFileError(f"{_where(file, 'gait_instant', 'grf')}: the vertical GRF (third value) must be > 0 N")
+    bc = s["bone_configuration"]
+    names = [j.strip() for j in bc["joints"].split(",") if j.strip()]
+    bad = [j for j in names if not JOINT_NAME.match(j)]
+    if bad:
+        raise StudyFileError(f"{_where(file, 'bone_configuration', 'joints')}: {', '.join(bad)} is not a joint; "
+                             "joints are TMT1..TMT5 and MTP1..MTP5")
+    if bc["pressure"] is None and names and len(bc["twin_angles"]) != len(names):
+        raise StudyFileError(f"{_where(file, 'bone_configuration', 'twin_angles')}: {len(bc['twin_angles'])} angles "
+                             f"for {len(names)} joints")
     counts = s["mesh_study"]["densities"]
     if any(c != int(c) or c < 50 for c in counts) or len(set(counts)) != len(counts):
         raise StudyFileError(f"{_where(file, 'mesh_study', 'densities')}: give distinct whole element counts >= 50, "

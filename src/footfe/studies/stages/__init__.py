@@ -1,8 +1,8 @@
 """The study's stages, registered in the study's order on :data:`footfe.studies.pipeline.STAGES`.
 
-Landed: ``subject``, ``gait``, ``mri_experiment``, ``gait_instant``, ``mesh_study``.
-Registered as not available (their report sections say so): ``identification``,
-``bone_configuration``, ``interventions``, ``sensitivity``. An analysis that lands replaces its
+Landed: ``subject``, ``gait``, ``mri_experiment``, ``bone_configuration`` (opt-in),
+``gait_instant``, ``mesh_study``. Registered as not available (their report sections say
+so): ``identification``, ``interventions``, ``sensitivity``. An analysis that lands replaces its
 placeholder in place, keeping the order::
 
     from footfe.studies.pipeline import register_stage
@@ -17,6 +17,7 @@ placeholder in place, keeping the order::
 from __future__ import annotations
 
 from ..pipeline import STAGES, register_stage
+from .bone_config import bone_config_stage
 from .fe import gait_instant_stage, mri_stage
 from .gait_lab import gait_stage
 from .mesh_study import mesh_study_stage
@@ -31,7 +32,7 @@ register_stage("mri_experiment", "The MRI experiment (plate under load)", tables
 register_stage("identification", "Identification of the tissue parameters", tables=("identification",),
                available=False)(None)
 register_stage("bone_configuration", "Bone configuration search", tables=("bone_configuration",),
-               available=False)(None)
+               needs=("subject",))(bone_config_stage)
 register_stage("gait_instant", "Internal stress at the gait instant (barefoot)", tables=("gait_instant",),
                needs=("subject",), version=2)(gait_instant_stage)
 register_stage("interventions", "Barefoot vs interventions (foam mat, ...)", tables=("interventions",),

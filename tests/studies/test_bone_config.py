@@ -1,0 +1,121 @@
+"""Bone configuration search (Table 4.2): twin recovery of known joint angles on the phantom,
+measured mask peaks of a real frame, the result's table / JSON / figure, the command's checks."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from footfe.gait.masks import foot_masks
+from footfe.gait.pressure import PressureRecording
+from footfe.gait.pressure_io import read_mun104
+from footfe.studies.bone_config import (MASKS, fit_bone_config, make_setup, measured_peaks, rms_kpa,
+                                        scale_to_phantom, solve_angles)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def phantom():
+    from footfe.studies.scenarios import default_mesh
+
+    return default_mesh(element_size=6.0)
+
+
+@pytest.fixture(scope="module")
+def twin(phantom):
+    """Peaks of the phantom at known angles, and the search started from the mesh's pose."""
+    setup = make_setup(phantom, joints=("TMT2", "MTP1"))
+    truth = np.array([3.0, -4.0])
+    t = solve_angles((setup, np.radians(truth), None, False))
+    assert t.ok, t.reason
+    return setup, truth, t, fit_bone_config(setup, t.peaks_kpa)
+
+
+def test_twin_recovers_the_angles(twin):
+    setup, truth, t, res = twin
+    assert np.abs(res.angles_deg - truth).max() < 0.5, res.angles_deg
+    r = res.rms
+    assert r["initial"] > 50.0 and r["optimised"] < 0.2 * r["initial"], r
+    # the probes ran: one base solve per accepted step and one probe per joint and step
+    assert res.solves >= 3 * (1 + len(setup.joints))
+    # the final solve (friction 0.5, full GRF) holds the angles with the chain's moments
+    assert set(res.moments_Nmm) >= set(setup.joints)
+    assert all(np.isfinite(res.moments_Nmm[j]) and res.moments_Nmm[j] != 0.0 for j in setup.joints)
+
+
+def test_masks_are_fixed_and_separate(phantom):
+    setup = make_setup(phantom, joints=("TMT2",))
+    stack = np.array([setup.masks[m] for m in MASKS])
+    assert stack.any(axis=1).all(), "every mask has sensors"
+    assert stack.sum(axis=0).max() == 1, "no sensor in two masks"
+    with pytest.raises(ValueError, match="no bones for joint"):
+        make_setup(phantom, joints=("MTP3",))
+    with pytest.raises(ValueError, match="unknown joint"):
+        make_setup(phantom, joints=("TMT7",))
+
+
+def test_result_table_json_plot(twin, tmp_path):
+    _, _, _, res = twin
+    lines = res.table().splitlines()
+    assert [ln.split("|")[1].strip() for ln in lines[2:12]] == list(MASKS)
+    assert lines[12].startswith("| RMS error")
+    d = json.loads(res.to_json())
+    assert d["masks"] == list(MASKS) and len(d["final_kPa"]) == 10
+    assert d["rms_kPa"]["optimised"] == pytest.approx(rms_kpa(d["optimised_kPa"], d["measured_kPa"]))
+    png = res.plot(tmp_path / "maps.png")
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_measured_peaks_of_a_real_frame(shared, phantom):
+    rec = read_mun104(shared / "data" / "pressure" / "MUN104.h5.zip", "right")
+    img = rec.to_image(rec.pressure[0])
+    two = PressureRecording.from_grid(np.stack([0.5 * img, img]), pitch=5.0, rate=100.0, side="right")
+    peaks, frame = measured_peaks(two)
+    assert frame == 1  # the frame of peak MTH pressure
+    fm = foot_masks(two)
+    for i, m in enumerate(MASKS):
+        assert peaks[i] == pytest.approx(img.ravel()[fm.masks[m]].max())
+    assert np.all(peaks > 0)
+    assert measured_peaks(two, frame=0)[0] == pytest.approx(0.5 * peaks)
+    scaled, s = scale_to_phantom(rec, phantom)
+    assert measured_peaks(scaled)[0] == pytest.approx(measured_peaks(rec)[0])  # peaks do not scale
+    assert scaled.pitch[0] == pytest.approx(5.0 * s) and 0.2 < s < 1.0
+
+
+def _footfe(*args):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, "-m", "footfe", "bone-config", *map(str, args)], capture_output=True,
+                          text=True, env=env)
+
+
+@pytest.mark.parametrize("args, words", [
+    ((), "give a measured --pressure file or --phantom-twin"),
+    (("--phantom-twin", "TMT2=3", "--pressure", "x.zip"), "one of them"),
+    (("--phantom-twin", "TMT2"), "is not JOINT=DEGREES"),
+    (("--phantom-twin", "TMT2=3", "--element-size", "0.5"), "--element-size must be between"),
+    (("--phantom-twin", "TMT2=3", "--executor", "threads"), "executor must be one of"),
+    (("--pressure", "nothing_here.zip"), "no such pressure file"),
+    (("--phantom-twin", "TMT2=3", "--grf", "1,2"), "--grf"),
+])
+def test_cli_errors_are_one_line(args, words, tmp_path):
+    r = _footfe(*args)
+    assert r.returncode == 2, r.stderr
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+@pytest.mark.slow
+def test_twin_all_joints_of_the_mesh():
+    """Every joint the 6 mm phantom has (TMT1-5, MTP1), the final solve included."""
+    from footfe.studies.scenarios import default_mesh
+
+    setup = make_setup(default_mesh(element_size=6.0))
+    truth = np.array([2.0, -3.0, 3.0, -2.0, 1.5, -1.0])[: len(setup.joints)]
+    t = solve_angles((setup, np.radians(truth), None, False))
+    assert t.ok, t.reason
+    res = fit_bone_config(setup, t.peaks_kpa, max_iterations=15)
+    assert np.abs(res.angles_deg - truth).max() < 0.5, (setup.joints, res.angles_deg)
