@@ -119,3 +119,26 @@ def test_twin_all_joints_of_the_mesh():
     assert t.ok, t.reason
     res = fit_bone_config(setup, t.peaks_kpa, max_iterations=15)
     assert np.abs(res.angles_deg - truth).max() < 0.5, (setup.joints, res.angles_deg)
+
+
+def test_study_stage_twin(phantom, tmp_path):
+    """The opt-in study stage on a subject mesh: Table 4.2 and angles as CSV, the maps, the JSON."""
+    import pickle
+
+    from footfe.studies.pipeline import STAGES, StageContext
+    from footfe.studies.studyfile import default_text, study_from_text
+
+    import footfe.studies.stages  # noqa: F401 - registers the stages
+
+    cfg = study_from_text(default_text({"bone_configuration": {"enabled": True, "joints": "MTP1",
+                                                               "twin_angles": [-3.0], "max_iterations": 5}}))
+    (tmp_path / "mesh.pkl").write_bytes(pickle.dumps(phantom))
+    st = STAGES["bone_configuration"]
+    assert st.available and st.is_enabled(cfg)
+    ctx = StageContext(st, cfg, tmp_path, {"subject": {"mesh_pickle": "mesh.pkl"}}, None)
+    ctx.folder.mkdir(parents=True)
+    out = st.fn(ctx)
+    assert out["joints"] == ["MTP1"] and abs(out["angles_deg"][0] + 3.0) < 0.5
+    rows = (ctx.folder / "table_4_2.csv").read_text().splitlines()
+    assert len(rows) == 12 and rows[-1].startswith("RMS error")
+    assert (ctx.folder / "maps.png").is_file() and json.loads((ctx.folder / "bone_config.json").read_text())

@@ -27,7 +27,7 @@ HEADINGS = ["The subject: images, labels, mesh", "Gait-lab input", "The MRI expe
             "Identification of the tissue parameters", "Bone configuration search",
             "Internal stress at the gait instant (barefoot)", "Barefoot vs interventions (foam mat, ...)",
             "Sensitivity to the tissue parameters", "2D mesh study (plane strain, 2nd ray)", "Provenance"]
-NOT_AVAILABLE = ["identification", "bone_configuration", "interventions", "sensitivity"]
+NOT_AVAILABLE = ["identification", "interventions", "sensitivity"]
 
 
 def footfe(*args, **kw):
@@ -57,6 +57,8 @@ def check_report(out: Path) -> str:
     for key in NOT_AVAILABLE:
         sec = json.loads((out / "stages" / key / "section.json").read_text())
         assert sec["status"] == "not available" and "not available in this version" in sec["blocks"][0]["text"]
+    sec = json.loads((out / "stages" / "bone_configuration" / "section.json").read_text())
+    assert sec["status"] == "disabled"  # opt-in: the search costs tens of solves
     # every figure embedded, and also on disk as PNG; every table also as CSV
     for key in ("subject", "gait", "mri_experiment", "gait_instant", "mesh_study"):
         sec = json.loads((out / "stages" / key / "section.json").read_text())
@@ -178,6 +180,8 @@ def test_editing_one_section_recomputes_only_that_stage(tiny_run, tmp_path):
     ("[gait]\nsource = \"files\"\nc3d = [\"nowhere.c3d\"]\n", "[gait] c3d: file nowhere.c3d does not exist"),
     ("[foam]\nthickness = 1\n", "unknown table [foam]"),
     ("[interventions]\nfoam_mat = true\n", "[interventions] foam_mat: not available in this version"),
+    ("[bone_configuration]\njoints = \"TMT2,MTP9\"\n", "[bone_configuration] joints: MTP9 is not a joint"),
+    ("[bone_configuration]\njoints = \"TMT2\"\n", "[bone_configuration] twin_angles: 2 angles for 1 joints"),
 ])
 def test_malformed_study_file_fails_before_any_work(tmp_path, edit, names):
     f = tmp_path / "bad.toml"
