@@ -139,10 +139,8 @@ def bone_config_cmd(
         fail(CMD, f"a probe solve failed: {exc.error}", 1)
     except ValueError as exc:
         fail(CMD, exc, 1)
-    if rec is not None and rec.grid_shape is not None:
-        res.measured_image = rec.to_image(rec.pressure[frame])
-        lo, hi = rec.positions.min(axis=0), rec.positions.max(axis=0)
-        res.measured_extent = (float(lo[1]), float(hi[1]), float(lo[0]), float(hi[0]))
+    if rec is not None:
+        res.show_measured(rec, frame)
     con.print(res.table())
     if twin is not None:
         err = np.abs(res.angles_deg - np.degrees(truth))

@@ -250,6 +250,14 @@ class BoneConfigResult:
     measured_image: np.ndarray | None = None
     measured_extent: tuple | None = None
 
+    def show_measured(self, recording, frame: int) -> None:
+        """Keep ``frame`` of a grid ``recording`` (kPa) as the measured panel of :meth:`plot`."""
+        if recording.grid_shape is None:
+            return
+        self.measured_image = recording.to_image(recording.pressure[frame])
+        lo, hi = recording.positions.min(axis=0), recording.positions.max(axis=0)
+        self.measured_extent = (float(lo[1]), float(hi[1]), float(lo[0]), float(hi[0]))
+
     @property
     def rms(self) -> dict:
         """RMS error (kPa) of the initial, optimised and final model against the measured peaks."""

@@ -40,10 +40,8 @@ def bone_config_stage(ctx) -> dict:
         source = f"frame {frame} of {rec.source}"
     ctx.log(f"bone configuration search over {', '.join(setup.joints)}")
     res = fit_bone_config(setup, measured, max_iterations=int(cfg["max_iterations"]), log=ctx.log)
-    if rec is not None and rec.grid_shape is not None:
-        res.measured_image = rec.to_image(rec.pressure[frame])
-        lo, hi = rec.positions.min(axis=0), rec.positions.max(axis=0)
-        res.measured_extent = (float(lo[1]), float(hi[1]), float(lo[0]), float(hi[0]))
+    if rec is not None:
+        res.show_measured(rec, frame)
     r = res.rms
     rows = [[m, res.measured[i], res.initial[i], res.optimised[i], res.final[i]] for i, m in enumerate(MASKS)]
     rows.append(["RMS error", None, r["initial"], r["optimised"], r["final"]])
