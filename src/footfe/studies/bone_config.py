@@ -49,7 +49,7 @@ import numpy as np
 from ..gait.masks import MTH_REGIONS, TOE_REGIONS
 from ..model.spec import STUDY_GRF_N, Floor
 
-__all__ = ["MASKS", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config", "make_setup",
+__all__ = ["MASKS", "SEARCH_OPTIONS", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config", "make_setup",
            "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
 
 #: The 10 masks of Table 4.2, in its order.
@@ -57,6 +57,12 @@ MASKS = MTH_REGIONS + TOE_REGIONS
 
 #: Friction coefficient of the final solve (the study's).
 FINAL_FRICTION = 0.5
+
+#: Solver options of the search: with the Job's default force tolerance (1e-6) the
+#: frictionless, free-midfoot solve leaves ~0.005 mm of play in its soft modes, so two runs
+#: at the same angles differ by a few kPa (and differ between executors); 1e-9 makes them
+#: repeat exactly and brings a warm-started solve within 0.02 mm of a cold one.
+SEARCH_OPTIONS = {"rtol_force": 1e-9}
 
 
 def rms_kpa(model, measured) -> float:
@@ -78,7 +84,8 @@ class BoneConfigSetup:
     masks : dict mask -> (k,) bool over the layout's sensors
     materials : dict tissue -> Material (None: the study's presets)
     increments : 1 / size of the first increment of a cold solve
-    options : solver options for the :class:`~footfe.analysis.Job`
+    options : solver options for the :class:`~footfe.analysis.Job` (default
+        :data:`SEARCH_OPTIONS`)
     """
 
     mesh: object
@@ -88,7 +95,7 @@ class BoneConfigSetup:
     masks: dict
     materials: dict | None = None
     increments: int = 5
-    options: dict = field(default_factory=dict)
+    options: dict = field(default_factory=lambda: dict(SEARCH_OPTIONS))
 
 
 @dataclass
@@ -179,7 +186,7 @@ def make_setup(mesh, joints=None, grf_N=STUDY_GRF_N, pitch: float = 5.0, materia
     foot = pressure_map(mesh.points, plantar, np.ones(len(mesh.points)), layout, measure="plate")
     masks = forefoot_masks(foot, mesh.landmarks, threshold=0.05).masks
     return BoneConfigSetup(mesh, joints, tuple(float(g) for g in grf_N), layout, {m: masks[m] for m in MASKS},
-                           materials, int(increments), dict(options or {}))
+                           materials, int(increments), dict(SEARCH_OPTIONS if options is None else options))
 
 
 def measured_peaks(recording, frame: int | None = None) -> tuple[np.ndarray, int]:
