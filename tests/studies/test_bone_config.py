@@ -110,13 +110,16 @@ def test_cli_errors_are_one_line(args, words, tmp_path):
 
 @pytest.mark.slow
 def test_twin_all_joints_of_the_mesh():
-    """Every joint the 6 mm phantom has (TMT1-5, MTP1), the final solve included."""
+    """Every joint the 6 mm phantom has (TMT1-5, MTP1), the final solve included. The truth keeps
+    every ray loaded: with MT1 lifted (TMT1 = +2, hallux peak 14 kPa) MTP1 is not identifiable
+    from the peaks (the search ends at RMS 3 kPa with MTP1 3 deg off, docs/bone_config.md)."""
     from footfe.studies.scenarios import default_mesh
 
     setup = make_setup(default_mesh(element_size=6.0))
-    truth = np.array([2.0, -3.0, 3.0, -2.0, 1.5, -1.0])[: len(setup.joints)]
+    truth = np.array([-1.5, -3.0, 2.0, -2.0, 1.5, 1.0])
     t = solve_angles((setup, np.radians(truth), None, False))
     assert t.ok, t.reason
+    assert setup.joints == ("TMT1", "MTP1", "TMT2", "TMT3", "TMT4", "TMT5")
     res = fit_bone_config(setup, t.peaks_kpa, max_iterations=15)
     assert np.abs(res.angles_deg - truth).max() < 0.5, (setup.joints, res.angles_deg)
 

@@ -115,6 +115,8 @@ def bone_config_cmd(
     from ..studies.scenarios import default_mesh
 
     con = Console()
+    if out is not None and (out / "bone_config.json").is_file():
+        (out / "bone_config.json").unlink()  # a failed run must not leave an old result looking complete
     con.print(f"meshing the phantom at {element_size:g} mm")
     mesh = default_mesh(element_size=element_size)
     try:

@@ -28,7 +28,10 @@ def bone_config_stage(ctx) -> dict:
     setup = make_setup(mesh, joints, tuple(ctx.config["gait_instant"]["grf"]))
     rec = None
     if cfg["pressure"] is None:
-        truth = np.radians(np.resize(np.asarray(cfg["twin_angles"], dtype=float), len(setup.joints)))
+        if len(cfg["twin_angles"]) != len(setup.joints):
+            raise ValueError(f"bone configuration twin: {len(cfg['twin_angles'])} twin angles for the joints "
+                             f"{', '.join(setup.joints)}")
+        truth = np.radians(np.asarray(cfg["twin_angles"], dtype=float))
         t = solve_angles((setup, truth, None, False))
         if not t.ok:
             raise ValueError(f"bone configuration twin: the model does not solve at the twin angles ({t.reason})")
