@@ -49,7 +49,8 @@ import numpy as np
 from ..gait.masks import MTH_REGIONS, TOE_REGIONS
 from ..model.spec import STUDY_GRF_N, Floor
 
-__all__ = ["MASKS", "SEARCH_OPTIONS", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config", "make_setup",
+__all__ = ["MASKS", "SEARCH_OPTIONS", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config",
+           "make_setup",
            "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
 
 #: The 10 masks of Table 4.2, in its order.

@@ -113,7 +113,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "joints": Key("str", "TMT2,MTP1", "joints to adjust, comma separated ('' = every joint of the mesh)"),
         "twin_angles": Key("floats", [3.0, -4.0], "twin case: the known angles of the joints, in their order",
                            unit="deg"),
-        "max_iterations": Key("int", 6, "trial steps of the search at most (each accepted one: one probe solve per joint)", positive=True),
+        "max_iterations": Key("int", 6, "trial steps of the search at most (each accepted one: one probe solve per "
+                              "joint)", positive=True),
     },
     "gait_instant": {
         "enabled": Key("bool", True, "scenario B barefoot: GRF on the midfoot, TMT / MTP joints, rigid floor"),
