@@ -145,3 +145,14 @@ def test_study_stage_twin(phantom, tmp_path):
     rows = (ctx.folder / "table_4_2.csv").read_text().splitlines()
     assert len(rows) == 12 and rows[-1].startswith("RMS error")
     assert (ctx.folder / "maps.png").is_file() and json.loads((ctx.folder / "bone_config.json").read_text())
+
+
+def test_cli_twin_writes_its_files(tmp_path):
+    out = tmp_path / "bones"
+    r = _footfe("--phantom-twin", "MTP1=-3", "--joints", "MTP1", "--max-iterations", "4", "--out", out)
+    assert r.returncode == 0, r.stderr
+    d = json.loads((out / "bone_config.json").read_text())
+    assert d["joints"] == ["MTP1"] and abs(d["angles_deg"][0] + 3.0) < 0.5
+    assert d["rms_kPa"]["optimised"] < d["rms_kPa"]["initial"]
+    assert (out / "maps.png").is_file() and (out / "table_4_2.md").read_text().count("\n") >= 14
+    assert "twin: largest angle error" in r.stdout
