@@ -27,9 +27,9 @@ HEADINGS = ["The subject: images, labels, mesh", "Gait-lab input", "The MRI expe
             "Identification of the tissue parameters", "Bone configuration search",
             "Internal stress at the gait instant (barefoot)", "Barefoot vs interventions (foam mat, ...)",
             "Sensitivity to the tissue parameters", "2D mesh study (plane strain, 2nd ray)", "Provenance"]
-NOT_AVAILABLE = ["identification", "bone_configuration", "interventions"]
+NOT_AVAILABLE = ["identification", "interventions"]
 #: Landed stages the default study file leaves off (opt-in: they would make the demo long).
-OPT_IN = ["sensitivity"]
+OPT_IN = ["bone_configuration", "sensitivity"]
 
 
 def footfe(*args, **kw):
@@ -215,6 +215,8 @@ def test_editing_one_section_recomputes_only_that_stage(tiny_run, tmp_path):
     ("[study]\nexecutor = \"processes\"\nworkers = 0\n", "[study] workers: must be > 0"),
     ("[study]\nscheduler = \"tcp://host:8786\"\n", "[study] scheduler: a scheduler address needs the dask executor"),
     ("[sensitivity]\nenabled = true\nincrease = \"10 mm\"\n", "[sensitivity] increase: unit 'mm' where % is expected"),
+    ("[bone_configuration]\njoints = \"TMT2,MTP9\"\n", "[bone_configuration] joints: MTP9 is not a joint"),
+    ("[bone_configuration]\njoints = \"TMT2\"\n", "[bone_configuration] twin_angles: 2 angles for 1 joints"),
 ])
 def test_malformed_study_file_fails_before_any_work(tmp_path, edit, names):
     f = tmp_path / "bad.toml"
