@@ -203,3 +203,34 @@ def test_field_on_a_voxel_grid_round_trips_through_component_images(tmp_path):
     other = Image(np.zeros((8, 7, 5)))
     with pytest.raises(ValueError, match="uy"):
         DisplacementField.from_images(read_image(paths[0]), other, read_image(paths[2]))
+
+
+def test_mesh_deformation_inverts_a_kinked_fe_field_exactly():
+    """Two stacked hexahedra compressed by 30 % (lower) and 5 % (upper) in z: the FE map is
+    piecewise affine with a kink at z = 4.5 (between the 1 mm field grid's points);
+    MeshDeformation's pre-images equal the closed-form inverse inside the deformed mesh,
+    where the grid field's inverse is off near the kink."""
+    from footfe.imaging.warp import MeshDeformation
+
+    X = np.array([[i, j, k] for k in (0.0, 4.5, 8.0) for j in (0.0, 4.0) for i in (0.0, 4.0)])
+    cells = np.array([[0, 1, 3, 2, 4, 5, 7, 6], [4, 5, 7, 6, 8, 9, 11, 10]])
+    z = X[:, 2]
+    zd = np.where(z <= 4.5, 0.7 * z, 3.15 + 0.95 * (z - 4.5))  # deformed z of the nodes
+    u = np.zeros_like(X)
+    u[:, 2] = zd - z
+    grid = Image(np.zeros((4, 4, 14)), (1.0, 1.0, 0.5), (0.5, 0.5, 0.3))
+    m = MeshDeformation(X, u, cells)
+    pre, _ = m.preimages(grid)
+    x = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
+    inside = x[:, 2] <= 3.15 + 0.95 * 3.5
+    exact = x[:, 2] / 0.7
+    upper = x[:, 2] > 3.15
+    exact[upper] = 4.5 + (x[upper, 2] - 3.15) / 0.95
+    np.testing.assert_allclose(pre[inside, 2], exact[inside], atol=1e-9)
+    np.testing.assert_allclose(pre[inside, :2], x[inside, :2], atol=1e-9)
+    grid_inverse, _ = m.field.inverse_map(x[inside])
+    assert np.abs(grid_inverse[:, 2] - exact[inside]).max() > 0.02  # what the exact map avoids
+    # warp_image with it: a ramp image I = Z reads the exact pre-image's z
+    ref = Image(np.broadcast_to(np.arange(12.0)[None, None, :], (6, 6, 12)).copy(), origin=(0.0, 0.0, 0.0))
+    out = warp_image(ref, m, output_grid=grid)
+    np.testing.assert_allclose(out.array.reshape(-1)[inside], exact[inside], atol=1e-9)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from twin_small import NAMES, START, TRUTH, twin  # noqa: E402
+from twin_small import NAMES, SPACE, START, TRUTH, twin  # noqa: E402
 
 from footfe.inverse import EvaluationStore, ParameterSpace  # noqa: E402
 from footfe.inverse.identify import IdentificationError, identify, identify_starts, resolve_starts  # noqa: E402
@@ -79,19 +79,18 @@ def test_store_reuses_evaluations_and_executor_matches_serial(setup, gn, tmp_pat
 
 @pytest.mark.slow
 def test_starts_on_local_processes_and_dask_match_serial(setup):
-    from concurrent.futures import ProcessPoolExecutor
     from functools import partial
 
+    from footfe.analysis.executor import make_executor
+
     starts = {"a": START, "b": [0.3, 0.08]}
-    with ProcessPoolExecutor(2) as ex:
+    with make_executor("processes", 2) as ex:
         par = identify_starts(partial(twin), setup[2], starts, executor=ex)
     ser = identify_starts(partial(twin), setup[2], starts)
     for a, b in zip(par.starts, ser.starts):
         assert a.start == b.start and np.array_equal(a.p, b.p) and a.solves == b.solves
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-        dsk = identify_starts(partial(twin), setup[2], starts, executor=client)
+    with make_executor("dask", 2) as ex:
+        dsk = identify_starts(partial(twin), setup[2], starts, executor=ex)
     for a, b in zip(dsk.starts, ser.starts):
         # dask's workers run BLAS / OpenMP single-threaded: the same path, the last bits differ
         assert a.start == b.start and a.solves == b.solves
@@ -196,3 +195,38 @@ def test_failed_trial_point_makes_least_squares_step_back():
     # the gradient points away from the optimum and the line search finds no descent
     assert study.starts[0].failed == 1 and study.starts[0].p[0] == 0.12
     assert "no descent" in study.starts[0].message
+
+
+def failing_twin(bad_start: float):
+    """The small twin whose FE model fails to solve for any start with skin.mu == ``bad_start``
+    (a picklable executor setup)."""
+    fm, obj, space = twin()
+    solve = fm.solve
+
+    def fails_there(values):
+        if np.isclose(np.asarray(values, float)[0], bad_start):
+            raise IdentificationError("the FE model does not solve at this start (test)")
+        return solve(values)
+
+    fm.solve = fails_there
+    return fm, obj, space
+
+
+def test_a_failed_start_is_recorded_and_the_others_finish():
+    from functools import partial
+
+    from footfe.analysis.executor import make_executor
+    from footfe.inverse.identify_result import FailedStart
+
+    starts = {"good": START, "bad": [0.3, 0.08]}
+    with make_executor("serial") as ex:
+        res = identify_starts(partial(failing_twin, 0.3), SPACE, starts, executor=ex,
+                              max_evaluations=3)
+    assert [s.start for s in res.starts] == ["good"] and res.starts[0].energy < res.starts[0].energy0
+    assert len(res.failed) == 1 and isinstance(res.failed[0], FailedStart) and res.failed[0].start == "bad"
+    assert "does not solve at this start (test)" in res.failed[0].error
+    assert res.to_json()["failed_starts"] == [{"start": "bad", "error": res.failed[0].error}]
+    assert "bad | failed:" in res.table()
+    with pytest.raises(IdentificationError, match="every start failed: good: .*; bad: "):
+        identify_starts(partial(failing_twin, 0.3), SPACE,
+                        {"good": [0.3, 0.1], "bad": [0.3, 0.08]})

@@ -77,3 +77,11 @@ def test_phantom_twin_run_and_resume(tmp_path):
     assert again.returncode == 0, again.stderr
     assert json.loads((tmp_path / "o" / "identification.json").read_text())["starts"][0]["solves"] == 0
     assert "cached" in again.stdout
+
+
+def test_unreachable_scheduler_fails_before_any_work(tmp_path):
+    pytest.importorskip("distributed")
+    line = one_line_error(footfe("identify", "--phantom", "--scheduler", "tcp://127.0.0.1:9", "--store",
+                                 tmp_path / "s.sqlite", "--out", tmp_path / "o", timeout=120))
+    assert line.startswith("footfe identify: --scheduler tcp://127.0.0.1:9: cannot reach the dask scheduler")
+    assert not (tmp_path / "o").exists() and not (tmp_path / "s.sqlite").exists()

@@ -27,7 +27,8 @@ HEADINGS = ["The subject: images, labels, mesh", "Gait-lab input", "The MRI expe
             "Identification of the tissue parameters", "Bone configuration search",
             "Internal stress at the gait instant (barefoot)", "Barefoot vs interventions (foam mat, ...)",
             "Sensitivity to the tissue parameters", "2D mesh study (plane strain, 2nd ray)", "Provenance"]
-NOT_AVAILABLE = ["identification", "bone_configuration", "interventions", "sensitivity"]
+NOT_AVAILABLE = ["bone_configuration", "interventions", "sensitivity"]
+OPT_IN = ["identification"]  # landed, switched off by default (the demo stays a few minutes)
 
 
 def footfe(*args, **kw):
@@ -57,6 +58,9 @@ def check_report(out: Path) -> str:
     for key in NOT_AVAILABLE:
         sec = json.loads((out / "stages" / key / "section.json").read_text())
         assert sec["status"] == "not available" and "not available in this version" in sec["blocks"][0]["text"]
+    for key in OPT_IN:
+        sec = json.loads((out / "stages" / key / "section.json").read_text())
+        assert sec["status"] == "disabled" and "switched off in the study file" in sec["blocks"][0]["text"]
     # every figure embedded, and also on disk as PNG; every table also as CSV
     for key in ("subject", "gait", "mri_experiment", "gait_instant", "mesh_study"):
         sec = json.loads((out / "stages" / key / "section.json").read_text())
@@ -178,6 +182,10 @@ def test_editing_one_section_recomputes_only_that_stage(tiny_run, tmp_path):
     ("[gait]\nsource = \"files\"\nc3d = [\"nowhere.c3d\"]\n", "[gait] c3d: file nowhere.c3d does not exist"),
     ("[foam]\nthickness = 1\n", "unknown table [foam]"),
     ("[interventions]\nfoam_mat = true\n", "[interventions] foam_mat: not available in this version"),
+    ("[identification]\ntissues = \"fat,bone\"\n", "[identification] tissues: a comma-separated selection"),
+    ("[identification]\nmethod = \"newton\"\n", "[identification] method: 'newton' is not one of"),
+    ("[identification]\nenabled = true\n[mri_experiment]\nenabled = false\n",
+     "[identification] enabled: needs the phantom subject and the MRI experiment"),
 ])
 def test_malformed_study_file_fails_before_any_work(tmp_path, edit, names):
     f = tmp_path / "bad.toml"

@@ -13,8 +13,11 @@ the twin's truth), ``convergence.png`` (E and every parameter per evaluation) an
 Every evaluation goes to the ``--store`` SQLite file as it is made; ``--resume`` reuses a
 store of the same model, images and settings, so evaluations done before a crash are
 not solved again. ``--workers N`` runs the starts on N local processes, ``--scheduler
-ADDRESS`` on a dask.distributed cluster (each task builds its own problem; results equal
-the serial run's). Every option is checked first (one line, exit 2).
+ADDRESS`` on a dask.distributed cluster (:mod:`footfe.analysis.executor`: checked with the
+options and connected before any work; each task builds its own problem, this process
+builds none; results equal the serial run's). A start that fails is recorded in
+``identification.json`` (``failed_starts``) and the others finish. Every option is
+checked first (one line, exit 2).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from pathlib import Path
 import typer
 
 from . import app
+from ..analysis.executor import check_executor, make_executor
 from .checks import fail, numbers, output_folder, positive
 
 STARTS = ("mean", "stiff", "soft", "all")
@@ -139,42 +143,25 @@ def _key(phantom, images, loads, tissues, element_size) -> str:
     return fingerprint({"images": digest.hexdigest(), **settings})
 
 
-def _curves(path: Path, result, space, truth):
-    import dataclasses
-
-    from ..inverse.study_optimiser import STARTS as START_SETS
-    from ..materials import get
-    from ..materials.curves import plot_compression_curves
-
-    best = space.as_dict(result.best.p)
-    mats = [dataclasses.replace(get(t), mu=(mu,), alpha=(a,), name=f"{t} identified") for t, (mu, a) in best.items()]
-    if truth is not None:
-        mats += [dataclasses.replace(get(t), name=f"{t} truth") for t in space.tissues]
-    used = {s.start for s in result.starts}
-    for name, (mu, a) in START_SETS.items():
-        if name in used:
-            mats.append(dataclasses.replace(get("toe"), mu=(mu,), alpha=(a,), name=f"start {name}"))
-    plot_compression_curves(mats, path, log=True, title="identified materials vs start sets (Fig. 3.7 style)")
-
-
-def _parallel(workers, scheduler, setup_args, space, start, method, store, key, max_evaluations):
-    """The starts as tasks on local processes or a dask cluster (each builds its own problem)."""
+def _parallel(ex, setup_args, space, start, method, store, key, max_evaluations):
+    """The starts as tasks on the entered executor ``ex`` (each task builds its own problem;
+    the problem is not built here)."""
     from functools import partial
 
     from ..inverse.identify import identify_starts
 
-    setup = partial(setup_task, *setup_args)
-    kw = dict(method=method, store_path=store, store_key=key, max_evaluations=max_evaluations,
-              progress=print_progress)
+    return identify_starts(partial(setup_task, *setup_args), space, start, executor=ex, method=method,
+                           store_path=store, store_key=key, max_evaluations=max_evaluations, progress=print_progress)
+
+
+def _executor_kind(workers: int, scheduler: str | None) -> tuple[str, int | None]:
+    if workers < 0:
+        raise ValueError(f"--workers must be 0 or a positive whole number, got {workers}")
+    if workers and scheduler:
+        raise ValueError("give --workers (local processes) or --scheduler (dask), not both")
     if scheduler:
-        from distributed import Client
-
-        with Client(scheduler) as client:
-            return identify_starts(setup, space, start, executor=client, **kw)
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(workers) as ex:
-        return identify_starts(setup, space, start, executor=ex, **kw)
+        return "dask", None
+    return ("processes", workers) if workers else ("serial", None)
 
 
 @app.command("identify")
@@ -198,35 +185,57 @@ def identify_cmd(
     try:
         loads, ts = _check(phantom, images, levels, start, method, objective, store, resume, element_size, out,
                            tissues, max_evaluations)
-        if workers < 0:
-            raise ValueError(f"--workers must be 0 or a positive whole number, got {workers}")
-        if workers and scheduler:
-            raise ValueError("give --workers (local processes) or --scheduler (dask), not both")
-        if scheduler:
-            try:
-                import distributed  # noqa: F401
-            except ImportError:
-                raise ValueError("--scheduler needs dask.distributed: pip install 'footfe[cluster]'") from None
+        kind, n_workers = _executor_kind(workers, scheduler)
+        try:
+            check_executor(kind, n_workers, scheduler)
+        except ValueError as exc:
+            raise ValueError(f"--scheduler: {exc}" if scheduler else f"--workers: {exc}") from None
     except ValueError as exc:
         fail("identify", exc)
     from ..inverse import EvaluationStore, StoreError
-    from ..inverse.identify import IdentificationError, identify
 
     key = _key(phantom, images, loads, ts, element_size)
     names = [f"{t}.{p}" for t in ts for p in ("mu", "alpha")]
+    executor = make_executor(kind, n_workers, scheduler)
     try:
-        EvaluationStore(store, key, names).close()  # a foreign store ends here, before any work
-    except StoreError as exc:
-        fail("identify", f"--store {exc}")
+        executor.__enter__()  # a scheduler that cannot be reached ends here, before any work
+    except (OSError, TimeoutError) as exc:
+        fail("identify", f"--scheduler {scheduler}: cannot reach the dask scheduler ({exc})")
+    try:
+        try:
+            EvaluationStore(store, key, names).close()  # a foreign store ends here, before any work
+        except StoreError as exc:
+            fail("identify", f"--store {exc}")
+        _run(phantom, images, loads, ts, element_size, start, method, store, key, names, max_evaluations, out,
+             executor)
+    finally:
+        executor.__exit__(None, None, None)
+
+
+def _run(phantom, images, loads, ts, element_size, start, method, store, key, names, max_evaluations, out, executor):
+    """Set up (in this process only when the starts run here), identify, write the outputs."""
+    from ..inverse import EvaluationStore
+    from ..inverse.identify import IdentificationError, identify
+
     t0 = time.perf_counter()
 
     def say(text):
         typer.echo(f"[{time.perf_counter() - t0:7.1f} s] {text}")
 
-    try:
-        forward, obj, space, truth, mesh = _setup(phantom, images, loads, ts, element_size, say)
-    except ValueError as exc:
-        fail("identify", f"setting up the identification failed: {exc}", code=1)
+    serial = executor.kind == "serial"
+    if serial:
+        try:
+            forward, obj, space, truth, mesh = _setup(phantom, images, loads, ts, element_size, say)
+        except ValueError as exc:
+            fail("identify", f"setting up the identification failed: {exc}", code=1)
+        mesh_doc = {"nodes": len(mesh.points), "cells": len(mesh.cells), "element_size_mm": element_size}
+    else:  # the tasks build the problem; here only what names the parameters and the truth
+        from ..studies.twin import truth_vector, twin_space
+
+        space = twin_space(ts)
+        truth = truth_vector(space) if phantom else None
+        mesh_doc = {"element_size_mm": element_size}
+        say(f"{executor.kind} executor ready; every start builds its own problem")
     best = {}
 
     def progress(label, pt):
@@ -243,8 +252,8 @@ def identify_cmd(
     for stale in ("identification.json", "convergence.png", "compression_curves.png"):
         (out / stale).unlink(missing_ok=True)
     try:
-        if workers or scheduler:
-            result = _parallel(workers, scheduler, (phantom, images, loads, ts, element_size), space, start, method,
+        if not serial:
+            result = _parallel(executor, (phantom, images, loads, ts, element_size), space, start, method,
                                store, key, max_evaluations)
         else:
             with EvaluationStore(store, key, names) as st:
@@ -254,15 +263,19 @@ def identify_cmd(
         (out / "identification.failed.json").write_text(json.dumps({"status": "failed", "reason": str(exc)}))
         fail("identify", exc, code=1)
     doc = {"status": "ok", **result.to_json(), "levels_N": loads, "store": str(store),
-           "mesh": {"nodes": len(mesh.points), "cells": len(mesh.cells), "element_size_mm": element_size}}
+           "mesh": mesh_doc}
     if truth is not None:
         doc["truth"] = dict(zip(space.names, map(float, truth)))
         doc["error_pct"] = {s.start: {n: 100 * (float(v) / float(t) - 1) for n, v, t in zip(space.names, s.p, truth)}
                             for s in result.starts}
     result.plot(out / "convergence.png")
-    _curves(out / "compression_curves.png", result, space, truth)
+    from ..studies.twin import compression_curves
+
+    compression_curves(out / "compression_curves.png", result, space, truth)
     (out / "identification.json").write_text(json.dumps(doc, indent=2))  # last: the run is complete
     (out / "identification.failed.json").unlink(missing_ok=True)
     typer.echo(result.table())
     typer.echo(result.best.verdict)
+    for f in result.failed:
+        say(f"start {f.start} failed (recorded in identification.json): {f.error}")
     say(f"files in {out}")

@@ -11,7 +11,10 @@ The displacement is a :class:`DisplacementField` on a voxel grid, sampled trilin
 It can be built from a function, given directly on a grid, or from nodal displacements of
 a mesh (:meth:`DisplacementField.from_mesh`: the finite-element interpolation in the
 hexahedra, or piecewise-linear on a Delaunay tetrahedralisation of bare nodes; outside
-the mesh the nearest inside value; exact for affine fields). Hand-written because SimpleITK's ``DisplacementFieldTransform`` maps
+the mesh the nearest inside value; exact for affine fields). The grid's trilinear
+interpolation of a finite-element field is not exact where the field's gradient jumps
+(element faces, stiff next to soft tissue); :class:`MeshDeformation` inverts the
+finite-element map itself inside the deformed mesh (the grid field only outside it). Hand-written because SimpleITK's ``DisplacementFieldTransform`` maps
 output to input points directly (it needs the inverse field, which is what this module
 computes) and works in LPS with its own grids; here everything is in the footfe frame.
 
@@ -166,6 +169,48 @@ class DisplacementField:
             out.append(cls(ug.reshape(*grid.shape, 3), grid.spacing, grid.origin, grid.direction.copy()))
         return out
 
+    @classmethod
+    def smooth_series_from_nodes(cls, points, displacements, spacing: float = 2.0, margin: float = 6.0,
+                                 chunk: int = 50_000) -> list["DisplacementField"]:
+        """Smooth fields through nodal displacements (mm), one per displacement set: the
+        thin-plate-spline interpolant of the nodes (:class:`scipy.interpolate.RBFInterpolator`,
+        exact at the nodes, smooth between and beyond them), sampled on a grid of
+        ``spacing`` mm with ``margin`` mm around the nodes.
+
+        Unlike :meth:`series_from_mesh` (the finite-element interpolation, whose gradient
+        jumps across element faces, i.e. at every node), the field has no kinks, as a
+        tissue's deformation has none; use it to make images of a deformation that is
+        read only at the nodes.
+
+        >>> import numpy as np
+        >>> X = np.random.default_rng(0).uniform(0.0, 10.0, (40, 3))
+        >>> F = np.array([[0.02, 0.0, 0.01], [0.0, -0.03, 0.0], [0.0, 0.01, -0.1]])
+        >>> f = DisplacementField.smooth_series_from_nodes(X, [X @ F.T], spacing=1.0)[0]
+        >>> bool(np.allclose(f.at(X), X @ F.T, atol=1e-9))   # affine: reproduced everywhere
+        True
+        """
+        from scipy.interpolate import RBFInterpolator
+
+        X = np.asarray(points, dtype=float)
+        if X.ndim != 2 or X.shape[1] != 3 or len(X) < 5:
+            raise ValueError(f"DisplacementField.smooth_series_from_nodes: need (n >= 5, 3) points in mm, got {X.shape}")
+        if not spacing > 0:
+            raise ValueError(f"DisplacementField.smooth_series_from_nodes: spacing must be > 0 mm, got {spacing!r}")
+        lo = X.min(axis=0) - margin
+        n = np.maximum(2, np.ceil((X.max(axis=0) + margin - lo) / spacing).astype(int) + 1)
+        grid = Image(np.zeros(tuple(n), dtype=np.uint8), (spacing,) * 3, tuple(lo))
+        G = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
+        out = []
+        for i, u in enumerate(displacements):
+            u = np.asarray(u, dtype=float)
+            if u.shape != X.shape:
+                raise ValueError(f"DisplacementField.smooth_series_from_nodes: displacements[{i}] {u.shape} do not "
+                                 f"match points {X.shape}")
+            rbf = RBFInterpolator(X, u, kernel="thin_plate_spline")
+            v = np.concatenate([rbf(G[k:k + chunk]) for k in range(0, len(G), chunk)])
+            out.append(cls(v.reshape(*grid.shape, 3), grid.spacing, grid.origin, grid.direction.copy()))
+        return out
+
     def at(self, points) -> np.ndarray:
         """Trilinear displacement (n, 3) in mm at physical ``points`` (n, 3); outside the grid
         the nearest grid value is used (constant extrapolation)."""
@@ -295,7 +340,68 @@ def _locate_tet(X, grid: Image):
     return inside, verts, bary
 
 
-def warp_image(image: Image, displacement: DisplacementField, order: int = 1, fill_value: float = 0.0,
+class MeshDeformation:
+    """The deformation of a hexahedral mesh, ``x = X + u(X)`` with ``u`` the finite-element
+    interpolation of nodal displacements (mm), for :func:`warp_image`.
+
+    Inside the deformed mesh a voxel centre's pre-image is exact: the deformed hexahedron
+    holding it and its local coordinates are found by Newton's method, and the pre-image
+    is the reference point at those coordinates. Outside (air around the foot), the
+    grid field of :meth:`DisplacementField.from_mesh` (nearest inside value) is inverted
+    by fixed-point iteration.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Reference node coordinates (mm).
+    displacements : (n, 3) float
+        Nodal displacements (mm).
+    cells : (m, 8) int
+        Hexahedra (VTK / FElupe node order).
+    field : DisplacementField, optional
+        Outside the mesh; default :meth:`DisplacementField.from_mesh` at 1 mm with 10 mm margin.
+
+    >>> import numpy as np
+    >>> from footfe.imaging import Image
+    >>> X = np.array([[i, j, k] for k in (0, 4) for j in (0, 4) for i in (0, 4)], float)
+    >>> cells = np.array([[0, 1, 3, 2, 4, 5, 7, 6]])
+    >>> F = np.diag([1.0, 1.0, 0.8])                          # 20 % compression in z
+    >>> m = MeshDeformation(X, X @ F.T - X, cells)
+    >>> grid = Image(np.zeros((3, 3, 3)), (1.0, 1.0, 1.0), (1.0, 1.0, 0.8))
+    >>> np.round(m.preimages(grid)[0][[0, -1]], 9).tolist()    # z / 0.8
+    [[1.0, 1.0, 1.0], [3.0, 3.0, 3.5]]
+    """
+
+    def __init__(self, points, displacements, cells, field: DisplacementField | None = None):
+        self.points = np.asarray(points, dtype=float)
+        self.u = np.asarray(displacements, dtype=float)
+        self.cells = np.asarray(cells, dtype=np.int64)
+        if self.u.shape != self.points.shape or self.cells.ndim != 2 or self.cells.shape[1] != 8:
+            raise ValueError("MeshDeformation: points and displacements must be (n, 3) mm, cells (m, 8) hexahedra")
+        self.field = field if field is not None else DisplacementField.from_mesh(
+            self.points, self.u, self.cells, spacing=1.0, margin=10.0)
+        self._cached = None
+
+    def preimages(self, grid: Image, max_iter: int = 100, tol: float = 1e-6) -> tuple[np.ndarray, float]:
+        """Reference points (n_voxels, 3) of the voxel centres of ``grid`` (flat, C order)
+        and the largest fixed-point residual (mm) of those outside the deformed mesh."""
+        key = (grid.shape, tuple(grid.spacing), tuple(grid.origin), max_iter, tol)
+        if self._cached is not None and self._cached[0] == key:  # warp_series: several images, one grid
+            return self._cached[1]
+        where, nodes, weights = _locate_hex(self.points + self.u, self.cells, grid)
+        X = np.empty((int(np.prod(grid.shape)), 3))
+        X[where] = np.einsum("ij,ijk->ik", weights, self.points[nodes])
+        rest = np.ones(len(X), dtype=bool)
+        rest[where] = False
+        ids = np.flatnonzero(rest)
+        X[ids], res = self.field.inverse_map(grid.index_to_physical(np.column_stack(np.unravel_index(ids, grid.shape))),
+                                             max_iter=max_iter, tol=tol)
+        self._cached = (key, (X, res))
+        return X, res
+
+
+def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, order: int = 1,
+               fill_value: float = 0.0,
                output_grid: Image | None = None, max_iter: int = 100, tol: float = 1e-6,
                chunk: int = 2_000_000) -> Image:
     """The image of the deformed configuration: ``out(x) = image(X)`` with ``X + u(X) = x``.
@@ -304,8 +410,9 @@ def warp_image(image: Image, displacement: DisplacementField, order: int = 1, fi
     ----------
     image : Image
         Reference (unloaded) image or label volume.
-    displacement : DisplacementField
-        ``u(X)`` in mm, defined on reference positions.
+    displacement : DisplacementField or MeshDeformation
+        ``u(X)`` in mm, defined on reference positions (a :class:`MeshDeformation`
+        maps the voxels inside the deformed mesh back exactly).
     order : {0, 1}
         0 = nearest (label volumes, keeps the dtype), 1 = trilinear (intensities).
     fill_value : float
@@ -323,13 +430,17 @@ def warp_image(image: Image, displacement: DisplacementField, order: int = 1, fi
     n = int(np.prod(grid.shape))
     out = np.empty(n, dtype=image.array.dtype if order == 0 else float)
     worst = 0.0
-    for start in range(0, n, chunk):
-        ids = np.arange(start, min(n, start + chunk))
-        ijk = np.column_stack(np.unravel_index(ids, grid.shape))
-        x = grid.index_to_physical(ijk)
-        X, res = displacement.inverse_map(x, max_iter=max_iter, tol=tol)
-        worst = max(worst, res)
-        out[ids] = sample(image, X, order=order, fill_value=fill_value)
+    if isinstance(displacement, MeshDeformation):
+        X, worst = displacement.preimages(grid, max_iter, tol)
+        out[:] = sample(image, X, order=order, fill_value=fill_value)
+    else:
+        for start in range(0, n, chunk):
+            ids = np.arange(start, min(n, start + chunk))
+            ijk = np.column_stack(np.unravel_index(ids, grid.shape))
+            x = grid.index_to_physical(ijk)
+            X, res = displacement.inverse_map(x, max_iter=max_iter, tol=tol)
+            worst = max(worst, res)
+            out[ids] = sample(image, X, order=order, fill_value=fill_value)
     if worst > 100 * tol:
         warnings.warn(f"warp_image: inverse mapping residual {worst:.3g} mm after {max_iter} iterations "
                       f"(|grad u| close to or above 1?)", RuntimeWarning, stacklevel=2)

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .identifiability import analyse
-from .identify_result import IdentificationResult, StartResult, TracePoint
+from .identify_result import FailedStart, IdentificationResult, StartResult, TracePoint
 from .store import EvaluationStore
 from .study_optimiser import FAILED_SCORE, STARTS, ParameterSpace, optimise, serial_map
 
@@ -356,9 +356,23 @@ def identify(forward, objective, space: ParameterSpace, *, method: str = "gauss-
         raise IdentificationError(f"the forward model's parameters {forward.parameters} differ from the "
                                   f"parameter space's {list(space.names)}")
     starts = resolve_starts(start, space)
-    results = [_identify_one(forward, objective, space, label, p0, method, store, int(max_evaluations),
-                             dict(options or {}), map_fn, progress) for label, p0 in starts]
-    return IdentificationResult(method, list(space.names), results)
+    outcomes = []
+    for label, p0 in starts:
+        try:
+            outcomes.append(_identify_one(forward, objective, space, label, p0, method, store, int(max_evaluations),
+                                          dict(options or {}), map_fn, progress))
+        except IdentificationError as exc:  # this start ends; the others still run
+            outcomes.append(FailedStart(label, str(exc)))
+    return _gather(method, space, outcomes)
+
+
+def _gather(method, space, outcomes) -> IdentificationResult:
+    done = [o for o in outcomes if isinstance(o, StartResult)]
+    failed = [o for o in outcomes if isinstance(o, FailedStart)]
+    if not done:
+        raise IdentificationError("; ".join(f.error for f in failed) if len(failed) == 1
+                                  else "every start failed: " + "; ".join(f"{f.start}: {f.error}" for f in failed))
+    return IdentificationResult(method, list(space.names), done, failed)
 
 
 def run_start(setup, label: str, p0, method: str, store_path, store_key, max_evaluations: int,
@@ -375,30 +389,46 @@ def run_start(setup, label: str, p0, method: str, store_path, store_key, max_eva
             store.close()
 
 
-def identify_starts(setup, space: ParameterSpace, start="all", *, method: str = "gauss-newton", executor=None, store_path=None,
-                    store_key: str | None = None, max_evaluations: int = 200,
+def start_task(args: tuple) -> StartResult | FailedStart:
+    """:func:`run_start` on a tuple of its arguments, for ``Executor.map``: a start whose
+    setup or solve raises comes back as a :class:`FailedStart` naming the error, so the
+    other starts finish."""
+    try:
+        return run_start(*args)
+    except Exception as exc:  # noqa: BLE001 - any failure of this start is recorded, not raised
+        msg = str(exc) if isinstance(exc, IdentificationError) else f"{type(exc).__name__}: {exc}"
+        return FailedStart(str(args[1]), msg)
+
+
+def identify_starts(setup, space: ParameterSpace, start="all", *, method: str = "gauss-newton", executor=None,
+                    store_path=None, store_key: str | None = None, max_evaluations: int = 200,
                     options: dict | None = None, progress=None) -> IdentificationResult:
     """:func:`identify` with every start an independent task on ``executor``.
 
     Parameters
     ----------
     setup : picklable callable ``() -> (forward, objective, space)``
-        E.g. a ``functools.partial`` of a module-level function.
+        E.g. a ``functools.partial`` of a module-level function; each task calls it.
     space : ParameterSpace
         The space ``setup`` builds (to resolve the starts here).
-    executor : None (serial, in this process), a ``concurrent.futures`` executor or a
-        ``dask.distributed.Client``: anything with ``submit(fn, *args) -> future.result()``.
+    executor : footfe.analysis.executor.Executor, optional
+        Entered (``with make_executor(...) as ex``); default: serial, in this process.
+        Results equal the serial run's (each start has its own warm-start history).
     store_path, store_key : the store's file and fingerprint (opened by each task).
     progress : picklable callable ``(start_label, Point)``, called in the task.
+
+    A start that fails is recorded in ``result.failed`` and the others finish; if every
+    start fails, :class:`IdentificationError` names them.
     """
+    from ..analysis.executor import make_executor
+
     _check(method, max_evaluations)
     starts = resolve_starts(start, space)
     args = [(setup, label, p0, method, store_path, store_key, max_evaluations, options, progress)
             for label, p0 in starts]
     if executor is None:
-        results = [run_start(*a) for a in args]
+        with make_executor("serial") as ex:
+            outcomes = ex.map(start_task, args)
     else:
-        futures = [executor.submit(run_start, *a) for a in args]
-        results = [f.result() for f in futures]
-    return IdentificationResult(method, list(space.names), results)
-
+        outcomes = executor.map(start_task, args)
+    return _gather(method, space, outcomes)

@@ -101,12 +101,23 @@ class StartResult:
 
 
 @dataclass
+class FailedStart:
+    """A start that ended without a result (its FE model did not solve, its task raised):
+    ``start`` label and ``error`` in words."""
+
+    start: str
+    error: str
+
+
+@dataclass
 class IdentificationResult:
-    """All starts of one identification (``method``: "gauss-newton", "lbfgs" or "study")."""
+    """All starts of one identification (``method``: "gauss-newton", "lbfgs" or "study");
+    ``failed`` lists the starts that ended without a result (:class:`FailedStart`)."""
 
     method: str
     names: list
     starts: list
+    failed: list = field(default_factory=list)
 
     @property
     def best(self) -> StartResult:
@@ -114,9 +125,10 @@ class IdentificationResult:
         return min(self.starts, key=lambda s: s.energy)
 
     def to_json(self) -> dict:
-        """``{"method", "parameters", "starts": [row per start], "best": label}``."""
+        """``{"method", "parameters", "starts": [row per start], "best": label, "failed_starts"}``."""
         return {"method": self.method, "parameters": list(self.names), "units": "mu MPa, alpha 1, E intensity^2, s",
-                "starts": [s.to_json() for s in self.starts], "best": self.best.start}
+                "starts": [s.to_json() for s in self.starts], "best": self.best.start,
+                "failed_starts": [{"start": f.start, "error": f.error} for f in self.failed]}
 
     def table(self) -> str:
         """The study's results table as text: start, final parameters, E start -> end,
@@ -127,6 +139,7 @@ class IdentificationResult:
             rows.append(" | ".join([s.start, *(f"{v:.5g}" for v in s.p), f"{s.energy0:.5g}", f"{s.energy:.5g}",
                                     f"{s.improvement_pct:.2f}", str(s.solves), str(s.evaluations),
                                     f"{s.wall_s:.1f}"]))
+        rows += [f"{f.start} | failed: {f.error}" for f in self.failed]
         return "\n".join(rows)
 
     def plot(self, path) -> Path:

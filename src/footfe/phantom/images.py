@@ -54,7 +54,7 @@ def phantom_images(phantom: Forefoot, spacing=STUDY_SPACING, seed: int = 0, subv
 
 
 def loaded_images(images: dict[str, Image], mesh, displacements, spacing: float = 1.0, margin: float = 10.0,
-                  label_keys=("labels",)) -> list[dict[str, Image]]:
+                  label_keys=("labels",), smooth: bool = False) -> list[dict[str, Image]]:
     """The image set under load: ``images`` warped by each nodal displacement set (mm).
 
     Parameters
@@ -67,15 +67,28 @@ def loaded_images(images: dict[str, Image], mesh, displacements, spacing: float 
         reference node coordinates (mm).
     displacements : sequence of (n, 3) arrays
         Nodal displacements (mm), one per load level.
+    smooth : bool
+        Deform by the thin-plate spline through the nodal displacements
+        (:meth:`~footfe.imaging.warp.DisplacementField.smooth_series_from_nodes`, on a
+        grid of ``spacing`` mm) instead of the finite-element interpolation: a field
+        without kinks at the nodes, where the objective of the identification reads the
+        images (docs/inverse.md).
     spacing, margin : float
         Grid (mm) on which the displacement field is interpolated (see
-        :meth:`~footfe.imaging.warp.DisplacementField.series_from_mesh`).
+        :meth:`~footfe.imaging.warp.DisplacementField.series_from_mesh`); with a mesh,
+        only outside it: inside, voxels are mapped back through the finite-element map
+        itself (:class:`~footfe.imaging.warp.MeshDeformation`).
     """
-    from ..imaging.warp import DisplacementField, warp_series
+    from ..imaging.warp import DisplacementField, MeshDeformation, warp_series
 
     points = np.asarray(getattr(mesh, "points", mesh), dtype=float)
     cells = getattr(mesh, "cells", None)
     if cells is not None and getattr(mesh, "cell_type", "hexahedron") != "hexahedron":
         raise ValueError("loaded_images: the mesh must be hexahedral (3D)")
+    if smooth:
+        fields = DisplacementField.smooth_series_from_nodes(points, displacements, spacing=spacing, margin=margin)
+        return warp_series(images, fields, label_keys=label_keys)
     fields = DisplacementField.series_from_mesh(points, displacements, cells=cells, spacing=spacing, margin=margin)
+    if cells is not None:  # exact inverse of the FE map inside the mesh; the grid field outside
+        fields = [MeshDeformation(points, u, cells, f) for u, f in zip(displacements, fields)]
     return warp_series(images, fields, label_keys=label_keys)

@@ -102,7 +102,17 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "loads": Key("floats", [75.0, 150.0, 225.0, 300.0], "plate force of each load level", unit="N", positive=True),
         "increments": Key("int", 8, "1 / size of the first increment of the first level", positive=True),
     },
-    "identification": {"enabled": Key("bool", False, NOT_AVAILABLE)},
+    "identification": {
+        "enabled": Key("bool", False, "the twin experiment on the phantom (truth: the study's final set); opt-in, "
+                       "minutes at 8 mm elements and one tissue, much longer for all six parameters"),
+        "method": Key("str", "gauss-newton", "gauss-newton (exact Jacobian), lbfgs, or study (the study's optimiser)",
+                      choices=("gauss-newton", "lbfgs", "study")),
+        "start": Key("str", "mean", "start set of all tissues: mean, stiff, soft or all",
+                     choices=("mean", "stiff", "soft", "all")),
+        "tissues": Key("str", "fat", "comma-separated tissues whose Ogden mu and alpha are identified "
+                       "(of skin, fat, muscle)"),
+        "max_evaluations": Key("int", 30, "objective evaluations per start at most", positive=True),
+    },
     "bone_configuration": {"enabled": Key("bool", False, NOT_AVAILABLE)},
     "gait_instant": {
         "enabled": Key("bool", True, "scenario B barefoot: GRF on the midfoot, TMT / MTP joints, rigid floor"),
@@ -204,6 +214,15 @@ def _check_consistency(s: dict, file: str) -> None:
                              f"{len(gait['c3d'])} C3D trials; give one per trial")
     if not s["gait_instant"]["grf"][2] > 0:
         raise StudyFileError(f"{_where(file, 'gait_instant', 'grf')}: the vertical GRF (third value) must be > 0 N")
+    ident = s["identification"]
+    ts = [t.strip() for t in ident["tissues"].split(",") if t.strip()]
+    if not ts or any(t not in ("skin", "fat", "muscle") for t in ts) or len(set(ts)) != len(ts):
+        raise StudyFileError(f"{_where(file, 'identification', 'tissues')}: a comma-separated selection of skin, fat, "
+                             f"muscle, got {ident['tissues']!r}")
+    ident["tissues"] = ts
+    if ident["enabled"] and (sub["source"] != "phantom" or not s["mri_experiment"]["enabled"]):
+        raise StudyFileError(f"{_where(file, 'identification', 'enabled')}: needs the phantom subject and the MRI "
+                             f"experiment (loaded images of a subject cannot be given in this version)")
     counts = s["mesh_study"]["densities"]
     if any(c != int(c) or c < 50 for c in counts) or len(set(counts)) != len(counts):
         raise StudyFileError(f"{_where(file, 'mesh_study', 'densities')}: give distinct whole element counts >= 50, "

@@ -9,6 +9,30 @@ scans (:func:`footfe.inverse.scenario_poses`), and the scenario with those poses
 the forward model of the identification. The objective reads the recoloured images;
 nodes only in toe cells are left out (as in the study).
 
+The images are made so that the truth is the objective's minimum up to interpolation
+(measured in docs/inverse.md, "Why E(truth) was not ~0"):
+
+* the field of view reaches ``FOV_MARGIN_MM`` beyond the phantom on every side. The
+  phantom's own grid ends at the sole (z = 0): the unloaded image then has no air below
+  the plantar skin, its nodes read the clamped edge value (skin), and once the plate
+  lifts the sole the loaded image shows air there, a residual the truth cannot remove.
+  A scanner's field of view holds air around the foot.
+* the loaded images are made with the thin-plate spline through the truth's nodal
+  displacements (:meth:`footfe.imaging.warp.DisplacementField.smooth_series_from_nodes`).
+  The objective reads the images at the nodes only, and there the finite-element
+  interpolation has kinks (its gradient jumps across every element face): a kinked
+  field is resampled badly exactly where it is read (a 1 mm grid copy of it is 0.2-0.3
+  mm off at nodes next to stiff / soft interfaces; inverting it exactly, with
+  :class:`footfe.imaging.warp.MeshDeformation`, still leaves the trilinear sampling
+  across the kink biased). A tissue's deformation has no kinks; the spline has the
+  truth's nodal values and none.
+* the recoloured image is smoothed by a Gaussian of ``SMOOTH_MM`` before it is warped:
+  Eq. 3.3 assumes each tissue point carries its intensity, and a sampled image can carry
+  that only if the intensity is smooth on the voxel scale (an MRI is band-limited by its
+  point spread); a painted segmentation's step edges, resampled twice (warp, then the
+  objective's trilinear sampling), move by a fraction of a voxel, as much as the
+  displacements themselves at the twin's loads.
+
 The identification space widens the study's bounds (mu 0.001-0.050 MPa, alpha 1-15),
 which the study's own result lies outside: here mu 1e-4-1 MPa, alpha 1-30, the study's
 penalty multipliers and finite-difference steps kept.
@@ -30,10 +54,14 @@ from ..inverse import (ForwardModel, IntensityObjective, ParameterSpace, objecti
 from ..inverse.study_optimiser import STUDY_TISSUES
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
-__all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "Twin", "twin_space", "truth_vector", "phantom_twin"]
+__all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
+           "twin_images", "phantom_twin", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
+#: Air around the phantom in the twin's field of view (mm), and the Gaussian sigma (mm) of
+#: its objective image (module docstring).
+FOV_MARGIN_MM, SMOOTH_MM = 5.0, 1.0
 
 
 def twin_space(tissues=STUDY_TISSUES) -> ParameterSpace:
@@ -60,23 +88,44 @@ class Twin:
     truth_wall_s: float
 
 
+def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM) -> dict:
+    """The phantom's unloaded labels and objective image (``{"labels", "recoloured"}``) at
+    ``spacing`` mm in a field of view ``fov_margin`` mm larger than the phantom on every
+    side; the recoloured image smoothed by a Gaussian of ``smooth_mm`` (sigma, mm; 0 =
+    the bare piecewise-constant image). See the module docstring for why."""
+    from scipy import ndimage
+
+    from ..phantom import Forefoot
+    from ..phantom.images import phantom_images
+
+    foot = Forefoot()
+    box = foot.bounds() + np.array([[-1.0], [1.0]]) * float(fov_margin)
+    images = phantom_images(foot, spacing=(spacing,) * 3, subvoxel=min(0.5, spacing), bounds=box)
+    rec = images["recoloured"]
+    if smooth_mm > 0:
+        rec = rec.with_array(ndimage.gaussian_filter(np.asarray(rec.array, float),
+                                                     float(smooth_mm) / np.asarray(rec.spacing), mode="nearest"))
+    return {"labels": images["labels"], "recoloured": rec}
+
+
 def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY_TISSUES, spacing: float = 1.0,
-                 options: dict | None = None, log=None) -> Twin:
+                 options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
+                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
-    mm, images at ``spacing`` mm; ``log(text)`` gets progress lines. Raises ``ValueError``
-    if the truth does not solve."""
+    mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
+    ``spacing`` mm (:func:`twin_images`), the deformation on a grid of ``field_spacing`` mm;
+    ``log(text)`` gets progress lines. Raises ``ValueError`` if the truth does not solve."""
     import time
 
     from ..analysis import compile
-    from ..phantom import Forefoot
-    from ..phantom.images import loaded_images, phantom_images
+    from ..phantom.images import loaded_images
 
     say = log or (lambda text: None)
     space = twin_space(tissues)
     truth = truth_vector(space)
-    mesh = default_mesh(element_size=element_size)
-    say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells (element size {element_size:g} mm)")
-    images = phantom_images(Forefoot(), spacing=(spacing,) * 3, subvoxel=min(0.5, spacing))
+    mesh = default_mesh(element_size=element_size) if mesh is None else mesh
+    say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells")
+    images = twin_images(spacing, fov_margin, smooth_mm)
     n = len(mesh.points)
     problem = compile(mri_experiment_model(mesh, loads_N))
     t0 = time.perf_counter()
@@ -86,7 +135,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         raise ValueError(f"the twin's truth does not solve: {sol.reason}")
     wall = time.perf_counter() - t0
     say(f"truth solved in {wall:.1f} s ({sum(sol.iterations)} Newton iterations)")
-    loaded = loaded_images(images, mesh, [u[:n] for u in sol.u])
+    loaded = loaded_images(images, mesh, [u[:n] for u in sol.u], spacing=field_spacing, margin=6.0, smooth=True)
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}))
     say("bone poses registered from the warped label images")
@@ -95,3 +144,24 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     objective = IntensityObjective(objective_image(images), mesh.points, [objective_image(lv) for lv in loaded],
                                    exclude=toe_node_mask(mesh))
     return Twin(forward, objective, space, truth, mesh, poses, wall)
+
+
+def compression_curves(path, result, space: ParameterSpace, truth=None):
+    """Fig. 3.7-style PNG at ``path``: uniaxial compression curves of the identified
+    materials of ``result`` (an :class:`~footfe.inverse.IdentificationResult`), the truth
+    (when given) and the start sets used."""
+    import dataclasses
+
+    from ..inverse.study_optimiser import STARTS as START_SETS
+    from ..materials import get
+    from ..materials.curves import plot_compression_curves
+
+    best = space.as_dict(result.best.p)
+    mats = [dataclasses.replace(get(t), mu=(mu,), alpha=(a,), name=f"{t} identified") for t, (mu, a) in best.items()]
+    if truth is not None:
+        mats += [dataclasses.replace(get(t), name=f"{t} truth") for t in space.tissues]
+    used = {s.start for s in result.starts}
+    for name, (mu, a) in START_SETS.items():
+        if name in used:
+            mats.append(dataclasses.replace(get("toe"), mu=(mu,), alpha=(a,), name=f"start {name}"))
+    return plot_compression_curves(mats, path, log=True, title="identified materials vs start sets (Fig. 3.7 style)")

@@ -1,17 +1,17 @@
 """The study's stages, registered in the study's order on :data:`footfe.studies.pipeline.STAGES`.
 
-Landed: ``subject``, ``gait``, ``mri_experiment``, ``gait_instant``, ``mesh_study``.
-Registered as not available (their report sections say so): ``identification``,
-``bone_configuration``, ``interventions``, ``sensitivity``. An analysis that lands replaces its
+Landed: ``subject``, ``gait``, ``mri_experiment``, ``identification`` (opt-in),
+``gait_instant``, ``mesh_study``. Registered as not available (their report sections say
+so): ``bone_configuration``, ``interventions``, ``sensitivity``. An analysis that lands replaces its
 placeholder in place, keeping the order::
 
     from footfe.studies.pipeline import register_stage
 
-    @register_stage("identification", "Identification of the tissue parameters",
-                    tables=("identification",), needs=("subject", "mri_experiment"))
-    def identification_stage(ctx):
+    @register_stage("sensitivity", "Sensitivity to the tissue parameters",
+                    tables=("sensitivity",), needs=("subject",))
+    def sensitivity_stage(ctx):
         ...  # write files into ctx.folder, ctx.figure / ctx.table / ctx.text
-        return {"mu_kPa": ...}
+        return {"peaks": ...}
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from __future__ import annotations
 from ..pipeline import STAGES, register_stage
 from .fe import gait_instant_stage, mri_stage
 from .gait_lab import gait_stage
+from .identification import identification_stage
 from .mesh_study import mesh_study_stage
 from .subject import subject_stage
 
@@ -28,8 +29,8 @@ register_stage("subject", "The subject: images, labels, mesh", tables=("subject"
 register_stage("gait", "Gait-lab input", tables=("gait",))(gait_stage)
 register_stage("mri_experiment", "The MRI experiment (plate under load)", tables=("mri_experiment",),
                needs=("subject",))(mri_stage)
-register_stage("identification", "Identification of the tissue parameters", tables=("identification",),
-               available=False)(None)
+register_stage("identification", "Identification of the tissue parameters",
+               tables=("identification", "mri_experiment"), needs=("subject",))(identification_stage)
 register_stage("bone_configuration", "Bone configuration search", tables=("bone_configuration",),
                available=False)(None)
 register_stage("gait_instant", "Internal stress at the gait instant (barefoot)", tables=("gait_instant",),

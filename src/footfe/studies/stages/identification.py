@@ -1,0 +1,72 @@
+"""The identification stage: Ogden parameters of the soft tissues from the MRI under load.
+
+On the phantom it runs the twin experiment (:func:`footfe.studies.twin.phantom_twin`) on
+the subject's mesh and the MRI experiment's load levels: truth = the study's final set,
+loaded images made with it, bone poses registered from them, then
+:func:`footfe.inverse.identify` from the chosen start(s). Every FE solve goes to
+``identify.sqlite`` in the stage folder, so a killed run (the pipeline reruns an
+interrupted attempt in the same folder) replays the solves it had made. Units mm, N, MPa
+(the tables in kPa where the study gives kPa), E in intensity^2, s.
+
+The section: the convergence plot, the study's results table (start, final parameters,
+E start -> end, improvement %, solves, time), the errors against the truth, the Fig.
+3.7-style compression curves and the identifiability verdict.
+"""
+
+from __future__ import annotations
+
+from .subject import load_mesh
+
+__all__ = ["identification_stage"]
+
+
+def identification_stage(ctx) -> dict:
+    """The stage function (see the module docstring)."""
+    from ...inverse import EvaluationStore, fingerprint
+    from ...inverse.identify import identify
+    from ..twin import compression_curves, phantom_twin
+
+    cfg = ctx.config["identification"]
+    loads = ctx.config["mri_experiment"]["loads"]
+    tissues = tuple(cfg["tissues"])
+    mesh = load_mesh(ctx.out, ctx.inputs["subject"])
+    ctx.log(f"building the twin experiment ({len(mesh.points)} nodes, {len(loads)} load levels)")
+    tw = phantom_twin(loads_N=loads, tissues=tissues, mesh=mesh, log=ctx.log)
+    key = fingerprint({"stage": "identification", "nodes": len(mesh.points), "cells": len(mesh.cells),
+                       "loads": list(loads), "tissues": list(tissues), "method": cfg["method"]})
+    count = [0]
+
+    def progress(label, pt):
+        count[0] += 1
+        e = f"E = {pt.energy:.4g}" if pt.ok else "failed solve"
+        ctx.log(f"start {label}, evaluation {count[0]}: {e} ({'cached' if pt.cached else f'{pt.seconds:.1f} s'})")
+
+    with EvaluationStore(ctx.path("identify.sqlite"), key, list(tw.space.names)) as store:
+        result = identify(tw.forward, tw.objective, tw.space, method=cfg["method"], start=cfg["start"], store=store,
+                          max_evaluations=cfg["max_evaluations"], progress=progress)
+    ctx.figure(result.plot(ctx.path("convergence.png")),
+               "Convergence: E (log axis) and every parameter against the objective evaluation, one line per start.")
+    names = list(tw.space.names)
+    scale = [1000.0 if n.endswith(".mu") else 1.0 for n in names]
+    head = ["start", *(n.replace(".mu", ".mu kPa") for n in names), "E start", "E end", "improvement %", "solves",
+            "evaluations", "wall s"]
+    rows = [[s.start, *(v * k for v, k in zip(s.p, scale)), s.energy0, s.energy, s.improvement_pct, s.solves,
+             s.evaluations, s.wall_s] for s in result.starts]
+    rows.insert(0, ["truth (the study's final set)", *(v * k for v, k in zip(tw.truth, scale)), None, None, None, None,
+                    None, None])
+    ctx.table("identification", head, rows,
+              f"The study's results table ({result.method}): final parameters per start, E (Eq. 3.3, intensity^2) "
+              f"from the start to the end, solves and time; the truth the twin's images were made with first.")
+    ctx.table("errors", ["start", *names], [[s.start, *(100.0 * (s.p / tw.truth - 1.0))] for s in result.starts],
+              "Error of the identified parameters against the truth, %.")
+    for f in result.failed:
+        ctx.text(f"Start {f.start} ended without a result: {f.error}", "note")
+    ctx.figure(compression_curves(ctx.path("compression_curves.png"), result, tw.space, tw.truth),
+               "Fig. 3.7-style uniaxial compression curves: identified materials, the truth and the start sets.")
+    best = result.best
+    ctx.text(f"Identifiability at the best start ({best.start}): {best.verdict}")
+    ctx.provenance = {"method": result.method, "solves": sum(s.solves for s in result.starts),
+                      "wall_s": sum(s.wall_s for s in result.starts), "truth_solve_s": tw.truth_wall_s}
+    return {"method": result.method, "best": best.start, "parameters": dict(zip(names, map(float, best.p))),
+            "improvement_pct": best.improvement_pct,
+            "errors_pct": dict(zip(names, map(float, 100.0 * (best.p / tw.truth - 1.0))))}
