@@ -79,6 +79,11 @@ def test_loaded_images_from_a_footfe_mesh(ff, images):
     ijk = np.argwhere(lab.array >= 0)
     x = lab.index_to_physical(ijk)
     got = lab.array[tuple(ijk.T)]
-    direct = images["labels"].sample(x @ np.linalg.inv(F).T, order=0)
-    assert (direct == got).mean() > 0.998
+    exact = x @ np.linalg.inv(F).T
+    direct = images["labels"].sample(exact, order=0)
+    # pre-images exactly on a voxel face (x_z / 0.9 often is) have two nearest voxels: a
+    # rounding difference of 1e-14 mm picks either, so they are not compared
+    idx = images["labels"].physical_to_index(exact)
+    tie = np.any(np.abs(np.abs(idx - np.floor(idx)) - 0.5) < 1e-6, axis=1)
+    assert (direct == got)[~tie].mean() > 0.998
     assert (got > 0).sum() / (images["labels"].array > 0).sum() == pytest.approx(np.linalg.det(F), rel=0.03)

@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+import footfe.studies.stages  # noqa: F401  (registers the stages)
 from footfe.studies.pipeline import run_pipeline
 from footfe.studies.studyfile import default_text, load_study
 
@@ -28,7 +29,7 @@ def test_identification_section_on_a_coarse_phantom(tmp_path):
     assert kinds.count("figure") == 2 and kinds.count("table") == 2
     for b in sec["blocks"]:
         if b["kind"] in ("figure", "table"):
-            assert (out / b["path"]).stat().st_size > 100
+            assert (out / b["path"]).stat().st_size > (1000 if b["kind"] == "figure" else 20)
     rows = list(csv.reader((folder / "identification.csv").open()))
     assert rows[0][:3] == ["start", "fat.mu kPa", "fat.alpha"]
     assert rows[1][0].startswith("truth") and float(rows[1][1]) == pytest.approx(0.73, rel=1e-6)

@@ -32,10 +32,11 @@ cached evaluations without solving. At the end, :func:`~footfe.inverse.identifia
 on the used rows in log-parameters gives the identifiability verdict.
 
 Several starts are independent tasks: :func:`identify` runs them one after the other;
-:func:`identify_starts` sends them to an executor (``concurrent.futures`` or a
-``dask.distributed.Client``: anything with ``submit(fn, *args).result()``), each task
-building its forward model and objective with a picklable ``setup()``. Every start
-begins with an empty warm-start history, so the results do not depend on the executor.
+:func:`identify_starts` maps them over a :mod:`footfe.analysis.executor` (serial, local
+processes or dask), each task building its forward model and objective with a picklable
+``setup()``. Every start begins with an empty warm-start history, so the results do not
+depend on the executor. A start that fails (its FE model does not solve at the start,
+its task raises) is recorded in ``result.failed`` and the other starts finish.
 
 Example
 -------
