@@ -113,6 +113,55 @@ def test_tangent_matches_finite_differences_for_slave_motion(state):
         assert np.allclose((rp - rm) / (2 * h), K[:, d], atol=1e-5 * np.abs(K).max())
 
 
+@pytest.mark.parametrize("mu, slip, state", [(0.0, None, "stick"), (0.3, None, "stick"), (0.3, None, "slide"),
+                                            (0.3, 0.02, "stick"), (0.3, 0.02, "slide")])
+def test_tangent_matches_finite_differences_for_every_node_on_a_tilted_mat(mu, slip, state):
+    """All 21 node dofs of each contact (slave, projection triangle, anchor triangle) on a
+    mat whose top is tilted and warped, so its normal rotates and the projection
+    weights move with the masters (the terms a slave-only check misses)."""
+    mesh, field, _, pad, *_ = _two_blocks(mu=mu)
+    u = field[0].values
+    X = mesh.points
+    mat_top = np.flatnonzero(np.isclose(X[:, 2], 2.0) & (np.arange(len(X)) < 75))
+    # tilt by ~6 deg about x, with a smooth warp: no triangle is flat or coplanar with another
+    u[mat_top, 2] += 0.1 * (X[mat_top, 1] - 2.0) + 0.03 * np.sin(1.3 * X[mat_top, 0])
+    u[mat_top, 0] += 0.02 * np.cos(X[mat_top, 1])
+    contact = NodeToSurfaceContact(field, pad.points, _mat_top_quads(), friction=mu, multiplier=5.0, elastic_slip=slip)
+    s = contact.points
+    u[s, 2] += 0.1 * (X[s, 1] - 2.0) + 0.03 * np.sin(1.3 * X[s, 0]) - 0.03  # penetrate the tilted top
+    contact.assemble.vector()
+    contact.results.update_statevars()  # anchors at the projections
+    u[s, 0] += 0.001 if state == "stick" else 0.05
+    u[s, 1] += 0.0005 if state == "stick" else 0.02
+    contact.assemble.vector()
+    on = contact.results.active
+    assert on.sum() == len(s)
+    assert np.all(contact.results.slip[on] == (state == "slide")) or mu == 0
+    K = contact.assemble.matrix().toarray()
+    dofs = np.flatnonzero(np.abs(K).sum(axis=0) > 0)
+    tri = contact._last_tri.copy()
+    h = 1e-7
+    base = u.copy()
+    fd = np.zeros((K.shape[0], len(dofs)))
+    for j, d in enumerate(dofs):
+        r = []
+        for sign in (1, -1):
+            up = base.ravel().copy()
+            up[d] += sign * h
+            u[:] = up.reshape(u.shape)
+            contact._last_tri = tri.copy()  # the same triangles (FD does not cross an edge)
+            r.append(contact.assemble.vector().toarray()[:, 0])
+        fd[:, j] = (r[0] - r[1]) / (2 * h)
+    u[:] = base
+    assert np.abs(fd).max() > 1.0  # the check sees real stiffness
+    assert np.allclose(fd, K[:, dofs], atol=1e-6 * np.abs(K).max())
+
+
+def _mat_top_quads():
+    mat = fem.Cube(a=(0, 0, 0), b=(4, 4, 2), n=(5, 5, 3))
+    return mat.cells[:, 4:][np.all(np.isclose(mat.points[mat.cells[:, 4:], 2], 2.0), axis=1)]
+
+
 def test_bad_input_is_reported():
     mesh, field, *_ = _two_blocks()
     with pytest.raises(ValueError, match="facets"):

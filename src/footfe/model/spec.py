@@ -52,6 +52,13 @@ def _check_friction(name, mu):
         raise ValueError(f"{name}: friction must be >= 0, got {mu!r}")
 
 
+def _check_elastic_slip(name, slip):
+    if slip is None or slip == "auto":
+        return
+    if isinstance(slip, str) or not slip > 0:
+        raise ValueError(f"{name}: elastic_slip must be 'auto', None or > 0 mm, got {slip!r}")
+
+
 @dataclass(frozen=True, kw_only=True)
 class _RigidSupport:
     """Fields shared by the rigid supports under the foot (:class:`Plate`, :class:`Floor`).
@@ -91,6 +98,7 @@ class _RigidSupport:
 
     def __post_init__(self):
         _check_friction(type(self).__name__, self.friction)
+        _check_elastic_slip(type(self).__name__, self.elastic_slip)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -165,6 +173,15 @@ class FoamMat:
     margin : float, mm, mat extent beyond the plantar footprint
     element_size : float or None, mm in-plane (None: the foot's mean edge length)
     layers : int, elements through the thickness
+    penalty : float
+        Penalty factor times the mean nodal stiffness of the tissue over the mat (as
+        :class:`Floor`).
+    elastic_slip : "auto", float (mm) or None
+        Allowable elastic slip of sticking skin nodes: the tangential penalty is
+        proportional to the normal force, as :class:`Floor`'s; "auto" = 5 % of the mean
+        plantar element edge. None: a constant tangential penalty (the normal one),
+        whose stick/slip cycling stalls Newton on the phantom (docs/model.md).
+    name : str
     """
 
     thickness: float = 12.7
@@ -174,6 +191,7 @@ class FoamMat:
     element_size: float | None = None
     layers: int = 4
     penalty: float = 10.0
+    elastic_slip: float | str | None = "auto"
     name: str = "mat"
 
     def __post_init__(self):
@@ -182,6 +200,7 @@ class FoamMat:
         if int(self.layers) < 1:
             raise ValueError("FoamMat.layers must be >= 1")
         _check_friction("FoamMat", self.friction)
+        _check_elastic_slip("FoamMat", self.elastic_slip)
 
 
 @dataclass(frozen=True)

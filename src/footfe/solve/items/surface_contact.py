@@ -77,6 +77,14 @@ def outward_quads(mesh, quads) -> np.ndarray:
     return out
 
 
+def _skew(v):
+    """``(m, 3, 3)`` cross-product matrices: ``_skew(v) @ w = v x w``."""
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return S
+
+
 def _barycentric(p, a, b, c):
     v0, v1, v2 = b - a, c - a, p - a
     d00 = np.einsum("ij,ij->i", v0, v0)
@@ -113,11 +121,17 @@ class NodeToSurfaceContact:
         Half-width (mm) of the C1 quadratic transition of the penalty around zero gap,
         which stops nodes at the edge of the contact patch from toggling in and out
         (default 1 % of the mean master edge). The force is ``k eps / 4`` at zero gap.
+    elastic_slip : float or None
+        Allowable elastic slip (mm) of sticking slaves: the tangential penalty is then
+        ``mu f_n / elastic_slip`` per slave (proportional to its normal force, as
+        FElupe's rigid contacts and commercial codes), so a node slides once it has
+        slipped that far from its anchor; ``multiplier_tangential`` is not used. None:
+        the constant ``multiplier_tangential``.
     name : str
     """
 
     def __init__(self, field, points, facets, friction=0.0, multiplier=1.0, multiplier_tangential=None,
-                 search=None, smoothing=None, name="surface"):
+                 search=None, smoothing=None, elastic_slip=None, name="surface"):
         self.field = field
         self.mesh = field.region.mesh
         self.points = np.asarray(points, dtype=np.int64)
@@ -136,6 +150,9 @@ class NodeToSurfaceContact:
             raise ValueError(f"contact {name!r}: friction must be >= 0, got {friction!r}")
         if not multiplier > 0:
             raise ValueError(f"contact {name!r}: multiplier must be > 0, got {multiplier!r}")
+        if elastic_slip is not None and not elastic_slip > 0:
+            raise ValueError(f"contact {name!r}: elastic_slip must be > 0 mm or None, got {elastic_slip!r}")
+        self.elastic_slip = None if elastic_slip is None else float(elastic_slip)
         self.triangles = tris
         self.friction = float(friction)
         self.multiplier = float(multiplier)
@@ -168,6 +185,12 @@ class NodeToSurfaceContact:
         self._evaluate()
         self.results.update_statevars()
         self._last_tri = None
+
+    def _tangential_penalty(self, fn):
+        """Tangential penalty (N/mm) per slave for normal forces ``fn`` (N)."""
+        if self.elastic_slip is None:
+            return np.full(len(fn), self.multiplier_tangential)
+        return self.friction * fn / self.elastic_slip
 
     @staticmethod
     def _normals(x):
@@ -220,7 +243,7 @@ class NodeToSurfaceContact:
         w = _barycentric(cp, xt[tri, 0], xt[tri, 1], xt[tri, 2])
         sv = self.results.statevars
         m = len(self.points)
-        kn, kt, mu = self.multiplier, self.multiplier_tangential, self.friction
+        kn, mu = self.multiplier, self.friction
         # C1-smoothed penalty: k (s + eps)^2 / (4 eps) for |s| < eps, k s beyond
         band = active & (s < eps)
         fn = np.where(active, kn * s, 0.0)  # normal force magnitude
@@ -242,7 +265,8 @@ class NodeToSurfaceContact:
             xa = np.einsum("ai,aij->aj", a_w, xt[a_tri])
             d = xs - xa
             e = d - np.einsum("ij,ij->i", d, nrm)[:, None] * nrm
-            ft = -kt * e
+            kt = self._tangential_penalty(fn)
+            ft = -kt[:, None] * e
             ftn = np.linalg.norm(ft, axis=1)
             limit = mu * fn
             slide = active & (ftn > limit * (1 + 1e-12)) & (ftn > 0)
@@ -254,7 +278,8 @@ class NodeToSurfaceContact:
             force += ft
             slip = slide
             # return mapping: move the anchor to x_s + ft / kt, projected on its triangle
-            new_anchor = xs + ft / kt
+            # (a sliding node has kt > 0: its trial force exceeds mu fn >= 0)
+            new_anchor = xs + ft / np.where(kt > 0, kt, 1.0)[:, None]
             moved = slide
             if np.any(moved):
                 ta = tri[moved]
@@ -304,79 +329,119 @@ class NodeToSurfaceContact:
         if on.size == 0:
             self.results.stiffness = coo_matrix((size, size)).tocsr()
             return self.results.stiffness
+        K = self._local_tangents(tr, on)
         m = len(on)
-        eye = np.eye(3)
-        n = tr["nrm"][on]
-        nn = np.einsum("ai,aj->aij", n, n)
-        # B maps the 7 nodes (slave, 3 projection masters, 3 anchor masters) to a
-        # relative position: B_n = [I, -N1 I, -N2 I, -N3 I, 0...], B_t = [I, 0, 0, 0, -M1 I, ...]
-        Nw, Mw = tr["w"][on], tr["a_w"][on]
-        Bn = np.zeros((m, 3, 21))
-        Bt = np.zeros((m, 3, 21))
-        Bn[:, :, 0:3] = eye
-        Bt[:, :, 0:3] = eye
-        for a in range(3):
-            Bn[:, :, 3 + 3 * a: 6 + 3 * a] = -Nw[:, a, None, None] * eye
-            Bt[:, :, 12 + 3 * a: 15 + 3 * a] = -Mw[:, a, None, None] * eye
-        kn, kt, mu = self.multiplier, self.multiplier_tangential, self.friction
-        # d(force on slave)/dx = -kn n n^T Bn - d(ft)/dx ; residual is -force distributed
-        kn_eff = tr["dfn"][on][:, None, None]
-        dF = -kn_eff * np.einsum("aij,ajk->aik", nn, Bn)
-        if mu > 0:
-            Pt = eye - nn
-            stick = tr["stick"][on]
-            slide = tr["slip"][on]
-            dFt = np.zeros((m, 3, 21))
-            # a slave new in this increment follows its projection (no friction force
-            # until the increment converges): no tangential stiffness either
-            old = tr["old"][on]
-            st = stick & old
-            dFt[st] = -kt * np.einsum("aij,ajk->aik", Pt[st], Bt[st])
-            if np.any(slide):
-                th = tr["t_hat"][on][slide]
-                fn = tr["fn"][on][slide]
-                en = np.maximum(tr["e_norm"][on][slide], 1e-300)
-                dfn = -tr["dfn"][on][slide, None] * np.einsum("ai,aij->aj", n[slide], Bn[slide])  # d fn / dx
-                proj = (eye - np.einsum("ai,aj->aij", th, th)) * (fn / en)[:, None, None]
-                dFt[slide] = mu * (np.einsum("ai,aj->aij", th, dfn)
-                                   - np.einsum("aij,ajk,akl->ail", proj, Pt[slide], Bt[slide]))
-            dF = dF + dFt
-        # residual R = -Bn^T F (F = normal + friction force on the slave); the friction
-        # force depends on the anchor (columns 12..20) through the elastic slip
-        Bn21 = Bn
-        K = -np.einsum("aji,ajk->aik", Bn21, dF)
-        # the projection weights follow the slave: dN_a/dx_s = n x (x_c - x_b) / (2 A) in
-        # the triangle's plane, dN_a/dx_b = -N_b dN_a/dx_s (moving masters shift it back)
-        x = self.mesh.points + self.field[0].values
-        xt = x[self.triangles[tr["tri"][on]]]
-        twoA = np.linalg.norm(np.cross(xt[:, 1] - xt[:, 0], xt[:, 2] - xt[:, 0]), axis=1)
-        # rotation of the master normal: dF_n/dx_k = f_n (I - n n) / |n~| [x_k+2 - x_k+1]x
-        fnv = tr["fn"][on]
-        Pn = (eye - nn) * (fnv / twoA)[:, None, None]
-        for kk in range(3):
-            dvec = xt[:, (kk + 2) % 3] - xt[:, (kk + 1) % 3]
-            S = np.zeros((m, 3, 3))
-            S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -dvec[:, 2], dvec[:, 1], -dvec[:, 0]
-            S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = dvec[:, 2], -dvec[:, 1], dvec[:, 0]
-            dFk = np.einsum("aij,ajk->aik", Pn, S)
-            cols = slice(3 + 3 * kk, 6 + 3 * kk)
-            K[:, 0:3, cols] -= dFk
-            for a in range(3):
-                K[:, 3 + 3 * a: 6 + 3 * a, cols] += Nw[:, a, None, None] * dFk
-        Fn = tr["force"][on]
-        for a in range(3):
-            b, c = (a + 1) % 3, (a + 2) % 3
-            G = np.cross(n, xt[:, c] - xt[:, b]) / twoA[:, None]
-            FG = np.einsum("ai,aj->aij", Fn, G)
-            K[:, 3 + 3 * a: 6 + 3 * a, 0:3] += FG
-            for bb in range(3):
-                K[:, 3 + 3 * a: 6 + 3 * a, 3 + 3 * bb: 6 + 3 * bb] -= Nw[:, bb, None, None] * FG
         nodes = np.column_stack([self.points[on], self.triangles[tr["tri"][on]], self.triangles[tr["a_tri"][on]]])
         d = dof[nodes].reshape(m, 21)
         rows = np.broadcast_to(d[:, :, None], K.shape).ravel()
         cols = np.broadcast_to(d[:, None, :], K.shape).ravel()
         self.results.stiffness = coo_matrix((K.ravel(), (rows, cols)), shape=(size, size)).tocsr()
         return self.results.stiffness
+
+    def _local_tangents(self, tr, on):
+        """Exact derivative of the residual of the active slaves ``on``, ``(m, 21, 21)``
+        over the 7 nodes (slave, the 3 nodes of its projection triangle, the 3 of its
+        friction anchor's triangle; x, y, z each).
+
+        With ``m~ = (x_2 - x_1) x (x_3 - x_1)``, ``n = m~ / |m~|`` and the projection weights
+        written without the projection, ``N_a = ((x_b - x_s) x (x_c - x_s)) . m~ / |m~|^2``
+        (a, b, c cyclic), every term is differentiated: the penalty (``dg = n . (dx_s -
+        N_a dx_a)``), the rotation of the normal (``dn = (I - n n) / |m~| (x_k+2 - x_k+1)
+        x dx_k``), the moving projection weights that share the force among the master
+        nodes, and for friction the slip measured in the rotating tangent plane."""
+        m = len(on)
+        eye = np.eye(3)
+        x = self.mesh.points + self.field[0].values
+        xt = x[self.triangles[tr["tri"][on]]]  # (m, 3 nodes, 3)
+        xs = tr["xs"][on]
+        n = tr["nrm"][on]
+        N = tr["w"][on]
+        mt = np.cross(xt[:, 1] - xt[:, 0], xt[:, 2] - xt[:, 0])
+        mm = np.einsum("ai,ai->a", mt, mt)
+        lm = np.sqrt(mm)
+        P = eye - np.einsum("ai,aj->aij", n, n)
+        # columns: 0:3 slave, 3+3k: projection triangle node k, 12+3k: anchor node k
+        dn = np.zeros((m, 3, 21))
+        for k in range(3):
+            dk = xt[:, (k + 2) % 3] - xt[:, (k + 1) % 3]
+            dn[:, :, 3 + 3 * k: 6 + 3 * k] = np.einsum("aij,ajk->aik", P, _skew(dk)) / lm[:, None, None]
+        dg = np.zeros((m, 21))
+        dg[:, 0:3] = n
+        for k in range(3):
+            dg[:, 3 + 3 * k: 6 + 3 * k] = -N[:, k, None] * n
+        dfn = -tr["dfn"][on][:, None] * dg  # d fn / dx (penetration s = -g)
+        fn = tr["fn"][on]
+        dF = np.einsum("ai,aj->aij", n, dfn) + fn[:, None, None] * dn
+        if self.friction > 0:
+            mu = self.friction
+            xa = np.einsum("ai,aij->aj", tr["a_w"][on], x[self.triangles[tr["a_tri"][on]]])
+            dvec = xs - xa
+            Bt = np.zeros((m, 3, 21))
+            Bt[:, :, 0:3] = eye
+            for k in range(3):
+                Bt[:, :, 12 + 3 * k: 15 + 3 * k] = -tr["a_w"][on][:, k, None, None] * eye
+            dn_d = np.einsum("ai,aij->aj", dvec, dn)  # d(n . d) from the rotation
+            de = (np.einsum("aij,ajk->aik", P, Bt) - np.einsum("a,aij->aij", np.einsum("ai,ai->a", dvec, n), dn)
+                  - np.einsum("ai,aj->aij", n, dn_d))  # e = (I - n n) d
+            stick = tr["stick"][on] & tr["old"][on]
+            slide = tr["slip"][on]
+            dFt = np.zeros((m, 3, 21))
+            kt = self._tangential_penalty(fn)
+            dFt[stick] = -kt[stick, None, None] * de[stick]
+            if self.elastic_slip is not None:  # kt = mu fn / slip follows the normal force
+                e = dvec - np.einsum("ai,ai->a", dvec, n)[:, None] * n
+                dFt[stick] -= (mu / self.elastic_slip) * np.einsum("ai,aj->aij", e[stick], dfn[stick])
+            if np.any(slide):
+                th = tr["t_hat"][on][slide]
+                en = np.maximum(tr["e_norm"][on][slide], 1e-300)
+                proj = (eye - np.einsum("ai,aj->aij", th, th)) * (fn[slide] / en)[:, None, None]
+                dFt[slide] = mu * (np.einsum("ai,aj->aij", th, dfn[slide]) - np.einsum("aij,ajk->aik", proj, de[slide]))
+            dF = dF + dFt
+        # derivatives of the weights N_a
+        dN = np.zeros((m, 3, 21))
+        for a in range(3):
+            b, c = (a + 1) % 3, (a + 2) % 3
+            Ta = np.cross(xt[:, b] - xs, xt[:, c] - xs)
+            dN[:, a, 0:3] = np.cross(mt, xt[:, c] - xt[:, b])
+            dN[:, a, 3 + 3 * b: 6 + 3 * b] += np.cross(xt[:, c] - xs, mt)
+            dN[:, a, 3 + 3 * c: 6 + 3 * c] += np.cross(mt, xt[:, b] - xs)
+            for k in range(3):
+                dk = xt[:, (k + 2) % 3] - xt[:, (k + 1) % 3]
+                dN[:, a, 3 + 3 * k: 6 + 3 * k] += np.cross(Ta, dk) - 2 * N[:, a, None] * np.cross(mt, dk)
+        dN /= mm[:, None, None]
+        F = tr["force"][on]
+        # residual: -F on the slave, N_a F on the master nodes of the projection
+        K = np.zeros((m, 21, 21))
+        K[:, 0:3] = -dF
+        for a in range(3):
+            K[:, 3 + 3 * a: 6 + 3 * a] = N[:, a, None, None] * dF + np.einsum("ai,aj->aij", F, dN[:, a])
+        return K
+
+    def sparsity(self, reach=None):
+        """Pattern (csr of ones) of the couplings this contact can add: each slave with
+        the nodes of every master triangle whose centroid lies within ``reach`` (mm;
+        default the search distance plus one master edge) of the slave in the current
+        configuration, and those nodes among themselves (the force a slave puts on its
+        triangle depends on all of them). The solver analyses it once, so slaves
+        entering contact or moving to the next triangle do not trigger a new symbolic
+        factorization."""
+        x = self.mesh.points + self.field[0].values
+        xt = x[self.triangles]
+        edge = float(np.linalg.norm(xt[:, 1] - xt[:, 0], axis=1).mean())
+        reach = self.search + edge if reach is None else float(reach)
+        near = cKDTree(xt.mean(axis=1)).query_ball_point(x[self.points], r=reach)
+        dof = self.field[0].indices.dof
+        size = self.mesh.npoints * self.mesh.dim
+        rows, cols = [], []
+        for s, tris in zip(self.points, near):
+            nodes = np.unique(np.concatenate([[s], self.triangles[np.asarray(tris, dtype=np.int64)].ravel()]))
+            d = dof[nodes].ravel()
+            rows.append(np.repeat(d, len(d)))
+            cols.append(np.tile(d, len(d)))
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        P = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(size, size)).tocsr()
+        P.data[:] = 1.0
+        return P
 
     # --------------------------------------------------------------- outputs
     def _last(self):
