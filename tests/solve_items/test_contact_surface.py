@@ -139,7 +139,6 @@ def test_tangent_matches_finite_differences_for_every_node_on_a_tilted_mat(mu, s
     assert np.all(contact.results.slip[on] == (state == "slide")) or mu == 0
     K = contact.assemble.matrix().toarray()
     dofs = np.flatnonzero(np.abs(K).sum(axis=0) > 0)
-    tri = contact._last_tri.copy()
     h = 1e-7
     base = u.copy()
     fd = np.zeros((K.shape[0], len(dofs)))
@@ -149,7 +148,6 @@ def test_tangent_matches_finite_differences_for_every_node_on_a_tilted_mat(mu, s
             up = base.ravel().copy()
             up[d] += sign * h
             u[:] = up.reshape(u.shape)
-            contact._last_tri = tri.copy()  # the same triangles (FD does not cross an edge)
             r.append(contact.assemble.vector().toarray()[:, 0])
         fd[:, j] = (r[0] - r[1]) / (2 * h)
     u[:] = base

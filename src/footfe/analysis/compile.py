@@ -263,7 +263,8 @@ def _contacts(model: Model, geo: _Geometry, bodies: TissueBodies, penalties: Pen
             parts.facets[c.name] = up
         else:  # FoamMat
             _, top, bottom = geo.mat
-            item = NodeToSurfaceContact(field_, geo.plantar, top, friction=c.friction, multiplier=k, name=c.name,
+            slaves = np.setdiff1d(model.mesh.node_sets["plantar"], np.flatnonzero(geo.is_bone))
+            item = NodeToSurfaceContact(field_, slaves, top, friction=c.friction, multiplier=k, name=c.name,
                                         elastic_slip=5 * smooth if c.elastic_slip == "auto" else c.elastic_slip)
             parts.boundaries[f"{c.name}:bottom"] = fem.Boundary(u0, mask=np.isin(idx, bottom))
             parts.symmetric = parts.symmetric and c.friction == 0

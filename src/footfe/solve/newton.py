@@ -65,6 +65,14 @@ class NewtonSolver(Assembler):
             du1 = self._apply_inverse(pairs, -g)
             if not np.all(np.isfinite(du1)):
                 raise Diverged("non-finite solution of the linear system")
+            if self.max_step is not None:
+                # a step that moves some unknown farther than max_step (mm) is shortened
+                # as a whole: far from the solution a soft support (foam) lets single
+                # nodes of the linearization run off by tens of mm and invert elements
+                big = float(np.abs(du1).max(initial=0.0))
+                if big > self.max_step:
+                    du1 = du1 * (self.max_step / big)
+                    self.timings["step_limited"] = self.timings.get("step_limited", 0) + 1
             energy = abs(dot(du1, g))
             if energy0 is None:
                 energy0 = max(energy, 1e-300)

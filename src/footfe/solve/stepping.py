@@ -211,6 +211,11 @@ class Solver(NewtonSolver):
         Trial step lengths per Newton iteration when the full step does not lower the
         residual norm (or inverts an element), from the second iteration of an increment
         on; 0 disables it. Needed for frictional contact (see :meth:`_line_search`).
+    max_step : float or None
+        Largest change of one unknown (mm) in a Newton iteration; a longer step is
+        scaled down as a whole before the line search (None: no limit). For soft
+        supports, where the first iterations of an increment would run single nodes far
+        off (the foam mat).
     extrapolate : bool
         Start each increment from the linear extrapolation of the last converged one
         (scaled by the ratio of step fractions; across steps too), kept where it is
@@ -255,6 +260,7 @@ class Solver(NewtonSolver):
         cutback_factor: float = 0.5,
         max_updates: int = 15,
         line_search: int = 3,
+        max_step: float | None = None,
         extrapolate: bool = True,
         grow_iterations: int = 8,
         reuse_factorization: bool = True,
@@ -290,6 +296,9 @@ class Solver(NewtonSolver):
         if int(line_search) < 0:
             raise ValueError(f"line_search must be >= 0 trial steps, got {line_search}")
         self.line_search = int(line_search)
+        if max_step is not None and not max_step > 0:
+            raise ValueError(f"max_step must be > 0 mm or None, got {max_step!r}")
+        self.max_step = None if max_step is None else float(max_step)
         self.extrapolate = bool(extrapolate)
         self.grow_iterations = int(grow_iterations)
         self._last_dx = self._last_dt = None

@@ -1,10 +1,12 @@
 """Deformable-deformable contact: slave nodes on master quad facets (units mm, N).
 
 The plantar skin nodes (slaves) touch the top facets of the foam mat (masters). Each
-master quad is split into two triangles; a slave is projected on the closest triangle
-(closest point, in the current configuration), the gap is ``g = (x_s - x_m) . n`` with
-the triangle's outward normal ``n`` and the projected point ``x_m = sum N_a x_a``
-(barycentric weights ``N_a``). Penalty normal force ``-k g n`` (``g < 0``; smoothed
+master quad is split into two triangles; at the start of each increment a slave picks
+the closest triangle (closest point, current configuration) and keeps it until the
+increment converged (small sliding per increment: the residual stays smooth while the
+mat deforms). The slave meets the plane of that triangle: the gap is
+``g = (x_s - x_m) . n`` with the triangle's outward normal ``n`` and the projected point
+``x_m = sum N_a x_a`` (barycentric weights ``N_a``, extended past the triangle's edges). Penalty normal force ``-k g n`` (``g < 0``; smoothed
 quadratically within ``|g| < eps`` so the active set does not chatter) on the slave and
 its opposite, distributed by ``N_a``, on the master nodes (the friction force too).
 
@@ -14,11 +16,11 @@ Coulomb friction: a sticking slave is tied to a material point of the master sur
 cone ``mu f_n`` when it exceeds it and the anchor moves along (return mapping, like
 FElupe's rigid contacts). A slave that comes into contact is anchored at its projection.
 
-Tangent: the penalty forces, the redistribution of the force by the moving projection
-weights and the rotation of the master normal (acting on the normal force) are
-linearised, checked against finite differences; the rotation of the tangent plane in
-the friction term is left out. The linearisation of the slip direction and of the
-friction limit is kept.
+Tangent: exact (checked against finite differences of the residual on every node):
+the penalty forces, the redistribution of the force by the moving projection weights,
+the rotation of the master normal and of the tangent plane the slip is measured in, the
+slip direction, the friction limit and the force-proportional tangential penalty of an
+``elastic_slip``.
 
 Why hand-written: FElupe 11.3 has rigid-surface contacts only.
 
@@ -162,8 +164,7 @@ class NodeToSurfaceContact:
         edge = np.linalg.norm(X[tris[:, 1]] - X[tris[:, 0]], axis=1).mean()
         self.search = 2.0 * edge if search is None else float(search)
         self.smoothing = 0.01 * edge if smoothing is None else float(smoothing)
-        self._hysteresis = 0.02 * edge
-        self._last_tri = None
+        self._selection = None  # (state variables it was made for, triangles, eligible)
         if not self.smoothing > 0:
             raise ValueError(f"contact {name!r}: smoothing must be > 0 mm, got {smoothing!r}")
         # orientation: normals point out of the master body (checked on its cells)
@@ -184,7 +185,6 @@ class NodeToSurfaceContact:
         # nodes in contact in the initial configuration are anchored there
         self._evaluate()
         self.results.update_statevars()
-        self._last_tri = None
 
     def _tangential_penalty(self, fn):
         """Tangential penalty (N/mm) per slave for normal forces ``fn`` (N)."""
@@ -198,16 +198,12 @@ class NodeToSurfaceContact:
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 
     # --------------------------------------------------------------- evaluation
-    def _evaluate(self, field=None):
-        if field is not None:
-            self.field = field
-        u = self.field[0].values
-        x = self.mesh.points + u
-        xt = x[self.triangles]
-        cen = xt.mean(axis=1)
-        xs = x[self.points]
+    def _select(self, xs, xt):
+        """Closest master triangle of each slave and whether the slave may touch it in
+        this increment (its closest point is inside the master surface, not clamped to
+        its border, and within the search distance)."""
         k = min(8, len(self.triangles))
-        dist, cand = cKDTree(cen).query(xs, k=k)
+        _, cand = cKDTree(xt.mean(axis=1)).query(xs, k=k)
         cand = cand.reshape(len(xs), -1)
         best = np.full(len(xs), np.inf)
         tri = np.zeros(len(xs), np.int64)
@@ -218,28 +214,33 @@ class NodeToSurfaceContact:
             d = np.linalg.norm(xs - c, axis=1)
             better = d < best - 1e-12
             best[better], tri[better], cp[better] = d[better], t[better], c[better]
-        # hysteresis: keep the triangle of the last evaluation while it is nearly as close
-        # (a slave near a crease of the faceted master would otherwise flip between two
-        # triangles from one Newton iteration to the next)
-        kept = np.zeros(len(xs), bool)
-        if self._last_tri is not None:
-            t = self._last_tri
-            nt = self._normals(xt[t])
-            g_t = np.einsum("ij,ij->i", xs - xt[t, 0], nt)
-            c = xs - g_t[:, None] * nt  # projection on the plane of the last triangle
-            wt = _barycentric(c, xt[t, 0], xt[t, 1], xt[t, 2])
-            c_in = closest_on_triangles(c, xt[t, 0], xt[t, 1], xt[t, 2])
-            near = np.linalg.norm(c - c_in, axis=1) <= self._hysteresis
-            kept = near & (np.abs(g_t) <= best + self._hysteresis) & (wt.min(axis=1) > -0.5)
-            best[kept], tri[kept], cp[kept] = np.abs(g_t[kept]), t[kept], c[kept]
-        self._last_tri = tri.copy()
         nrm = self._normals(xt[tri])
         gap = np.einsum("ij,ij->i", xs - cp, nrm)
-        # a projection off the master's border (clamped closest point) is no contact
-        off = (np.linalg.norm((xs - cp) - gap[:, None] * nrm, axis=1) > 1e-6 * (1 + self.search)) & ~kept
+        off = np.linalg.norm((xs - cp) - gap[:, None] * nrm, axis=1) > 1e-6 * (1 + self.search)
+        return tri, ~off & (best < self.search)
+
+    def _evaluate(self, field=None):
+        if field is not None:
+            self.field = field
+        u = self.field[0].values
+        x = self.mesh.points + u
+        xt = x[self.triangles]
+        xs = x[self.points]
+        # small sliding within an increment: each slave keeps the triangle it was
+        # closest to at the increment's first evaluation and meets the plane of that
+        # triangle (extended past its edges). Re-projecting in every Newton iteration
+        # makes gap and normal jump where a slave crosses an edge of the faceted,
+        # deforming mat, and Newton cycles there; the triangles are chosen afresh once
+        # the increment converged (new state variables).
+        if self._selection is None or self._selection[0] is not self.results.statevars:
+            self._selection = (self.results.statevars, *self._select(xs, xt))
+        _, tri, eligible = self._selection
+        nrm = self._normals(xt[tri])
+        gap = np.einsum("ij,ij->i", xs - xt[tri, 0], nrm)
+        cp = xs - gap[:, None] * nrm
         eps = self.smoothing
         s = -gap  # penetration
-        active = (s > -eps) & ~off & (best < self.search)
+        active = (s > -eps) & eligible
         w = _barycentric(cp, xt[tri, 0], xt[tri, 1], xt[tri, 2])
         sv = self.results.statevars
         m = len(self.points)
@@ -283,11 +284,10 @@ class NodeToSurfaceContact:
             moved = slide
             if np.any(moved):
                 ta = tri[moved]
-                pa = closest_on_triangles(new_anchor[moved], xt[ta, 0], xt[ta, 1], xt[ta, 2])
                 a_tri = a_tri.copy()
                 a_w = a_w.copy()
                 a_tri[moved] = ta
-                a_w[moved] = _barycentric(pa, xt[ta, 0], xt[ta, 1], xt[ta, 2])
+                a_w[moved] = _barycentric(new_anchor[moved], xt[ta, 0], xt[ta, 1], xt[ta, 2])
         self.results._statevars = {"active": active, "tri": a_tri, "w": a_w}
         self.results.active = active
         self.results.slip = slip

@@ -1,0 +1,57 @@
+"""The foot on the 12.7 mm-type foam mat (scenario B on a hyperfoam mat) converges for
+several increment sizes and both Poron sets, and the mat carries exactly the applied
+GRF (the contact force on the skin and the reaction at the mat's bonded bottom)."""
+
+import numpy as np
+import pytest
+from small_foot import MATERIALS
+
+from footfe.analysis import Job, compile
+from footfe.model import FoamMat
+from footfe.model.spec import lateral_y
+from footfe.studies import gait_instant_model
+
+SETS = ("poron", "poron_beta3_0.030")  # the printed set and the corrected beta3 = -0.030
+
+
+def _solve(mesh, material, increments, grf, materials=None, **mat):
+    model = gait_instant_model(mesh, grf_N=grf, materials=materials, increments=increments,
+                               mat=FoamMat(material=material, **mat))
+    problem = compile(model)
+    job = Job(problem)
+    result = job.run()
+    return problem, model, result, job.solver.r
+
+
+def _check_conservation(problem, model, result, r, rtol):
+    grf = model.steps[0].grf_xyz(lateral_y(model.mesh))
+    s = result.steps[0].summary
+    assert s["grf_balance_rel"] <= rtol
+    contact = problem.contacts["mat"].nodal_forces().sum(axis=0)
+    assert np.allclose(contact, grf, atol=rtol * np.linalg.norm(grf))
+    # the bonded mat bottom holds the foot up: the force of the floor on the mat there
+    # (the residual at those prescribed dofs) is the GRF again
+    bottom = problem.boundaries["mat:bottom"].points
+    reaction = r[: problem.mesh.n_points * 3].reshape(-1, 3)[bottom].sum(axis=0)
+    assert np.allclose(reaction, grf, atol=rtol * np.linalg.norm(grf))
+
+
+@pytest.mark.parametrize("material", SETS)
+@pytest.mark.parametrize("increments", [1, 3])
+def test_small_foot_on_the_mat_converges_and_the_mat_carries_the_grf(foot, material, increments):
+    problem, model, result, r = _solve(foot, material, increments, grf=(0.7, 0.8, 30.0), materials=dict(MATERIALS),
+                                       thickness=6.0, layers=3, margin=3.0)
+    _check_conservation(problem, model, result, r, rtol=1e-5)
+    # the skin really presses into the mat (a soft support: the foot sinks)
+    assert problem.contacts["mat"].results.active.sum() > 50
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("material", SETS)
+@pytest.mark.parametrize("increments", [2, 5])
+def test_phantom_on_the_mat_converges_on_the_default_settings(material, increments):
+    from footfe.studies.scenarios import default_mesh
+
+    mesh = default_mesh(element_size=4.0)
+    problem, model, result, r = _solve(mesh, material, increments, grf=(11.0, 13.0, 485.0))
+    _check_conservation(problem, model, result, r, rtol=1e-5)
