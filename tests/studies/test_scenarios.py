@@ -65,8 +65,7 @@ def test_gait_instant_balances_grf_and_moments(foot, tmp_path):
 
 
 def test_gait_instant_foam_mat_model_is_built_under_the_foot(foot):
-    # the solve of the foot on a foam mat does not yet converge to the full GRF (see
-    # docs/model.md); this checks the model the builder makes
+    # the model the builder makes (the solves on the mat: test_foam_mat.py)
     from footfe.materials.models import Hyperfoam
     from footfe.analysis import compile
     from footfe.solve.items.surface_contact import NodeToSurfaceContact

@@ -6,9 +6,10 @@ the closest triangle (closest point, current configuration) and keeps it until t
 increment converged (small sliding per increment: the residual stays smooth while the
 mat deforms). The slave meets the plane of that triangle: the gap is
 ``g = (x_s - x_m) . n`` with the triangle's outward normal ``n`` and the projected point
-``x_m = sum N_a x_a`` (barycentric weights ``N_a``, extended past the triangle's edges). Penalty normal force ``-k g n`` (``g < 0``; smoothed
-quadratically within ``|g| < eps`` so the active set does not chatter) on the slave and
-its opposite, distributed by ``N_a``, on the master nodes (the friction force too).
+``x_m = sum N_a x_a`` (barycentric weights ``N_a``, extended past the triangle's edges).
+Penalty normal force ``-k g n`` (``g < 0``; smoothed quadratically within ``|g| < eps``
+so the active set does not chatter) on the slave and its opposite, distributed by
+``N_a``, on the master nodes (the friction force too).
 
 Coulomb friction: a sticking slave is tied to a material point of the master surface
 (the *anchor*: a triangle and barycentric weights ``M_a``) by a tangential penalty
