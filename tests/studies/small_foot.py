@@ -26,3 +26,16 @@ def small_foot() -> FootMesh:
 
 MATERIALS = {"skin": NeoHooke(mu=0.2, D=2.0), "fat": NeoHooke(mu=0.05, D=8.0), "bone": Rigid()}
 
+
+
+def curved_small_foot() -> FootMesh:
+    """:func:`small_foot` with a bowl-shaped plantar surface: the bottom rises by
+    ``0.02 ((x - 12)^2 / 4 + (y - 8)^2)`` mm (2 mm at the corners), fading to nothing at
+    the top, so a total-contact top has something to follow."""
+    flat = small_foot()
+    p = flat.points.copy()
+    rise = 0.02 * ((p[:, 0] - 12.0) ** 2 / 4 + (p[:, 1] - 8.0) ** 2)
+    p[:, 2] += rise * (1.0 - p[:, 2] / 10.0)
+    mesh = FootMesh(p, flat.cells, flat.tissue, flat.bone)
+    landmarks = {"MT2_base_centre": [0.0, 8.0, 6.0], "MTH2_centre": [14.0, 8.0, 6.0]}
+    return add_standard_sets(mesh, landmarks=landmarks)

@@ -4,7 +4,8 @@ The stages, in order, each a short function:
 
 1. :func:`check` -- the spec against its mesh (sets, landmarks, joints, step loads), in
    milliseconds, before anything heavy.
-2. geometry -- the foam mat's cells and the extra points (plate / floor / cast centres,
+2. geometry -- the foam mat's cells (with its pad, soft plug or total-contact top:
+   :mod:`.mat_shapes`, quality checked) and the extra points (plate / floor / cast centres,
    midfoot reference point, one point per joint) appended to the foot mesh.
 3. tissue bodies -- :class:`footfe.solve.TissueBodies` with the resolved materials.
 4. penalties -- absolute stiffnesses (N/mm per node) from the reference materials: a
@@ -37,7 +38,8 @@ from ..model.spec import Cast, Floor, FoamMat, Model, Plate, lateral_y
 from ..solve.bodies import TissueBodies
 from ..solve.items import NodeToSurfaceContact, RigidChain, RigidDiskContact, RigidPlaneContact, RigidSurfaceContact
 from ..solve.stepping import RampStep
-from .geometry import cast_contact_geometry, foot_nodes, mat_mesh
+from .geometry import cast_contact_geometry, foot_nodes
+from .mat_shapes import mat_mesh_with, plug_material
 from .problem import Penalties, Problem, resolve_material
 
 __all__ = ["check", "compile"]
@@ -119,8 +121,9 @@ def check(model: Model) -> None:
                 raise ValueError(f"step {s.name!r}: no posed bone {b!r}; posed bones are {posed}")
 
 
-def _geometry(model: Model, materials: dict) -> _Geometry:
-    """Stage 2: mat cells and extra points appended to the foot mesh."""
+def _geometry(model: Model, materials: dict, notes: list) -> _Geometry:
+    """Stage 2: mat cells and extra points appended to the foot mesh (a line about a
+    shaped mat's mesh quality goes to ``notes``)."""
     mesh0 = model.mesh
     fn = foot_nodes(mesh0)
     bone_nodes, is_bone, proximal, plantar = fn.bone_nodes, fn.is_bone, fn.proximal, fn.plantar
@@ -130,13 +133,19 @@ def _geometry(model: Model, materials: dict) -> _Geometry:
     mat = None
     for c in model.contacts:
         if isinstance(c, FoamMat):
-            mp, mc, mtop, mbottom = mat_mesh(mesh0, c, zmin, plantar)
-            mat = (c, n0 + mtop, n0 + mbottom)
-            points.append(mp)
-            cells.append(mc + n0)
-            tissue.append(np.full(len(mc), "mat"))
-            bone.append(np.full(len(mc), ""))
+            m = mat_mesh_with(mesh0, c, zmin, plantar)
+            mat = (c, n0 + m.top, n0 + m.bottom)
+            points.append(m.points)
+            cells.append(m.cells + n0)
+            tissue.append(m.tissue)
+            bone.append(np.full(len(m.cells), ""))
             materials.setdefault("mat", resolve_material(c.material))
+            if c.plug is not None:
+                materials.setdefault("mat_plug", plug_material(materials["mat"], c.plug))
+            if not c.is_flat:
+                notes.append(f"{c.name}: {len(m.cells)} cells ({int(np.sum(m.tissue == 'mat_plug'))} in the plug), "
+                             f"min scaled Jacobian {m.min_scaled_jacobian:.3f}, top lowered {m.top_shift:.3f} mm "
+                             f"so the foot starts on it")
     npts = sum(len(p) for p in points)
     centre_xy = mesh0.points[plantar, :2].mean(axis=0)
     extra: dict[str, int] = {}
@@ -348,9 +357,9 @@ def compile(model: Model, penalties: Penalties | None = None) -> Problem:  # noq
     if "bone" in materials and not materials["bone"].is_rigid:
         raise ValueError("the bone material must be Rigid")
     materials.setdefault("bone", resolve_material("bone"))
-    geo = _geometry(model, materials)
-    bodies = TissueBodies(geo.mesh, materials)
     notes: list = []
+    geo = _geometry(model, materials, notes)
+    bodies = TissueBodies(geo.mesh, materials)
     excluded = np.union1d(geo.proximal, np.flatnonzero(geo.is_bone))
     casts = {c.name: cast_contact_geometry(model.mesh, c, excluded, notes) for c in model.contacts
              if isinstance(c, Cast)}

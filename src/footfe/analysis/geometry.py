@@ -28,6 +28,7 @@ import numpy as np
 from ..mesh.core import FootMesh
 from ..model.spec import Cast, FoamMat
 from ..solve.items import TriangleSurface, outward_quads
+from .mat_shapes import mat_mesh_with
 
 __all__ = ["FootNodes", "cast_contact_geometry", "dorsal_cast_surface", "foot_nodes", "mat_mesh"]
 
@@ -93,24 +94,10 @@ def dorsal_cast_surface(mesh: FootMesh, offset: float = 1.0, smoothing: int = 5,
 
 def mat_mesh(mesh: FootMesh, spec: FoamMat, top_z: float, nodes: np.ndarray):
     """Hexahedral mat (points, cells, top quads, bottom node ids local) under the
-    footprint of ``nodes`` (mm), top at ``top_z``."""
-    import felupe as fem
-
-    xy = mesh.points[nodes, :2]
-    lo = xy.min(axis=0) - spec.margin
-    hi = xy.max(axis=0) + spec.margin
-    if spec.element_size is None:
-        q = mesh.points[mesh.surface_sets["plantar"]]
-        h = float(np.linalg.norm(q[:, 1] - q[:, 0], axis=1).mean())
-    else:
-        h = float(spec.element_size)
-    nx, ny = (np.maximum(2, np.ceil((hi - lo) / h).astype(int)) + 1).tolist()
-    box = fem.Cube(a=(lo[0], lo[1], top_z - spec.thickness), b=(hi[0], hi[1], top_z), n=(nx, ny, int(spec.layers) + 1))
-    pts, cells = box.points, box.cells
-    top = cells[:, 4:8]
-    top = top[np.all(np.isclose(pts[top, 2], top_z), axis=1)]
-    bottom = np.flatnonzero(np.isclose(pts[:, 2], top_z - spec.thickness))
-    return pts, cells, top, bottom
+    footprint of ``nodes`` (mm), top at ``top_z``; the shaped mat with its cell tissues
+    and quality is :func:`footfe.analysis.mat_shapes.mat_mesh_with`."""
+    m = mat_mesh_with(mesh, spec, top_z, nodes)
+    return m.points, m.cells, m.top, m.bottom
 
 
 def cast_contact_geometry(mesh: FootMesh, spec: Cast, excluded_nodes, notes: list | None = None):

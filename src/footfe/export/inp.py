@@ -65,7 +65,8 @@ import numpy as np
 from ..materials.models import Hyperfoam, Material, NeoHooke, Ogden
 from ..mesh.core import FootMesh
 from ..mesh.io import write_mesh
-from ..analysis.geometry import cast_contact_geometry, foot_nodes, mat_mesh
+from ..analysis.geometry import cast_contact_geometry, foot_nodes
+from ..analysis.mat_shapes import mat_mesh_with, plug_material
 from ..analysis.problem import resolve_material
 from ..model.kinematics import rigid_displacements
 from ..model.spec import Cast, Floor, FoamMat, Model, Plate
@@ -238,15 +239,18 @@ def export_model(model: Model, dialect: str = "abaqus", *, soft_element: str | N
     mat_top = mat_bottom = None
     if mats:
         spec = mats[0]
-        mp, mc, mtop, mbottom = mat_mesh(mesh0, spec, zmin, plantar)
+        m = mat_mesh_with(mesh0, spec, zmin, plantar)
+        mp, mc, mtop, mbottom = m.points, m.cells, m.top, m.bottom
         n0 = mesh0.n_points
         mat_cells = np.flatnonzero(np.isin(mc[:, 4:8], mtop).all(axis=1)) + mesh0.n_cells
         mat_top, mat_bottom = mat_cells, mbottom + n0
         points.append(mp)
         cells.append(mc + n0)
-        tissue.append(np.full(len(mc), "mat"))
+        tissue.append(m.tissue)
         bone.append(np.full(len(mc), ""))
         materials.setdefault("mat", resolve_material(spec.material))
+        if spec.plug is not None:
+            materials.setdefault("mat_plug", plug_material(materials["mat"], spec.plug))
     missing = sorted(set(np.concatenate(tissue)) - set(materials))
     if missing:
         raise ValueError(f"no material given for tissue(s) {missing}")
@@ -399,7 +403,7 @@ def export_model(model: Model, dialect: str = "abaqus", *, soft_element: str | N
         if not m:
             return line
         name = m.group(1).strip('"')
-        soft = name in materials and not materials[name].is_rigid and name != "mat"
+        soft = name in materials and not materials[name].is_rigid and name not in ("mat", "mat_plug")
         return f"*ELEMENT, TYPE={soft_element if soft else 'C3D8'}, ELSET={m.group(1)}"
 
     mesh_text = [etype(line) for line in mesh_text]

@@ -2,6 +2,8 @@
 
 * :mod:`.spec` -- :class:`Model`: mesh, materials by tissue name, contacts (:class:`Plate`,
   :class:`Floor`, :class:`Cast`, :class:`FoamMat`), bones and joints, :class:`LoadStep` s.
+* :mod:`.interventions` -- a mat that is more than a flat slab: :class:`MetatarsalPad`,
+  :class:`SoftPlug`, :class:`TotalContact` (``FoamMat(pad=..., plug=..., contour=...)``).
 * :mod:`.joints` -- :class:`RevoluteJoint` and the study's joint chain from landmarks.
 * :mod:`.kinematics` -- rigid poses (rotation about a centre, then translation).
 
@@ -9,6 +11,7 @@
 :class:`footfe.analysis.Problem`; :class:`footfe.analysis.Job` runs it.
 """
 
+from .interventions import MetatarsalPad, SoftPlug, TotalContact
 from .joints import RevoluteJoint, study_joints
 from .kinematics import rigid_displacements, rotation_matrix
 from .spec import (
@@ -32,9 +35,12 @@ __all__ = [
     "Floor",
     "FoamMat",
     "LoadStep",
+    "MetatarsalPad",
     "Model",
     "Plate",
     "RevoluteJoint",
+    "SoftPlug",
+    "TotalContact",
     "lateral_y",
     "rigid_displacements",
     "rotation_matrix",

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .interventions import MetatarsalPad, SoftPlug, TotalContact
 from .joints import JOINT_NAME
 
 __all__ = ["Plate", "Floor", "Cast", "FoamMat", "LoadStep", "BonePose", "Model", "STUDY_GRF_N", "STUDY_PLATE_DIAMETER", "lateral_y"]
@@ -165,6 +166,10 @@ class FoamMat:
     margin : float, mm, mat extent beyond the plantar footprint
     element_size : float or None, mm in-plane (None: the foot's mean edge length)
     layers : int, elements through the thickness
+    pad : MetatarsalPad or None, a dome on the top proximal to the metatarsal heads
+    plug : SoftPlug or None, a softer region under one metatarsal head
+    contour : TotalContact or None, the top shaped to the unloaded plantar surface
+        (a total-contact insole); see :mod:`footfe.model.interventions`
     """
 
     thickness: float = 12.7
@@ -175,13 +180,25 @@ class FoamMat:
     layers: int = 4
     penalty: float = 10.0
     name: str = "mat"
+    pad: MetatarsalPad | None = None
+    plug: SoftPlug | None = None
+    contour: TotalContact | None = None
 
     def __post_init__(self):
+        for field_name, kind in (("pad", MetatarsalPad), ("plug", SoftPlug), ("contour", TotalContact)):
+            value = getattr(self, field_name)
+            if value is not None and not isinstance(value, kind):
+                raise ValueError(f"FoamMat.{field_name} must be a {kind.__name__} or None, got {value!r}")
         if not self.thickness > 0:
             raise ValueError(f"FoamMat.thickness must be > 0 mm, got {self.thickness!r}")
         if int(self.layers) < 1:
             raise ValueError("FoamMat.layers must be >= 1")
         _check_friction("FoamMat", self.friction)
+
+    @property
+    def is_flat(self) -> bool:
+        """True for the plain flat slab (no pad, plug or contour)."""
+        return self.pad is None and self.plug is None and self.contour is None
 
 
 @dataclass(frozen=True)
