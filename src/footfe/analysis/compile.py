@@ -144,8 +144,8 @@ def _geometry(model: Model, materials: dict, notes: list) -> _Geometry:
                 materials.setdefault("mat_plug", plug_material(materials["mat"], c.plug))
             if not c.is_flat:
                 notes.append(f"{c.name}: {len(m.cells)} cells ({int(np.sum(m.tissue == 'mat_plug'))} in the plug), "
-                             f"min scaled Jacobian {m.min_scaled_jacobian:.3f}, top lowered {m.top_shift:.3f} mm "
-                             f"so the foot starts on it")
+                             f"min scaled Jacobian {m.min_scaled_jacobian:.3f}, top moved down {m.top_shift:.3f} mm "
+                             f"so the foot starts on it, top nodes {m.poke:.3f} mm into the skin between its nodes")
     npts = sum(len(p) for p in points)
     centre_xy = mesh0.points[plantar, :2].mean(axis=0)
     extra: dict[str, int] = {}

@@ -8,10 +8,12 @@ the Jacobian of every cell is its plan-view area times its column height over th
 layers: no cell can invert while the top stays above the bottom. The scaled Jacobian
 (:func:`footfe.mesh.quality.scaled_jacobian`) measures how much the slopes distort them.
 
-The top is then lowered as a whole until no foot contact node is below it (taking, in
-each grid quad, the higher of its two triangulations, so whichever one the contact uses)
-and no top node is above the plantar skin, so the unloaded foot starts touching the mat,
-never inside it.
+The top is then moved as a whole until the lowest foot contact node touches it and none
+is below it (taking, in each grid quad, the higher of its two triangulations, so
+whichever one the contact uses): the unloaded foot starts on the mat, as on the flat
+one. Top nodes between the foot's skin nodes may still reach into the skin by
+:attr:`MatMesh.poke` (the node-to-surface contact only sees the foot's nodes): keep the
+mat's elements no finer than the skin's.
 
 Example
 -------
@@ -25,8 +27,11 @@ Example
 >>> pad = MetatarsalPad(height=1.0, length=8.0, width=6.0, centre_xy=(10.0, 5.0))
 >>> m = mat_mesh_with(foot, FoamMat(thickness=2.0, layers=2, margin=1.0, element_size=1.0, pad=pad),
 ...                   0.0, np.unique(quads))
->>> round(m.top_shift, 6), round(float(m.points[:, 2].max()), 6), m.min_scaled_jacobian > 0.5
-(1.0, 0.0, True)
+>>> round(m.top_shift, 6), round(m.poke, 6), m.min_scaled_jacobian > 0.5
+(0.790123, 0.209877, True)
+
+The apex sits between skin nodes 2 mm apart: the nodes 1 mm off the centre see the dome
+at ``(1 - (1/3)^2)^2 = 0.790`` mm, so the apex reaches 0.210 mm into the skin.
 """
 
 from __future__ import annotations
@@ -56,7 +61,11 @@ class MatMesh:
     bottom : (b,) int, bottom nodes (bonded to the floor)
     top_height : (nx, ny) float, the top ``z`` of each node column, on ``grid_x`` x ``grid_y``
     grid_x, grid_y : the column coordinates
-    top_shift : float, how far the top was lowered so the foot starts on it, not in it
+    top_shift : float, how far the top was moved down (up if negative) so the foot's
+        contact nodes start on it, none inside
+    poke : float, how far top nodes reach above the plantar skin between the foot's
+        nodes (a mat finer than the skin or a dome tip between skin nodes; the
+        node-to-surface contact does not see it)
     min_scaled_jacobian : float, over the mat's cells (1 = ideal, <= 0 inverted)
     """
 
@@ -69,6 +78,7 @@ class MatMesh:
     grid_x: np.ndarray
     grid_y: np.ndarray
     top_shift: float
+    poke: float
     min_scaled_jacobian: float
 
 
@@ -173,14 +183,18 @@ def _contour_height(mesh: FootMesh, contour: TotalContact, xy: np.ndarray, top_z
     beyond the footprint), capped at ``top_z + contour.max_rise``."""
     from scipy.spatial import cKDTree
 
-    z = lower_envelope(mesh.points, mesh.surface_sets["plantar"], xy)
+    quads = np.asarray(mesh.surface_sets["plantar"])
+    z = lower_envelope(mesh.points, quads, xy)
     covered = np.isfinite(z)
     if not np.any(covered):
         raise ValueError("the total-contact top found no plantar skin above the mat")
     if not np.all(covered):
-        _, near = cKDTree(xy[covered]).query(xy[~covered])
-        z[~covered] = z[covered][near]
-    return np.minimum(z, top_z + contour.max_rise) - contour.clearance
+        # the rim of the skin, not the nearest covered column: that one lies inside the
+        # rim and, on a sole curving up to its edge, would leave a gap along the edge
+        skin = np.unique(quads)
+        _, near = cKDTree(mesh.points[skin, :2]).query(xy[~covered])
+        z[~covered] = mesh.points[skin[near], 2]
+    return np.minimum(z, top_z + contour.max_rise)
 
 
 def mat_mesh_with(mesh: FootMesh, spec, top_z: float, nodes: np.ndarray) -> MatMesh:
@@ -210,13 +224,13 @@ def mat_mesh_with(mesh: FootMesh, spec, top_z: float, nodes: np.ndarray) -> MatM
     if spec.pad is not None:
         height = height + dome_height(spec.pad, pad_centre(spec.pad, mesh.landmarks), cols)
     height = height.reshape(nx, ny)
-    shift = 0.0
+    shift = poke = 0.0
     if not spec.is_flat:
-        # neither the foot's contact nodes below the top, nor the top's nodes above the skin
-        into_mat = grid_top_height(gx, gy, height, xy) - mesh.points[nodes, 2]
-        into_foot = height.ravel() - lower_envelope(mesh.points, mesh.surface_sets["plantar"], cols)
-        shift = max(0.0, float(into_mat.max()), float(np.nanmax(into_foot, initial=0.0)))
+        # the foot's contact nodes touch the top (gap 0 at the lowest), none below it
+        shift = float(np.max(grid_top_height(gx, gy, height, xy) - mesh.points[nodes, 2]))
         height = height - shift
+        into_foot = height.ravel() - lower_envelope(mesh.points, mesh.surface_sets["plantar"], cols)
+        poke = float(np.nanmax(into_foot, initial=0.0))
     bottom_z = float(height.min()) - spec.thickness
 
     pts = box.points.copy()
@@ -237,7 +251,7 @@ def mat_mesh_with(mesh: FootMesh, spec, top_z: float, nodes: np.ndarray) -> MatM
     sj = scaled_jacobian(pts, cells, "hexahedron")
     if not np.all(sj > 0):
         raise ValueError(f"the mat mesh has {int(np.sum(sj <= 0))} inverted cells (a top below its bottom)")
-    return MatMesh(pts, cells, tissue.astype(str), top, bottom, height, gx, gy, shift, float(sj.min()))
+    return MatMesh(pts, cells, tissue.astype(str), top, bottom, height, gx, gy, shift, max(poke, 0.0), float(sj.min()))
 
 
 def _plug_cells(plug: SoftPlug, centre, pts, cells, height, gx, gy) -> np.ndarray:

@@ -135,20 +135,18 @@ class TotalContact:
     """The mat's top shaped to the unloaded plantar surface of the foot (mm).
 
     The top follows the lowest plantar skin point above each mat node (beyond the
-    footprint: that of the nearest node under the foot), at most ``max_rise`` above the
-    lowest plantar point, then the whole mat is lowered until no plantar node is below the
-    top (so the foot starts touching, not inside the mat), plus ``clearance``.
+    footprint: that of the nearest plantar skin node), at most ``max_rise`` above the
+    lowest plantar point; like every mat, it is then moved so that the foot's contact
+    nodes start on it, none inside (a uniform clearance would only be a rigid offset of
+    a foot loaded by its GRF).
 
     Parameters
     ----------
-    clearance : float, mm, extra gap between the unloaded foot and the top
     max_rise : float, mm, cap of the top above the foot's lowest plantar point (the
         insole's cup height)
     """
 
-    clearance: float = 0.0
     max_rise: float = 15.0
 
     def __post_init__(self):
-        _positive("TotalContact", "clearance", self.clearance, allow_zero=True)
         _positive("TotalContact", "max_rise", self.max_rise)
