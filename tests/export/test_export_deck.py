@@ -122,3 +122,16 @@ def test_foam_mat_is_a_hyperfoam_block_under_the_foot():
     bottom = [int(v) for v in text.split("*NSET, NSET=N_MAT_BOTTOM\n")[1].split("*")[0].replace("\n", ",").split(",") if v.strip()]
     np.testing.assert_allclose(xyz[np.array(bottom) - 1, 2], zmin - 4.0)
     assert "N_MAT_BOTTOM, 1, 3" in text
+
+
+def test_soft_plug_of_a_mat_is_its_own_hyperfoam_section():
+    from footfe.model import SoftPlug
+    from footfe.model.spec import FoamMat
+
+    model = domed_block_model(get("toe"), [0.5], h=4.0)
+    centre = model.mesh.points[model.mesh.node_sets["plantar"], :2].mean(axis=0)
+    plug = SoftPlug(centre_xy=tuple(centre), diameter=6.0, stiffness_ratio=0.5)
+    model.contacts = [FoamMat(thickness=4.0, material="poron_beta3_0.030", margin=2.0, layers=2, plug=plug)]
+    text = export_model(model, "abaqus", penalty="estimate").text
+    assert text.count("*HYPERFOAM, N=3") == 2
+    assert "*SOLID SECTION, ELSET=mat_plug, MATERIAL=MAT_PLUG" in text

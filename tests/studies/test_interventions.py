@@ -102,10 +102,10 @@ def test_soft_plug_sits_under_its_head_with_its_volume_and_material():
 
 def test_total_contact_top_follows_the_plantar_skin():
     foot = curved_small_foot()
-    # a 1.3 mm mat grid does not line up with the 2 mm skin nodes: the gaps are the chord
-    # error of the grid on the bowl inside the outline, larger at the outline where the
-    # top is carried on beyond the skin (measured 0.029 / 0.140 mm)
-    tol_inside, tol_outline = 0.05, 0.2
+    # a 1.3 mm mat grid does not line up with the 2 mm skin nodes: inside the outline the
+    # columns are lowered under each node (measured max gap 0.0003 mm); the grid cells
+    # straddling the outline carry the top on level beyond the skin (0.206 mm)
+    tol_inside, tol_outline = 0.01, 0.25
     shaped = _problem(foot, contour=TotalContact(), element_size=1.3)
     flat = _problem(foot, element_size=1.3)
     contact = shaped.contacts["mat"]

@@ -189,12 +189,27 @@ def _contour_height(mesh: FootMesh, contour: TotalContact, xy: np.ndarray, top_z
     if not np.any(covered):
         raise ValueError("the total-contact top found no plantar skin above the mat")
     if not np.all(covered):
-        # the rim of the skin, not the nearest covered column: that one lies inside the
-        # rim and, on a sole curving up to its edge, would leave a gap along the edge
-        skin = np.unique(quads)
-        _, near = cKDTree(mesh.points[skin, :2]).query(xy[~covered])
-        z[~covered] = mesh.points[skin[near], 2]
+        # the nearest covered column, not the nearest skin node: the plantar set climbs
+        # the foot's sides, and their heights just outside the outline would raise a wall
+        # there that the whole top must then be lowered under
+        _, near = cKDTree(xy[covered]).query(xy[~covered])
+        z[~covered] = z[covered][near]
     return np.minimum(z, top_z + contour.max_rise)
+
+
+def _conform(gx, gy, height, x) -> np.ndarray:
+    """Lower the columns around each foot node ``x`` that is below the grid's top (a
+    node next to a toe cleft or a steep side within one grid cell) by its depth: the top
+    over a grid quad is a convex combination of its corners, so lowering all four by that
+    depth lifts the node out (and no other node in)."""
+    i = np.clip(np.searchsorted(gx, x[:, 0]) - 1, 0, len(gx) - 2)
+    j = np.clip(np.searchsorted(gy, x[:, 1]) - 1, 0, len(gy) - 2)
+    depth = np.maximum(grid_top_height(gx, gy, height, x[:, :2]) - x[:, 2], 0.0)
+    drop = np.zeros_like(height)
+    for di in (0, 1):
+        for dj in (0, 1):
+            np.maximum.at(drop, (i + di, j + dj), depth)
+    return height - drop
 
 
 def mat_mesh_with(mesh: FootMesh, spec, top_z: float, nodes: np.ndarray) -> MatMesh:
@@ -220,7 +235,8 @@ def mat_mesh_with(mesh: FootMesh, spec, top_z: float, nodes: np.ndarray) -> MatM
 
     height = np.full(len(cols), float(top_z))
     if spec.contour is not None:
-        height = _contour_height(mesh, spec.contour, cols, float(top_z))
+        height = _conform(gx, gy, _contour_height(mesh, spec.contour, cols, float(top_z)).reshape(nx, ny),
+                          mesh.points[nodes]).ravel()
     if spec.pad is not None:
         height = height + dome_height(spec.pad, pad_centre(spec.pad, mesh.landmarks), cols)
     height = height.reshape(nx, ny)

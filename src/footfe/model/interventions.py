@@ -135,9 +135,10 @@ class TotalContact:
     """The mat's top shaped to the unloaded plantar surface of the foot (mm).
 
     The top follows the lowest plantar skin point above each mat node (beyond the
-    footprint: that of the nearest plantar skin node), at most ``max_rise`` above the
-    lowest plantar point; like every mat, it is then moved so that the foot's contact
-    nodes start on it, none inside (a uniform clearance would only be a rigid offset of
+    footprint: that of the nearest column under the foot), at most ``max_rise`` above the
+    lowest plantar point; the columns around a contact node still below the grid's top
+    (a toe cleft or a steep side within one grid cell) are lowered by its depth. Like
+    every mat, it is then moved so that the foot's contact nodes start on it, none inside (a uniform clearance would only be a rigid offset of
     a foot loaded by its GRF).
 
     Parameters
@@ -146,7 +147,7 @@ class TotalContact:
         insole's cup height)
     """
 
-    max_rise: float = 15.0
+    max_rise: float = 8.0
 
     def __post_init__(self):
         _positive("TotalContact", "max_rise", self.max_rise)
