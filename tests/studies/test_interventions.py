@@ -122,7 +122,7 @@ def test_total_contact_top_follows_the_plantar_skin():
 
 @pytest.mark.parametrize("case, curved, element_size", [("soft_plug", False, None), ("total_contact", True, 3.0)])
 def test_interventions_carry_the_applied_load(case, curved, element_size):
-    # the metatarsal pad is not here: the foot on the dome does not converge (docs/model.md)
+    # the metatarsal pad needs friction and about 2 min: the slow test below
     foot = curved_small_foot() if curved else small_foot()
     cases = intervention_cases(foot, grf_N=GRF, materials=MATS, increments=3, plug=SoftPlug(under="MTH2", diameter=8.0),
                                mat=FoamMat(thickness=4.0, layers=2, margin=2.0, friction=0.0, element_size=element_size))
@@ -130,6 +130,18 @@ def test_interventions_carry_the_applied_load(case, curved, element_size):
     mat = s["contacts"]["mat"]
     assert mat["total_force_N"][2] == pytest.approx(GRF[2], rel=1e-6)  # the mat carries the GRF
     assert np.allclose(mat["total_force_N"][:2], 0.0, atol=1e-6)
+    assert s["grf_balance_rel"] <= 1e-6
+
+
+@pytest.mark.slow
+def test_metatarsal_pad_carries_the_applied_load_with_friction():
+    # frictionless, a foot free to translate on a dome slides off it (no solve converged);
+    # with friction 0.5 it holds: 82 Newton iterations, about 2 min (docs/model.md)
+    cases = intervention_cases(small_foot(), grf_N=GRF, materials=MATS, increments=3,
+                               mat=FoamMat(thickness=4.0, layers=2, margin=2.0, friction=0.5),
+                               pad=MetatarsalPad(height=0.5, length=8.0, width=8.0, behind=1.0))
+    s = run(cases["metatarsal_pad"]).steps[0].summary
+    assert s["contacts"]["mat"]["total_force_N"][2] == pytest.approx(GRF[2], rel=1e-6)
     assert s["grf_balance_rel"] <= 1e-6
 
 
