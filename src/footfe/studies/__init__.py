@@ -1,4 +1,4 @@
-"""Study scenarios: the MRI loading experiment and the gait instant (mm, N, MPa)."""
+"""Study scenarios: the MRI loading experiment, the gait instant and its intervention cases (mm, N, MPa)."""
 
 from .scenarios import (
     STUDY_LOADS_N,
@@ -10,8 +10,10 @@ from .scenarios import (
     mri_experiment_model,
 )
 from .plane_strain import DensityStudy, PlaneStrainRay, SectionResult, density_study
+from .interventions import CASE_NAMES, intervention_cases, mth_of_peak_pressure
 
 __all__ = [
+    "CASE_NAMES",
     "STUDY_LOADS_N",
     "DensityStudy",
     "PlaneStrainRay",
@@ -21,6 +23,8 @@ __all__ = [
     "default_mesh",
     "gait_instant",
     "gait_instant_model",
+    "intervention_cases",
     "mri_experiment",
     "mri_experiment_model",
+    "mth_of_peak_pressure",
 ]
