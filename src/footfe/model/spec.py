@@ -14,7 +14,8 @@ Contacts (all under the foot's ``-z`` side except the cast):
 * :class:`Cast` -- fixed rigid dorsal cast: the dorsal skin offset outwards by 1 mm and
   smoothed (frictionless).
 * :class:`FoamMat` -- a hyperfoam mat (12.7 mm thick in the study) bonded to the floor,
-  the plantar skin on its top (deformable-deformable contact).
+  the plantar skin on its top (deformable-deformable contact); optionally with a
+  metatarsal pad, a soft plug or a total-contact top (:mod:`.interventions`).
 
 Bones: ``bones="poses"`` prescribes every bone's rigid pose per step (exact, Dirichlet);
 ``bones="joints"`` puts the study's joint chain on the bones (TMT revolute joints through
