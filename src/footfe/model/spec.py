@@ -14,7 +14,8 @@ Contacts (all under the foot's ``-z`` side except the cast):
 * :class:`Cast` -- fixed rigid dorsal cast: the dorsal skin offset outwards by 1 mm and
   smoothed (frictionless).
 * :class:`FoamMat` -- a hyperfoam mat (12.7 mm thick in the study) bonded to the floor,
-  the plantar skin on its top (deformable-deformable contact).
+  the plantar skin on its top (deformable-deformable contact); optionally with a
+  metatarsal pad, a soft plug or a total-contact top (:mod:`.interventions`).
 
 Bones: ``bones="poses"`` prescribes every bone's rigid pose per step (exact, Dirichlet);
 ``bones="joints"`` puts the study's joint chain on the bones (TMT revolute joints through
@@ -37,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .interventions import MetatarsalPad, SoftPlug, TotalContact
 from .joints import JOINT_NAME
 
 __all__ = ["Plate", "Floor", "Cast", "FoamMat", "LoadStep", "BonePose", "Model", "STUDY_GRF_N", "STUDY_PLATE_DIAMETER", "lateral_y"]
@@ -191,6 +193,10 @@ class FoamMat:
         proportional to the normal force, as :class:`Floor`'s; "auto" = 5 % of the mean
         plantar element edge. None: a constant tangential penalty (the normal one),
         whose stick/slip cycling stalls Newton on the phantom (docs/model.md).
+    pad : MetatarsalPad or None, a dome on the top proximal to the metatarsal heads
+    plug : SoftPlug or None, a softer region under one metatarsal head
+    contour : TotalContact or None, the top shaped to the unloaded plantar surface
+        (a total-contact insole); see :mod:`footfe.model.interventions`
     name : str
     """
 
@@ -203,14 +209,26 @@ class FoamMat:
     penalty: float = 10.0
     elastic_slip: float | str | None = "auto"
     name: str = "mat"
+    pad: MetatarsalPad | None = None
+    plug: SoftPlug | None = None
+    contour: TotalContact | None = None
 
     def __post_init__(self):
+        for field_name, kind in (("pad", MetatarsalPad), ("plug", SoftPlug), ("contour", TotalContact)):
+            value = getattr(self, field_name)
+            if value is not None and not isinstance(value, kind):
+                raise ValueError(f"FoamMat.{field_name} must be a {kind.__name__} or None, got {value!r}")
         if not self.thickness > 0:
             raise ValueError(f"FoamMat.thickness must be > 0 mm, got {self.thickness!r}")
         if int(self.layers) < 1:
             raise ValueError("FoamMat.layers must be >= 1")
         _check_friction("FoamMat", self.friction)
         _check_elastic_slip("FoamMat", self.elastic_slip)
+
+    @property
+    def is_flat(self) -> bool:
+        """True for the plain flat slab (no pad, plug or contour)."""
+        return self.pad is None and self.plug is None and self.contour is None
 
 
 @dataclass(frozen=True)
