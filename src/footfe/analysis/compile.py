@@ -58,7 +58,7 @@ class _Geometry:
     bone_nodes: dict
     points: dict
     joints: list
-    mat: tuple | None = None  # (spec, top quads, bottom nodes), global indices
+    mat: tuple | None = None  # (spec, top quads, bottom nodes, skin nodes in contact), global indices
 
 
 @dataclass
@@ -135,8 +135,8 @@ def _geometry(model: Model, materials: dict, notes: list) -> _Geometry:
     mat = None
     for c in model.contacts:
         if isinstance(c, FoamMat):
-            m = mat_mesh_with(mesh0, c, zmin, plantar)
-            mat = (c, n0 + m.top, n0 + m.bottom)
+            m = mat_mesh_with(mesh0, c, zmin, fn.mat_contact)  # shaped to the nodes its contact holds
+            mat = (c, n0 + m.top, n0 + m.bottom, fn.mat_contact)
             points.append(m.points)
             cells.append(m.cells + n0)
             tissue.append(m.tissue)
@@ -278,8 +278,7 @@ def _contacts(model: Model, geo: _Geometry, bodies: TissueBodies, penalties: Pen
             parts.symmetric = parts.symmetric and c.friction == 0
             parts.facets[c.name] = up
         else:  # FoamMat
-            _, top, bottom = geo.mat
-            slaves = np.setdiff1d(model.mesh.node_sets["plantar"], np.flatnonzero(geo.is_bone))
+            _, top, bottom, slaves = geo.mat
             item = NodeToSurfaceContact(field_, slaves, top, friction=c.friction, multiplier=k, name=c.name,
                                         elastic_slip=5 * smooth if c.elastic_slip == "auto" else c.elastic_slip)
             parts.boundaries[f"{c.name}:bottom"] = fem.Boundary(u0, mask=np.isin(idx, bottom))

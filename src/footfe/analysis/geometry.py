@@ -130,12 +130,16 @@ class FootNodes:
     ``bone_nodes`` per bone, ``is_bone`` mask, ``proximal`` cut face and ``plantar`` contact
     candidates (plantar skin, not on a bone, not on the proximal cut: those are clamped or
     carried by the rigid midfoot, and a plate pressing on them gives a spurious peak at the
-    cut edge)."""
+    cut edge). ``mat_contact``: the skin nodes a foam mat touches, the plantar set with its
+    proximal cut (not on a bone): the cut rides on the rigid midfoot, and left out of a
+    deforming mat's contact it sinks into the mat while the skin beside it is held up
+    (inverted skin cells at the cut)."""
 
     bone_nodes: dict
     is_bone: np.ndarray
     proximal: np.ndarray
     plantar: np.ndarray
+    mat_contact: np.ndarray
 
 
 def foot_nodes(mesh: FootMesh) -> FootNodes:
@@ -148,4 +152,5 @@ def foot_nodes(mesh: FootMesh) -> FootNodes:
         is_bone[nodes] = True
     proximal = np.asarray(mesh.node_sets["proximal"])
     plantar = np.setdiff1d(mesh.node_sets["plantar"], np.union1d(np.flatnonzero(is_bone), proximal))
-    return FootNodes(bone_nodes, is_bone, proximal, plantar)
+    mat_contact = np.setdiff1d(mesh.node_sets["plantar"], np.flatnonzero(is_bone))
+    return FootNodes(bone_nodes, is_bone, proximal, plantar, mat_contact)

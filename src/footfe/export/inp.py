@@ -239,7 +239,7 @@ def export_model(model: Model, dialect: str = "abaqus", *, soft_element: str | N
     mat_top = mat_bottom = None
     if mats:
         spec = mats[0]
-        m = mat_mesh_with(mesh0, spec, zmin, plantar)
+        m = mat_mesh_with(mesh0, spec, zmin, fn.mat_contact)
         mp, mc, mtop, mbottom = m.points, m.cells, m.top, m.bottom
         n0 = mesh0.n_points
         mat_cells = np.flatnonzero(np.isin(mc[:, 4:8], mtop).all(axis=1)) + mesh0.n_cells
@@ -310,10 +310,10 @@ def export_model(model: Model, dialect: str = "abaqus", *, soft_element: str | N
     h_skin = mean_edge(mesh0.points, facets_plantar)
     k_nodes = _footfe_penalties(model) if penalty == "footfe" else {}
 
-    def plantar_contact(c):
-        """The pair of a tool under the foot: the plantar contact facets on its master."""
+    def plantar_contact(c, nodes=plantar):
+        """The pair of a tool under the foot: the plantar contact facets (of ``nodes``) on its master."""
         up = c.name.upper()
-        fac = _facet_ids(mesh0, facets_plantar, plantar)
+        fac = _facet_ids(mesh0, facets_plantar, nodes)
         slave_surface(c.name, fac)
         slopes[c.name] = _slope(mesh, materials, fac, c.penalty, k_nodes.get(c.name))
         auto = getattr(c, "elastic_slip", "auto")
@@ -366,7 +366,7 @@ def export_model(model: Model, dialect: str = "abaqus", *, soft_element: str | N
             w.nset(f"N_{up}_BOTTOM", mat_bottom + 1)
             printed[f"N_{up}_BOTTOM"] = mat_bottom + 1
             fixed.append(f"N_{up}_BOTTOM, 1, 3")
-            plantar_contact(c)
+            plantar_contact(c, fn.mat_contact)  # the skin compile puts in the mat's contact
     # ---- bones: rigid bodies on their nodes (a node shared by two bones goes with the first)
     taken = np.zeros(mesh0.n_points, dtype=bool)
     bone_centre = {}
