@@ -114,3 +114,29 @@ def test_subject_from_label_and_image_files(tmp_path):
     assert float(rows["muscle"][1]) == pytest.approx(muscle, rel=1e-9)
     assert np.isfinite(float(rows["muscle"][2]))
     assert (out / "stages" / "subject" / "slices.png").is_file()
+
+
+def test_other_inputs_drop_the_old_attempts_checkpoints(tmp_path):
+    """A stage whose inputs changed starts clean: its old solver checkpoints would resume
+    steps whose files went with the old folder; an interrupted attempt of the same inputs
+    keeps them (that is what resuming after a kill uses)."""
+    reg = Registry()
+    seen, kill = [], []
+
+    @reg.register("fe", "FE stage", tables=("fe",))
+    def fe(ctx):
+        d = ctx.checkpoint_dir
+        seen.append(sorted(p.name for p in d.glob("*")) if d.exists() else [])
+        d.mkdir(parents=True, exist_ok=True)
+        (d / f"x{ctx.config['fe']['x']}.pkl").write_bytes(b"state")
+        if kill:
+            raise KeyboardInterrupt
+        return {}
+
+    run_pipeline({"fe": {"x": 1}}, tmp_path, registry=reg)
+    kill.append(True)
+    with pytest.raises(KeyboardInterrupt):  # other inputs, killed mid-stage
+        run_pipeline({"fe": {"x": 2}}, tmp_path, registry=reg)
+    kill.clear()
+    run_pipeline({"fe": {"x": 2}}, tmp_path, registry=reg)  # the same inputs again: resumes
+    assert seen == [[], [], ["x2.pkl"]]

@@ -296,8 +296,12 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
             same = json.loads(attempt.read_text()).get("hash") == h
         except (OSError, ValueError):
             same = False
-        if not same and folder.exists():  # other inputs: nothing of the old attempt is valid
-            shutil.rmtree(folder)
+        if not same:  # other inputs: nothing of the old attempt is valid, its checkpoints neither
+            # (a checkpoint of an unchanged model would resume steps whose VTU files went
+            # with the folder)
+            for old in (folder, out / "checkpoints" / st.key):
+                if old.exists():
+                    shutil.rmtree(old)
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "section.json").unlink(missing_ok=True)
         done.unlink(missing_ok=True)
