@@ -190,6 +190,12 @@ def test_failed_trial_point_makes_least_squares_step_back():
     st = res.starts[0]
     assert st.failed == 1 and sum(t.energy is None for t in st.trace) == 1  # the failed trial is traced
     assert st.p[0] == pytest.approx(mu_true, rel=0.01)
+    assert st.at_bound == {}
+    capped = identify(FlakyForward(X), obj, ParameterSpace(("fat.mu",), (1e-3,), (0.01,), (0.2,)), start=[0.12])
+    c = capped.starts[0]  # the truth (0.3) lies beyond the upper bound: the fit ends on it, flagged
+    assert c.p[0] == pytest.approx(0.2, rel=1e-6) and c.at_bound == {"fat.mu": "upper"}
+    assert "fat.mu on its upper bound" in c.verdict and capped.to_json()["starts"][0]["at_bound"] == {"fat.mu": "upper"}
+    assert c.determined is None or not c.determined[0]
     study = identify(FlakyForward(X), obj, space, method="study", start=[0.12], options={"max_sweeps": 0})
     # the study's method: the failed solve is its first forward difference, scored 1e10, so
     # the gradient points away from the optimum and the line search finds no descent

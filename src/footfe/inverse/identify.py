@@ -218,6 +218,24 @@ def _log_bounds(space: ParameterSpace, n: int) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def bound_active(p, space: ParameterSpace, rtol: float = 1e-4) -> dict[str, str]:
+    """``{name: "lower" | "upper"}`` of the parameters of ``p`` that sit on a bound of
+    ``space`` (within ``rtol`` relative): the data pushed them to the edge of the allowed
+    range, so the linear analysis there (intervals, "determined") does not describe them.
+
+    >>> space = ParameterSpace(("fat.mu", "fat.alpha"), (1e-4, 0.1), (0.001, 1.0), (0.05, 15.0))
+    >>> bound_active([0.05, 7.3], space)
+    {'fat.mu': 'upper'}
+    """
+    out = {}
+    p = np.asarray(p, float)
+    for i, name in enumerate(space.names):
+        for side, b in (("lower", space.lower), ("upper", space.upper)):
+            if b is not None and np.isfinite(b[i]) and abs(p[i] - b[i]) <= rtol * max(abs(b[i]), 1e-300):
+                out[name] = side
+    return out
+
+
 def _least_squares(fe: FEObjective, p0, space, max_evaluations: int, options: dict):
     from scipy.optimize import least_squares
 
@@ -313,9 +331,16 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
         verdict, determined = linear.verdict(), ~linear.undetermined
         interval = np.exp(analyse(final.jacobian[used] * p[None, :], final.r[used], p=np.log(p),
                                   names=list(space.names)).interval)
+    at_bound = bound_active(p, space) if method != "study" else {}  # study: penalties, not hard bounds
+    if at_bound:
+        words = ", ".join(f"{n} on its {side} bound" for n, side in at_bound.items())
+        verdict = (f"Ended {words}: the data push beyond the allowed range there, so no interval applies "
+                   f"and it is not determined. " + verdict).strip()
+        if determined is not None:
+            determined = determined & ~np.isin(np.asarray(space.names), list(at_bound))
     return StartResult(label, list(space.names), np.asarray(p0, float), np.asarray(p, float), float(start_pt.energy),
                        float(final.energy), len(fe.points), fe.solves, fe.failed, wall, str(message), verdict,
-                       determined, interval, trace)
+                       determined, interval, trace, at_bound)
 
 
 def _check(method, max_evaluations):

@@ -61,6 +61,10 @@ class StartResult:
     interval : (n, 2) float
         Approximate 95 % intervals of the parameters (from the log-parameter analysis).
     trace : list of TracePoint
+    at_bound : dict
+        ``{name: "lower" | "upper"}`` of the parameters that ended on a hard bound (not
+        determined, whatever the linear analysis says; see
+        :func:`~footfe.inverse.identify.bound_active`).
     """
 
     start: str
@@ -78,6 +82,7 @@ class StartResult:
     determined: np.ndarray | None = None
     interval: np.ndarray | None = None
     trace: list = field(default_factory=list)
+    at_bound: dict = field(default_factory=dict)
 
     @property
     def improvement_pct(self) -> float:
@@ -95,6 +100,7 @@ class StartResult:
             out["determined"] = dict(zip(self.names, map(bool, self.determined)))
         if self.interval is not None:
             out["interval_95"] = {n: [float(a), float(b)] for n, (a, b) in zip(self.names, self.interval)}
+        out["at_bound"] = dict(self.at_bound)
         out["trace"] = [{"p": [float(v) for v in t.p], "E": t.energy, "cached": bool(t.cached),
                          "seconds": round(float(t.seconds), 3)} for t in self.trace]
         return out
