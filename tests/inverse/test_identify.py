@@ -149,15 +149,15 @@ class FlakyForward:
 
     parameters = ["fat.mu"]
 
-    def __init__(self, X):
-        self.X, self.history, self.sensitivities, self.calls = X, [], True, 0
+    def __init__(self, X, fail_at=2):
+        self.X, self.history, self.sensitivities, self.calls, self.fail_at = X, [], True, 0, fail_at
 
     def solve(self, values):
         from footfe.inverse import ForwardSolution
 
         self.calls += 1
         mu = float(values[0])
-        if self.calls == 2:
+        if self.calls == self.fail_at:
             return ForwardSolution(np.asarray(values), False, "SolveFailed: test")
         s = np.array([0.02, 0.0, -0.03])
         du = (self.X * (-s / mu**2))[None]
@@ -196,6 +196,11 @@ def test_failed_trial_point_makes_least_squares_step_back():
     assert c.p[0] == pytest.approx(0.2, rel=1e-6) and c.at_bound == {"fat.mu": "upper"}
     assert "fat.mu on its upper bound" in c.verdict and capped.to_json()["starts"][0]["at_bound"] == {"fat.mu": "upper"}
     assert c.determined is None or not c.determined[0]
+    for method in ("gauss-newton", "lbfgs"):  # max_evaluations is a hard cap on distinct parameter sets
+        fm = FlakyForward(X, fail_at=None)
+        short = identify(fm, obj, space, method=method, start=[0.12], max_evaluations=3).starts[0]
+        assert len({t.p.tobytes() for t in short.trace}) <= 3 and fm.calls <= 3, method
+        assert short.energy < short.energy0  # it ends at its best point so far
     study = identify(FlakyForward(X), obj, space, method="study", start=[0.12], options={"max_sweeps": 0})
     # the study's method: the failed solve is its first forward difference, scored 1e10, so
     # the gradient points away from the optimum and the line search finds no descent

@@ -106,6 +106,12 @@ class Point:
         return np.nan_to_num(self.residual, nan=0.0)
 
 
+class BudgetSpent(Exception):
+    """The optimiser asked for a new parameter set after ``max_evaluations`` of them: the
+    start ends at its best point so far (a hard cap; scipy's own counters let
+    ``least_squares`` / L-BFGS-B overshoot by their Jacobian and line-search calls)."""
+
+
 class FEObjective:
     """E, residuals and ``dr/dp`` of parameter vectors: FE solve + image objective, with an
     in-run cache and an optional store (see module docstring).
@@ -117,8 +123,10 @@ class FEObjective:
     store : EvaluationStore, optional
     """
 
-    def __init__(self, forward, objective, store: EvaluationStore | None = None, progress=None):
+    def __init__(self, forward, objective, store: EvaluationStore | None = None, progress=None,
+                 budget: int | None = None):
         self.forward = forward
+        self.budget = budget  # distinct parameter vectors at most; None: no limit
         self.progress = progress
         self.objective = objective
         self.store = store
@@ -134,6 +142,8 @@ class FEObjective:
         if pt is not None and (pt.jacobian is not None or not jacobian or not pt.ok):
             pt = Point(**{**pt.__dict__, "cached": True})
         else:
+            if self.budget is not None and key not in self._cache and len(self._cache) >= self.budget:
+                raise BudgetSpent(f"evaluation budget spent ({self.budget} parameter sets)")
             pt = self._stored(p, jacobian)
             if pt is None:
                 pt = self._solve(p, jacobian)
@@ -262,9 +272,18 @@ def _least_squares(fe: FEObjective, p0, space, max_evaluations: int, options: di
         raise IdentificationError(f"the FE model does not solve at the start ({first.error})")
     fun.m = first.r
     kw = {"ftol": 1e-10, "xtol": 1e-10, "gtol": 1e-12, **options}
-    out = least_squares(fun, x0, jac=jac, bounds=_log_bounds(space, len(x0)), method="trf",
-                        max_nfev=max_evaluations, x_scale=1.0, **kw)
+    try:
+        out = least_squares(fun, x0, jac=jac, bounds=_log_bounds(space, len(x0)), method="trf",
+                            max_nfev=max_evaluations, x_scale=1.0, **kw)
+    except BudgetSpent as exc:
+        return _best_so_far(fe), str(exc)
     return np.exp(out.x), out.message
+
+
+def _best_so_far(fe: FEObjective) -> np.ndarray:
+    """The parameters of the lowest E evaluated so far (a start that ran out of budget)."""
+    ok = [q for q in fe.points if q.ok]
+    return min(ok, key=lambda q: q.energy).p.copy()
 
 
 def _lbfgs(fe: FEObjective, p0, space, max_evaluations: int, options: dict):
@@ -284,8 +303,11 @@ def _lbfgs(fe: FEObjective, p0, space, max_evaluations: int, options: dict):
 
     lo, hi = _log_bounds(space, len(p0))
     bounds = [(None if not np.isfinite(a) else a, None if not np.isfinite(b) else b) for a, b in zip(lo, hi)]
-    out = minimize(fg, np.log(p0), jac=True, method="L-BFGS-B", bounds=bounds,
-                   options={"maxfun": max_evaluations, "ftol": 1e-12, "gtol": 1e-10, **options})
+    try:
+        out = minimize(fg, np.log(p0), jac=True, method="L-BFGS-B", bounds=bounds,
+                       options={"maxfun": max_evaluations, "ftol": 1e-12, "gtol": 1e-10, **options})
+    except BudgetSpent as exc:
+        return _best_so_far(fe), str(exc)
     return np.exp(out.x), str(out.message)
 
 
@@ -305,7 +327,8 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
                   progress=None):
     fm = copy.copy(forward)  # own warm-start history: a start does not depend on the others
     fm.history = []
-    fe = FEObjective(fm, objective, store, None if progress is None else (lambda pt: progress(label, pt)))
+    fe = FEObjective(fm, objective, store, None if progress is None else (lambda pt: progress(label, pt)),
+                     budget=max_evaluations if method != "study" else None)
     t0 = time.perf_counter()
     if method != "study":  # they work in log p: start where exp(log p0) lands, bit for bit
         p0 = np.exp(np.log(np.asarray(p0, dtype=float)))
@@ -316,6 +339,7 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
     else:
         p, message = _study(fe, p0, space, max_evaluations, options, map_fn)
     start_pt = next((q for q in fe.points if np.array_equal(q.p, p0)), None)
+    fe.budget = None  # the result's own evaluation (with its Jacobian) is always made
     final = fe(p, jacobian=True)
     wall = time.perf_counter() - t0
     trace = [TracePoint(q.p.copy(), q.energy, q.cached, q.seconds) for q in fe.points]
@@ -370,7 +394,9 @@ def identify(forward, objective, space: ParameterSpace, *, method: str = "gauss-
     map_fn : callable, optional
         Batch evaluator of the study method's forward differences.
     max_evaluations : int
-        Objective evaluations per start at most (cached ones included).
+        Parameter sets evaluated per start at most (store hits included), a hard cap: a
+        start that spends it ends at its best point so far, saying so in its message
+        (the study method stops at that many objective evaluations).
     options : dict, optional
         Passed to the optimiser (``least_squares`` tolerances, L-BFGS-B options, or
         :func:`optimise` keywords such as ``max_iter`` / ``max_sweeps``).
