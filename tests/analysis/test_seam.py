@@ -138,3 +138,32 @@ def test_bad_load_input_fails_before_any_meshing(monkeypatch):
         sc.gait_instant(None, grf_N=(0.0, 0.0, -485.0))
     with pytest.raises(ValueError, match="positive number of N"):
         LoadStep("x", plate_force=float("nan"))
+
+
+def test_a_bone_with_no_node_of_its_own_moves_with_its_neighbour():
+    """chain_bones: shared nodes go with the metatarsal; a phalanx whose nodes are all
+    shared (a coarse mesh: PH1 at 7 mm) is no body of the chain and has no joint."""
+    from footfe.analysis.geometry import chain_bones
+
+    got = chain_bones({"PH1": np.array([3, 4]), "MT1": np.array([1, 2, 3, 4]), "PH2": np.array([5, 6, 2])}, 8)
+    assert sorted(got) == ["MT1", "PH2"]
+    np.testing.assert_array_equal(got["MT1"], [1, 2, 3, 4])
+    np.testing.assert_array_equal(got["PH2"], [5, 6])
+
+
+@pytest.mark.slow
+def test_coarse_phantom_without_a_phalanx_of_its_own_compiles_and_solves():
+    from footfe.analysis import compile as compile_model
+    from footfe.studies.scenarios import default_mesh, gait_instant_model
+
+    mesh = default_mesh(element_size=7.0)  # PH1's nodes all lie on MT1 at this size
+    problem = compile_model(gait_instant_model(mesh, (11, 13, 485), joint_angles={"TMT2": 0.02}))
+    assert any(n.startswith("PH1: every node is shared") for n in problem.notes)
+    with pytest.raises(ValueError, match="joint 'MTP1': its bone PH1 has no node of its own"):
+        compile_model(gait_instant_model(mesh, (11, 13, 485), joint_angles={"MTP1": 0.02}))
+    from footfe.analysis import FieldCollector
+
+    res = Job(problem, [FieldCollector()]).run()
+    assert res.status == "completed"
+    f = res.steps[-1].contacts["floor"].force.sum(axis=0)
+    np.testing.assert_allclose(f[2], 485.0, rtol=1e-4)  # to the Newton force tolerance

@@ -39,7 +39,7 @@ from ..solve.bodies import TissueBodies
 from ..solve.items import NodeToSurfaceContact, RigidChain, RigidDiskContact, RigidPlaneContact, RigidSurfaceContact
 from ..solve.approach import TravelApproach
 from ..solve.stepping import RampStep
-from .geometry import cast_contact_geometry, foot_nodes
+from .geometry import cast_contact_geometry, chain_bones, foot_nodes
 from .mat_shapes import mat_mesh_with, plug_material
 from .problem import Penalties, Problem, resolve_material
 
@@ -98,7 +98,7 @@ def check(model: Model) -> None:
     if missing:
         raise ValueError(f"no material given for tissue(s) {missing}; materials has {sorted(model.materials)}")
     bones = sorted(set(np.unique(mesh.bone).tolist()) - {""})
-    joints = [j.name for j in study_joints(mesh)] if model.bones == "joints" else []
+    joints = [j.name for j in _chain_joints(mesh, foot_nodes(mesh))] if model.bones == "joints" else []
     for j in model.moment_controlled:
         if j not in joints:
             raise ValueError(f"moment-controlled joint {j!r} is not in the model; it has {joints}")
@@ -113,6 +113,11 @@ def check(model: Model) -> None:
             raise ValueError(f"step {s.name!r}: a free midfoot needs the GRF (N)")
         for name in list(s.joint_angles) + list(s.joint_moments):
             if name not in joints:
+                merged = [j for j in study_joints(mesh) if j.name == name] if model.bones == "joints" else []
+                if merged:
+                    raise ValueError(f"step {s.name!r}: joint {name!r}: its bone {merged[0].child} has no node of its "
+                                     f"own at this mesh size (all shared with its neighbour); refine the mesh or "
+                                     f"leave {name} out")
                 raise ValueError(f"step {s.name!r}: unknown joint {name!r}; the model has {joints}")
         for name in s.joint_moments:
             if name not in model.moment_controlled:
@@ -168,7 +173,7 @@ def _geometry(model: Model, materials: dict, notes: list) -> _Geometry:
         elif isinstance(c, Cast):
             add_point(c.name, mesh0.points.mean(axis=0))
     add_point("midfoot", mesh0.points[proximal].mean(axis=0))
-    joints = study_joints(mesh0) if model.bones == "joints" else []
+    joints = _chain_joints(mesh0, fn) if model.bones == "joints" else []
     for j in joints:
         add_point(f"joint:{j.name}", j.pivot)
     points.append(np.array(new_pts).reshape(-1, 3))
@@ -197,22 +202,27 @@ def _mean_stiffness(diag, nodes, what) -> float:
     return float(vals.mean())
 
 
+def _chain_joints(mesh: FootMesh, fn) -> list:
+    """The study's joints of the bones that are bodies of the chain (:func:`chain_bones`)."""
+    return study_joints(mesh, bones=list(chain_bones(fn.bone_nodes, mesh.n_points)))
+
+
 def _rigid_bodies(model: Model, geo: _Geometry, notes: list) -> dict:
-    """Node sets of the chain's rigid bodies; nodes shared by two bones (a coarse mesh
-    closing a joint gap) go with the metatarsal, which is taken first."""
+    """Node sets of the chain's rigid bodies (:func:`~footfe.analysis.geometry.chain_bones`),
+    with a note for every bone that shares nodes or has none of its own."""
     prox_soft = np.setdiff1d(geo.proximal, np.flatnonzero(geo.is_bone))
     bodies = {"midfoot": prox_soft} if model.midfoot == "free" else {}
-    taken = np.zeros(geo.mesh.n_points, dtype=bool)
-    taken[bodies.get("midfoot", np.zeros(0, np.int64))] = True
-    for b in sorted(geo.bone_nodes, key=lambda name: (not name.startswith("MT"), name)):
-        nodes = geo.bone_nodes[b]
-        shared = taken[nodes]
-        if np.any(shared):
-            notes.append(f"{b}: {int(shared.sum())} nodes shared with another bone are carried by that bone")
-            nodes = nodes[~shared]
-        taken[nodes] = True
-        bodies[b] = nodes
-        geo.bone_nodes[b] = nodes
+    own = chain_bones(geo.bone_nodes, geo.mesh.n_points)
+    for b, nodes in list(geo.bone_nodes.items()):
+        kept = own.get(b, np.zeros(0, np.int64))
+        if len(kept) == 0:
+            notes.append(f"{b}: every node is shared with another bone at this mesh size; it moves with that "
+                         f"bone and has no joint of its own (a finer mesh separates them)")
+        elif len(kept) < len(nodes):
+            notes.append(f"{b}: {len(nodes) - len(kept)} nodes shared with another bone are carried by that bone")
+        geo.bone_nodes[b] = kept
+        if len(kept):
+            bodies[b] = kept
     return bodies
 
 

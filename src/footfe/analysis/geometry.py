@@ -142,6 +142,22 @@ class FootNodes:
     mat_contact: np.ndarray
 
 
+def chain_bones(bone_nodes: dict, n_points: int) -> dict:
+    """Node sets of the bones as rigid bodies of a joint chain (mesh indices): a node
+    shared by two bones (a coarse mesh closing a joint gap) goes with the metatarsal,
+    which is taken first. A bone left with no node of its own (all shared: e.g. PH1 at
+    7 mm) is not a body; it moves with its neighbour and has no joint of its own."""
+    taken = np.zeros(n_points, dtype=bool)
+    out = {}
+    for b in sorted(bone_nodes, key=lambda name: (not name.startswith("MT"), name)):
+        nodes = np.asarray(bone_nodes[b])
+        nodes = nodes[~taken[nodes]]
+        taken[nodes] = True
+        if len(nodes):
+            out[b] = nodes
+    return out
+
+
 def foot_nodes(mesh: FootMesh) -> FootNodes:
     """The :class:`FootNodes` of ``mesh`` (needs its ``plantar`` and ``proximal`` sets)."""
     bones = [b for b in np.unique(mesh.bone) if b]
