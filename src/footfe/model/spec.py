@@ -363,6 +363,15 @@ class Model:
             if not isinstance(c, (Plate, Floor, Cast, FoamMat)):
                 raise ValueError(f"unknown contact {c!r}; expected Plate, Floor, Cast or FoamMat")
 
+    def support(self):
+        """The contact that carries the foot: its one :class:`Plate`, :class:`Floor` or
+        :class:`FoamMat` (a :class:`Cast` holds the dorsum, it does not carry the load)."""
+        under = [c for c in self.contacts if isinstance(c, (Plate, Floor, FoamMat))]
+        if len(under) != 1:
+            raise ValueError(f"the model needs exactly one plate, floor or mat under the foot, "
+                             f"got {[c.name for c in under]}")
+        return under[0]
+
 
 def lateral_y(mesh) -> float:
     """+1.0 if lateral is ``+y`` in ``mesh`` (a left foot), -1.0 if it is ``-y`` (a right

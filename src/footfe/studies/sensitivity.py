@@ -47,14 +47,14 @@ import numpy as np
 
 from ..analysis import FieldCollector, Job, Sensitivity, WarmStart, compile, spec_hash
 from ..analysis.executor import check_executor, make_executor
-from ..analysis.locations import anatomical_sites, site_words
+from ..analysis.locations import anatomical_sites, site_words, tissue_groups
 from ..analysis.peaks import run_peaks
 from ..analysis.sensitivity import parse_parameter
 from ..model.spec import Model
 from .sensitivity_result import SensitivityStudy
 
 __all__ = ["STUDY_TISSUES", "PARAMETERS", "Case", "CaseTask", "study_cases", "scaled_material", "case_outputs",
-           "exact_elasticities", "solve_case", "sensitivity"]
+           "skin_stress_at_node", "exact_elasticities", "solve_case", "sensitivity"]
 
 #: The tissues whose parameters the study raised.
 STUDY_TISSUES = ("skin", "fat", "muscle")
@@ -106,26 +106,47 @@ def _displacement_outputs(problem, u) -> dict:
     return {"reference_travel_mm": float(u[_reference_point(problem), 2]), "max_displacement_mm": float(mag.max())}
 
 
-def case_outputs(problem, result) -> dict:
+def case_outputs(problem, result, contact: str | None = None) -> dict:
     """The variables of one solved case (its last step): the tissue peaks (JSON rows of
-    :func:`footfe.analysis.peaks.run_peaks`), the peak plantar pressure on the first
-    contact (nodal, MPa, with its reference position and site), the 4 sensors/cm^2 peak, and the displacement outputs."""
+    :func:`footfe.analysis.peaks.run_peaks`), the peak plantar pressure on ``contact``
+    (default the first contact; give :meth:`footfe.model.Model.support`'s name: the
+    plate, floor or mat under the foot; nodal, MPa, with its reference position and site),
+    the 4 sensors/cm^2 peak, the von Mises stress of the plantar skin under the pressure
+    peak (the largest of the skin cells around its node, MPa), the contact's total force
+    (N) and the displacement outputs."""
     s = result.steps[-1]
     landmarks = problem.mesh.landmarks
-    peaks = [p.as_dict() for p in run_peaks(result, landmarks) if p.region is None]
-    name = next(iter(s.contacts))  # the plate, floor or mat under the foot
+    name = contact or next(iter(s.contacts))
+    peaks = [p.as_dict() for p in run_peaks(result, landmarks, contact=name) if p.region is None]
     cf = s.contacts[name]
     i = int(np.argmax(cf.pressure))
-    xyz = np.asarray(result.mesh["points"])[cf.nodes[i]]
+    pts = np.asarray(result.mesh["points"])
+    xyz = pts[cf.nodes[i]]
     site, dist = anatomical_sites(landmarks).nearest(xyz[None, :2])
     summ = s.summary["contacts"][name]
     return {"peaks": peaks,
             "plantar_pressure": {"value": float(cf.pressure[i]), "position": [float(v) for v in xyz],
                                  "words": f"plantar skin, {site_words(site[0], float(dist[0]))}",
-                                 "contact": name, "sensor_4_per_cm2_MPa": float(summ["sensor_grid_4_per_cm2_peak_MPa"])},
+                                 "contact": name, "sensor_4_per_cm2_MPa": float(summ["sensor_grid_4_per_cm2_peak_MPa"]),
+                                 "skin_von_mises_MPa": skin_stress_at_node(result, int(cf.nodes[i])),
+                                 "contact_force_N": [float(v) for v in np.asarray(cf.force).sum(axis=0)]},
             "displacement": _displacement_outputs(problem, s.u),
             "newton_iterations": int(s.summary.get("newton_iterations", 0)),
             "wall_s": float(result.wall_s)}
+
+
+def skin_stress_at_node(result, node: int, step: int = -1) -> float:
+    """The largest von Mises stress (MPa) of the plantar skin cells that hold ``node``
+    (the skin under a contact node; NaN where none does)."""
+    cells = np.asarray(result.mesh["cells"])
+    foot = np.all(cells < int(result.mesh["n_foot_points"]), axis=1)
+    tissue = np.asarray(result.mesh["tissue"]).astype(str)
+    skin = np.zeros(len(cells), bool)
+    skin[foot] = tissue_groups(np.asarray(result.mesh["points"]), cells[foot], tissue[foot]).get(
+        "plantar skin", np.zeros(int(foot.sum()), bool))
+    at = skin & np.any(cells == node, axis=1)
+    vm = np.asarray(result.steps[step].cell["von_mises"], float)
+    return float(np.nanmax(vm[at])) if at.any() else float("nan")
 
 
 def exact_elasticities(problem, record, materials: dict) -> list[dict]:
@@ -189,7 +210,7 @@ def solve_case(task: CaseTask) -> dict:
         problem = base.with_materials(task.materials)
         plugins = [FieldCollector()] + ([WarmStart(task.warm)] if task.warm is not None else [])
         res = Job(problem, plugins, options=task.options).run()
-        return case_outputs(problem, res)
+        return case_outputs(problem, res, task.model.support().name)
 
 
 def _check_tissues(model: Model, tissues) -> dict:
@@ -239,7 +260,7 @@ def sensitivity(model: Model, *, tissues=STUDY_TISSUES, factor: float = 1.1, exe
               for i in range(len(np.atleast_1d(getattr(mats[t], p))))] if exact else []
     base_plugins = [FieldCollector()] + ([Sensitivity(params)] if params else []) + list(plugins)
     base_res = Job(problem, base_plugins, options=options).run()
-    base = case_outputs(problem, base_res)
+    base = case_outputs(problem, base_res, model.support().name)
     elasticities = exact_elasticities(problem, base_res.steps[-1], mats) if params else []
     if log is not None:
         log(f"base case solved in {base_res.wall_s:.1f} s ({base['newton_iterations']} Newton iterations); "

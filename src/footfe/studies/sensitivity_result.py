@@ -34,21 +34,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SensitivityStudy", "PRESSURE", "DISPLACEMENTS"]
+__all__ = ["SensitivityStudy", "PRESSURE", "SKIN_UNDER_PEAK", "DISPLACEMENTS", "case_entry", "json_text",
+           "change_bars", "change_table", "unit", "label"]
 
 #: Key of the peak plantar pressure variable.
 PRESSURE = "peak plantar pressure"
+#: Key of the von Mises stress of the plantar skin under the peak plantar pressure.
+SKIN_UNDER_PEAK = "skin von Mises under the pressure peak"
 #: Keys of the displacement outputs (exact elasticities).
 DISPLACEMENTS = ("reference_travel_mm", "max_displacement_mm")
 
 _UNITS = {"max_principal_nominal_strain": "-", "reference_travel_mm": "mm", "max_displacement_mm": "mm"}
 
 
-def _unit(key: str) -> str:
+def unit(key: str) -> str:
+    """The unit of a variable key: MPa (stresses, pressure), mm or - (strain)."""
     return _UNITS.get(key.split(" | ")[0], "MPa")
 
 
-def _label(key: str) -> str:
+def label(key: str) -> str:
     """A variable key as a table cell (markdown tables split at ``|``)."""
     return key.replace(" | ", ", ")
 
@@ -91,21 +95,12 @@ class SensitivityStudy:
     def entry(self, case: str, var: str) -> tuple[float, str]:
         """(value, location words) of variable ``var`` in ``case`` (words empty for the
         displacement outputs)."""
-        c = self.case(case)
-        if var == PRESSURE:
-            return float(c["plantar_pressure"]["value"]), c["plantar_pressure"].get("words", "")
-        if var in DISPLACEMENTS:
-            return float(c["displacement"][var]), ""
-        q, g = var.split(" | ")
-        for p in c["peaks"]:
-            if p["quantity"] == q and p["group"] == g:
-                return float(p["value"]), p["words"]
-        raise KeyError(f"case {case!r} has no variable {var!r}")
+        return case_entry(self.case(case), var)
 
     @staticmethod
     def unit(var: str) -> str:
         """The unit of variable ``var``: MPa (stresses, pressure), mm or - (strain)."""
-        return _unit(var)
+        return unit(var)
 
     def value(self, case: str, var: str) -> float:
         """The value of ``var`` in ``case`` (MPa, mm or -)."""
@@ -152,21 +147,8 @@ class SensitivityStudy:
     # -- output --------------------------------------------------------------------------
     def table(self) -> str:
         """Table 4.3 as markdown (see the module docstring)."""
-        names = [c["case"] for c in self.cases]
-        head = ["variable", "unit", f"{names[0]} (location)"] + [f"{n}: value (change), location" for n in names[1:]]
-        lines = [f"Material sensitivity, {self.scenario}: mu and alpha x {self.factor:g}", "",
-                 "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for var in self.variables():
-            v0, w0 = self.entry(names[0], var)
-            cells = [_label(var), _unit(var), f"{v0:.4g}" + (f" ({w0})" if w0 else "")]
-            for n in names[1:]:
-                v, w = self.entry(n, var)
-                same = "" if not w or w == w0 else f", {w}"
-                cells.append(f"{v:.4g} ({self.change(n, var):+.1f} %){same}")
-            lines.append("| " + " | ".join(cells) + " |")
-        lines.append("")
-        lines.append("Locations of the cases are given where they differ from the base case's.")
-        return "\n".join(lines)
+        return change_table(f"Material sensitivity, {self.scenario}: mu and alpha x {self.factor:g}",
+                            [c["case"] for c in self.cases], self.variables(), self.entry, self.change)
 
     def elasticity_table(self) -> str:
         """The elasticities as markdown: one row per output, one column per parameter
@@ -181,7 +163,7 @@ class SensitivityStudy:
                  "| output | " + " | ".join(cols) + " |", "|" + "---|" * (len(cols) + 1)]
         for o in outs:
             cells = [f"{val[(o, c)]:+.3f}" if (o, c) in val and np.isfinite(val[(o, c)]) else "" for c in cols]
-            lines.append(f"| {_label(o)} | " + " | ".join(cells) + " |")
+            lines.append(f"| {label(o)} | " + " | ".join(cells) + " |")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -194,16 +176,7 @@ class SensitivityStudy:
 
     def to_json(self) -> str:
         """:meth:`to_dict` as JSON text (NaN written as null)."""
-        def clean(o):
-            if isinstance(o, float) and not math.isfinite(o):
-                return None
-            if isinstance(o, dict):
-                return {k: clean(v) for k, v in o.items()}
-            if isinstance(o, (list, tuple)):
-                return [clean(v) for v in o]
-            return o
-
-        return json.dumps(clean(self.to_dict()), indent=1)
+        return json_text(self.to_dict())
 
     @classmethod
     def from_dict(cls, d: dict) -> "SensitivityStudy":
@@ -213,25 +186,80 @@ class SensitivityStudy:
 
     def plot(self, path):
         """% change of every variable per case as grouped horizontal bars (PNG); returns ``path``."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        var = self.variables()
         names = [c["case"] for c in self.cases[1:]]
-        y = np.arange(len(var))
-        h = 0.8 / max(len(names), 1)
-        fig, ax = plt.subplots(figsize=(8.0, 0.32 * len(var) + 1.6))
-        for k, n in enumerate(names):
-            ax.barh(y + (k - (len(names) - 1) / 2) * h, [self.change(n, v) for v in var], height=h, label=n)
-        ax.axvline(0.0, color="k", lw=0.6)
-        ax.set_yticks(y, [_label(v) for v in var], fontsize=7)
-        ax.invert_yaxis()
-        ax.set_xlabel("change against the base case (%)")
-        ax.set_title(f"Material sensitivity, {self.scenario}: mu and alpha x {self.factor:g}", fontsize=9)
-        ax.legend(fontsize=7, title="case", title_fontsize=7)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return path
+        return change_bars(path, self.variables(), names, self.change,
+                           f"Material sensitivity, {self.scenario}: mu and alpha x {self.factor:g}")
+
+
+def case_entry(case: dict, var: str) -> tuple[float, str]:
+    """(value, location words) of variable ``var`` in one case dict as written by
+    :func:`footfe.studies.sensitivity.case_outputs` (words empty for the displacement outputs)."""
+    if var == PRESSURE:
+        return float(case["plantar_pressure"]["value"]), case["plantar_pressure"].get("words", "")
+    if var == SKIN_UNDER_PEAK:
+        return float(case["plantar_pressure"]["skin_von_mises_MPa"]), case["plantar_pressure"].get("words", "")
+    if var in DISPLACEMENTS:
+        return float(case["displacement"][var]), ""
+    q, g = var.split(" | ")
+    for p in case["peaks"]:
+        if p["quantity"] == q and p["group"] == g:
+            return float(p["value"]), p["words"]
+    raise KeyError(f"case {case.get('case')!r} has no variable {var!r}")
+
+
+def json_text(d: dict) -> str:
+    """``d`` as indented JSON text, NaN and infinities written as null."""
+    def clean(o):
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        return o
+
+    return json.dumps(clean(d), indent=1)
+
+
+def change_bars(path, variables: list, cases: list, change, title: str):
+    """Grouped horizontal bars of ``change(case, var)`` (%) for every variable and case (PNG
+    at ``path``); returns ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    y = np.arange(len(variables))
+    h = 0.8 / max(len(cases), 1)
+    fig, ax = plt.subplots(figsize=(8.0, 0.32 * len(variables) + 1.6))
+    for k, n in enumerate(cases):
+        ax.barh(y + (k - (len(cases) - 1) / 2) * h, [change(n, v) for v in variables], height=h, label=n)
+    ax.axvline(0.0, color="k", lw=0.6)
+    ax.set_yticks(y, [label(v) for v in variables], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("change against the base case (%)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, title="case", title_fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def change_table(title: str, names: list, variables: list, entry, change) -> str:
+    """A markdown table: per variable its unit, the value and location in the first case
+    ``names[0]`` and, per other case, the value, ``change(case, var)`` (%) and the location
+    where it differs; ``entry(case, var) -> (value, words)``."""
+    head = ["variable", "unit", f"{names[0]} (location)"] + [f"{n}: value (change), location" for n in names[1:]]
+    lines = [title, "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for var in variables:
+        v0, w0 = entry(names[0], var)
+        cells = [label(var), unit(var), f"{v0:.4g}" + (f" ({w0})" if w0 else "")]
+        for n in names[1:]:
+            v, w = entry(n, var)
+            same = "" if not w or w == w0 else f", {w}"
+            cells.append(f"{v:.4g} ({change(n, var):+.1f} %){same}")
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append(f"Locations of the cases are given where they differ from the {names[0]} case's.")
+    return "\n".join(lines)

@@ -1,0 +1,195 @@
+"""Barefoot against a foam mat and the interventions: the study's Table 4.5 (mm, N, MPa).
+
+:func:`compare_cases` solves named models (e.g.
+:func:`footfe.studies.interventions.intervention_cases`: barefoot on the rigid floor,
+the flat 12.7 mm Poron mat, the metatarsal pad, the soft plug, the total-contact insole)
+with the same GRF and joint angles, and returns a :class:`CaseComparison`: per case the
+section-2 variables (:func:`footfe.studies.sensitivity.case_outputs`: per tissue the peak
+von Mises, I1/3 and -I1/3, max principal stress and max principal nominal strain with
+their location in words), the peak plantar pressure with its site, and the von Mises
+stress of the plantar skin under that peak, each with its % change against the ``base``
+case's own numbers.
+
+The contact that carries the foot differs per case (the floor, the mat):
+:meth:`footfe.model.Model.support` picks it from each model. The cases are independent
+solves and run through one :func:`~footfe.analysis.executor.make_executor` (serial, local
+processes, dask); every task compiles its own model, so every executor runs the same
+arithmetic and gives the same numbers.
+
+Example
+-------
+>>> base = {"case": "barefoot", "peaks": [], "plantar_pressure": {"value": 0.588, "words": "sub-MTH2",
+...         "skin_von_mises_MPa": 0.559, "contact": "floor"}}
+>>> mat = {"case": "flat_mat", "peaks": [], "plantar_pressure": {"value": 0.196, "words": "sub-MTH2",
+...        "skin_von_mises_MPa": 0.120, "contact": "mat"}}
+>>> c = CaseComparison([base, mat], base="barefoot")
+>>> round(c.change("flat_mat", "peak plantar pressure"), 1), round(c.change("flat_mat", SKIN_UNDER_PEAK), 1)
+(-66.7, -78.5)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..analysis import FieldCollector, Job, compile
+from ..analysis.executor import check_executor, make_executor
+from ..model.spec import Model, lateral_y
+from .sensitivity import case_outputs
+from .sensitivity_result import PRESSURE, SKIN_UNDER_PEAK, case_entry, change_bars, change_table, json_text, unit
+
+__all__ = ["ModelCase", "solve_model_case", "compare_cases", "CaseComparison"]
+
+
+@dataclass
+class ModelCase:
+    """One named case to solve anywhere (picklable): its ``model`` and solver ``options``."""
+
+    name: str
+    model: Model
+    options: dict = field(default_factory=dict)
+
+
+def solve_model_case(task: ModelCase) -> dict:
+    """Compile and solve one case; its :func:`~footfe.studies.sensitivity.case_outputs` on
+    the model's support, plus the applied GRF of the last step (N)."""
+    problem = compile(task.model)
+    res = Job(problem, [FieldCollector()], options=task.options).run()
+    out = case_outputs(problem, res, task.model.support().name)
+    grf = task.model.steps[-1].grf_xyz(lateral_y(task.model.mesh))
+    out["grf_N"] = [float(v) for v in grf]
+    return out
+
+
+def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "serial", workers: int | None = None,
+                  scheduler: str | None = None, options=None, log=None) -> "CaseComparison":
+    """Solve every model of ``models`` (``{name: Model}``) and compare them with ``base``.
+
+    Parameters
+    ----------
+    models : dict name -> :class:`~footfe.model.Model`, each with one plate, floor or mat
+        under the foot
+    base : the case the others are compared with (it must be in ``models``)
+    executor, workers, scheduler : where the cases run (:func:`footfe.analysis.executor.make_executor`)
+    options : solver options of every solve
+    log : ``log(message)`` when the cases start and when they are done
+    """
+    check_executor(executor, workers, scheduler)
+    if base not in models:
+        raise ValueError(f"the base case {base!r} is not among the cases {list(models)}")
+    if len(models) < 2:
+        raise ValueError("give at least one case besides the base case")
+    for name, m in models.items():
+        m.support()  # a model without exactly one support fails here, before any solve
+    names = [base] + [n for n in models if n != base]
+    tasks = [ModelCase(n, models[n], dict(options or {})) for n in names]
+    t0 = time.perf_counter()
+    if log is not None:
+        log(f"{len(tasks)} cases ({', '.join(names)}) on the {executor} executor")
+    with make_executor(executor, workers, scheduler) as ex:
+        outs = ex.map(solve_model_case, tasks)
+    if log is not None:
+        log(f"{len(outs)} cases solved in {time.perf_counter() - t0:.1f} s")
+    return CaseComparison([{"case": n, **o} for n, o in zip(names, outs)], base=base, executor=executor,
+                          workers=workers, wall_s=time.perf_counter() - t0)
+
+
+@dataclass
+class CaseComparison:
+    """Solved cases (dicts of :func:`solve_model_case` with a ``"case"`` name) and the
+    ``base`` they are compared with; ``wall_s`` the whole comparison (s)."""
+
+    cases: list
+    base: str = "barefoot"
+    executor: str = "serial"
+    workers: int | None = None
+    wall_s: float = 0.0
+
+    def __post_init__(self):
+        if self.base not in self.names:
+            raise ValueError(f"the base case {self.base!r} is not among the cases {self.names}")
+
+    @property
+    def names(self) -> list[str]:
+        """Case names, the base first."""
+        names = [c["case"] for c in self.cases]
+        return [self.base] + [n for n in names if n != self.base] if self.base in names else names
+
+    def case(self, name: str) -> dict:
+        """The case of that name."""
+        for c in self.cases:
+            if c["case"] == name:
+                return c
+        raise KeyError(f"no case {name!r}; cases: {self.names}")
+
+    def variables(self) -> list[str]:
+        """Variable keys in table order: ``"<quantity> | <tissue group>"`` of the base
+        case's peaks, the peak plantar pressure, the skin von Mises under it."""
+        return [f"{p['quantity']} | {p['group']}" for p in self.case(self.base)["peaks"]] + [PRESSURE, SKIN_UNDER_PEAK]
+
+    def entry(self, case: str, var: str) -> tuple[float, str]:
+        """(value, location words) of ``var`` in ``case`` (MPa or -)."""
+        return case_entry(self.case(case), var)
+
+    def value(self, case: str, var: str) -> float:
+        """The value of ``var`` in ``case``."""
+        return self.entry(case, var)[0]
+
+    def change(self, case: str, var: str) -> float:
+        """% change of ``var`` in ``case`` against the base case (NaN where the base is 0)."""
+        b = self.value(self.base, var)
+        return 100.0 * (self.value(case, var) - b) / abs(b) if b != 0 else float("nan")
+
+    def table(self) -> str:
+        """Table 4.5 as markdown: per variable the base value and location, and per case
+        the value, its % change and its location where it differs."""
+        return change_table(f"Barefoot vs interventions (Table 4.5): change against {self.base}", self.names,
+                            self.variables(), self.entry, self.change)
+
+    def rows(self) -> tuple[list, list]:
+        """(header, rows) of the table as plain values (for CSV): variable, unit, base
+        value and location, per case value, change % and location."""
+        head = ["variable", "unit", self.base, "location"]
+        for n in self.names[1:]:
+            head += [n, f"{n}: change %", f"{n}: location"]
+        rows = []
+        for var in self.variables():
+            v0, w0 = self.entry(self.base, var)
+            row = [var, unit(var), v0, w0]
+            for n in self.names[1:]:
+                v, w = self.entry(n, var)
+                row += [v, self.change(n, var), w]
+            rows.append(row)
+        return head, rows
+
+    def load_balance(self) -> dict:
+        """Per case the relative difference |contact force - GRF| / |GRF| of its support."""
+        out = {}
+        for c in self.cases:
+            f = np.asarray(c["plantar_pressure"]["contact_force_N"])
+            g = np.asarray(c["grf_N"])
+            out[c["case"]] = float(np.linalg.norm(f - g) / np.linalg.norm(g))
+        return out
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict: the cases, the base, the changes, how it ran."""
+        return {"base": self.base, "executor": self.executor, "workers": self.workers, "wall_s": self.wall_s,
+                "cases": self.cases,
+                "change_pct": {n: {v: self.change(n, v) for v in self.variables()} for n in self.names[1:]},
+                "load_balance_rel": self.load_balance()}
+
+    def to_json(self) -> str:
+        """:meth:`to_dict` as JSON text (NaN written as null)."""
+        return json_text(self.to_dict())
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "CaseComparison":
+        """Back from :meth:`to_dict`."""
+        return cls(d["cases"], d["base"], d.get("executor", "serial"), d.get("workers"), d.get("wall_s", 0.0))
+
+    def plot(self, path):
+        """% change of every variable per case against the base as grouped bars (PNG); returns ``path``."""
+        return change_bars(path, self.variables(), self.names[1:], self.change,
+                           f"Barefoot vs interventions: change against {self.base}")

@@ -1,0 +1,102 @@
+"""Barefoot vs the foam mat (Table 4.5) on the small block foot: the % changes are those of
+the base case's own numbers, each case's support carries the applied GRF, the table lists
+every section-2 variable, and the serial and processes executors give the same numbers."""
+
+import math
+
+import numpy as np
+import pytest
+from small_foot import MATERIALS, small_foot
+
+from footfe.analysis.peaks import QUANTITIES
+from footfe.materials.models import Hyperfoam
+from footfe.model import Floor, FoamMat
+from footfe.studies.cases import CaseComparison, compare_cases
+from footfe.studies.interventions import intervention_cases
+from footfe.studies.sensitivity_result import PRESSURE, SKIN_UNDER_PEAK
+
+MATS = dict(MATERIALS, mat=Hyperfoam(mu=0.5, alpha=4.0, beta=0.05))
+GRF = (0.0, 0.0, 4.0)
+
+
+def _models():
+    cases = intervention_cases(small_foot(), grf_N=GRF, materials=MATS, increments=2,
+                               mat=FoamMat(thickness=4.0, layers=2, margin=2.0, friction=0.0),
+                               floor=Floor(friction=0.0))
+    # the mat first: the base is found by name, not by position
+    return {"flat_mat": cases["flat_mat"], "barefoot": cases["barefoot"]}
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return compare_cases(_models(), base="barefoot")
+
+
+def test_changes_are_against_the_base_cases_own_numbers(serial):
+    assert serial.names == ["barefoot", "flat_mat"]
+    bare, mat = serial.case("barefoot"), serial.case("flat_mat")
+    # independent of CaseComparison.entry: straight from the case dicts
+    for p in bare["peaks"]:
+        q = next(r for r in mat["peaks"] if r["quantity"] == p["quantity"] and r["group"] == p["group"])
+        var = f"{p['quantity']} | {p['group']}"
+        assert serial.change("flat_mat", var) == pytest.approx(100 * (q["value"] - p["value"]) / abs(p["value"]))
+    b, m = bare["plantar_pressure"]["value"], mat["plantar_pressure"]["value"]
+    assert serial.change("flat_mat", PRESSURE) == pytest.approx(100 * (m - b) / b)
+    assert serial.change("barefoot", PRESSURE) == 0.0
+
+
+def test_each_support_carries_the_grf(serial):
+    bare, mat = serial.case("barefoot"), serial.case("flat_mat")
+    assert bare["plantar_pressure"]["contact"] == "floor"  # picked from each model
+    assert mat["plantar_pressure"]["contact"] == "mat"
+    for c in (bare, mat):
+        assert np.allclose(c["grf_N"], GRF)
+        assert np.allclose(c["plantar_pressure"]["contact_force_N"], GRF, atol=1e-6 * GRF[2])
+    assert max(serial.load_balance().values()) < 1e-6
+
+
+def test_skin_under_the_peak_is_a_skin_stress_no_higher_than_the_skin_peak(serial):
+    for name in serial.names:
+        vm = serial.value(name, SKIN_UNDER_PEAK)
+        assert 0 < vm <= serial.value(name, "von_mises | plantar skin")
+
+
+def test_table_lists_every_variable_with_value_location_and_change(serial):
+    groups = {p["group"] for p in serial.case("barefoot")["peaks"]}
+    assert groups == {"plantar skin", "fat pad"}  # the block foot's tissues
+    table = serial.table()
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(rows) == len(QUANTITIES) * len(groups) + 2
+    for q in QUANTITIES:
+        for g in groups:
+            assert any(r.startswith(f"| {q}, {g} |") for r in rows)
+    assert any(r.startswith(f"| {PRESSURE} |") for r in rows) and any(r.startswith(f"| {SKIN_UNDER_PEAK} |")
+                                                                      for r in rows)
+    c = serial.change("flat_mat", PRESSURE)
+    assert f"({c:+.1f} %)" in next(r for r in rows if r.startswith(f"| {PRESSURE} |"))
+    assert all("sub-MTH2" in r or "from MTH2" in r for r in rows)  # location words in every row
+
+
+def test_json_round_trip_and_plot(serial, tmp_path):
+    import json
+
+    back = CaseComparison.from_dict(json.loads(serial.to_json()))
+    assert back.table() == serial.table()
+    png = serial.plot(tmp_path / "cases.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_processes_executor_gives_the_serial_numbers(serial):
+    par = compare_cases(_models(), base="barefoot", executor="processes", workers=2)
+    for name in serial.names:
+        for var in serial.variables():
+            a, b = serial.value(name, var), par.value(name, var)
+            assert a == b or (math.isnan(a) and math.isnan(b)), (name, var)
+
+
+def test_bad_inputs_fail_before_any_solve():
+    models = _models()
+    with pytest.raises(ValueError, match="base case 'shoe'"):
+        compare_cases(models, base="shoe")
+    with pytest.raises(ValueError, match="at least one case"):
+        compare_cases({"barefoot": models["barefoot"]})
