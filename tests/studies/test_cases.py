@@ -90,8 +90,10 @@ def test_processes_executor_gives_the_serial_numbers(serial):
     par = compare_cases(_models(), base="barefoot", executor="processes", workers=2)
     for name in serial.names:
         for var in serial.variables():
-            a, b = serial.value(name, var), par.value(name, var)
-            assert a == b or (math.isnan(a) and math.isnan(b)), (name, var)
+            (a, wa), (b, wb) = serial.entry(name, var), par.entry(name, var)
+            # the same arithmetic; the sparse solver's threads may order sums differently
+            assert a == pytest.approx(b, rel=1e-10, abs=1e-14) or (math.isnan(a) and math.isnan(b)), (name, var)
+            assert wa == wb
 
 
 def test_bad_inputs_fail_before_any_solve():
