@@ -27,9 +27,9 @@ HEADINGS = ["The subject: images, labels, mesh", "Gait-lab input", "The MRI expe
             "Identification of the tissue parameters", "Bone configuration search",
             "Internal stress at the gait instant (barefoot)", "Barefoot vs interventions (foam mat, ...)",
             "Sensitivity to the tissue parameters", "2D mesh study (plane strain, 2nd ray)", "Provenance"]
-NOT_AVAILABLE = ["interventions"]
+NOT_AVAILABLE: list = []
 #: Landed stages the default study file leaves off (opt-in: they would make the demo long).
-OPT_IN = ["identification", "bone_configuration", "sensitivity"]
+OPT_IN = ["identification", "bone_configuration", "interventions", "sensitivity"]
 
 
 def footfe(*args, **kw):
@@ -208,7 +208,9 @@ def test_editing_one_section_recomputes_only_that_stage(tiny_run, tmp_path):
     ("[mesh]\nelement_size = true\n", "[mesh] element_size: expected a number in mm"),
     ("[gait]\nsource = \"files\"\nc3d = [\"nowhere.c3d\"]\n", "[gait] c3d: file nowhere.c3d does not exist"),
     ("[foam]\nthickness = 1\n", "unknown table [foam]"),
-    ("[interventions]\nfoam_mat = true\n", "[interventions] foam_mat: not available in this version"),
+    ("[interventions]\nfoam_mat = true\n", "[interventions] foam_mat: unknown key"),
+    ("[interventions]\ncases = \"flat_mat,shoe\"\n", "[interventions] cases: shoe is not a case"),
+    ("[interventions]\nplug_under = \"MTH6\"\n", "[interventions] plug_under: 'MTH6' is not one of"),
     ("[mri_experiment]\nloaded_labels = [\"bad.toml\"]\n", "[mri_experiment] loaded_labels: 1 label volumes for 4 "
      "load levels; give one per level"),
     ("[study]\nexecutor = \"local\"\n", "[study] executor: 'local' is not one of 'serial', 'processes', 'dask'"),

@@ -29,10 +29,31 @@ from ..model.interventions import MTH_NAMES, MetatarsalPad, SoftPlug, TotalConta
 from ..model.spec import STUDY_GRF_N, Floor, FoamMat
 from .scenarios import gait_instant_model
 
-__all__ = ["CASE_NAMES", "intervention_cases", "mth_of_peak_pressure"]
+__all__ = ["CASE_NAMES", "MAT_SETS", "parse_case_names", "intervention_cases", "mth_of_peak_pressure"]
 
 #: The cases :func:`intervention_cases` makes, in table order.
 CASE_NAMES = ("barefoot", "flat_mat", "metatarsal_pad", "soft_plug", "total_contact")
+#: The mat's hyperfoam sets (:mod:`footfe.materials.presets`): the printed one and the corrected beta3.
+MAT_SETS = ("poron", "poron_beta3_0.030")
+
+
+def parse_case_names(text: str) -> list[str]:
+    """The cases compared with barefoot from comma-separated text (``"flat_mat,soft_plug"``),
+    in the given order; each of :data:`CASE_NAMES` but barefoot, at most once.
+
+    >>> parse_case_names(" flat_mat, total_contact")
+    ['flat_mat', 'total_contact']
+    """
+    names = [n.strip() for n in str(text).split(",") if n.strip()]
+    choices = ", ".join(CASE_NAMES[1:])
+    if not names:
+        raise ValueError(f"name at least one case of {choices}")
+    bad = [n for n in names if n not in CASE_NAMES[1:]]
+    if bad:
+        raise ValueError(f"{', '.join(bad)} is not a case; cases are {choices} (barefoot is always solved)")
+    if len(set(names)) != len(names):
+        raise ValueError(f"each case at most once, got {text!r}")
+    return names
 
 
 def intervention_cases(mesh=None, grf_N=STUDY_GRF_N, joint_angles=None, joint_moments=None,

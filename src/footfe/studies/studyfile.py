@@ -142,7 +142,16 @@ SCHEMA: dict[str, dict[str, Key]] = {
                    "the study's 11, 13, 485 N", unit="N", length=3),
         "increments": Key("int", 5, "1 / size of the first increment", positive=True),
     },
-    "interventions": {"foam_mat": Key("bool", False, NOT_AVAILABLE)},
+    "interventions": {
+        "enabled": Key("bool", False, "Table 4.5: barefoot on the floor vs the cases below on the 12.7 mm mat, at the "
+                       "[gait_instant] GRF (one solve per case; opt-in: the mat solves take minutes)"),
+        "cases": Key("str", "flat_mat", "comma-separated cases compared with barefoot: flat_mat, metatarsal_pad, "
+                     "soft_plug, total_contact"),
+        "plug_under": Key("str", "MTH2", "the metatarsal head over the soft plug",
+                          choices=("MTH1", "MTH2", "MTH3", "MTH4", "MTH5")),
+        "mat": Key("str", "poron", "the mat's hyperfoam set: the printed one or the corrected beta3 = -0.030",
+                   choices=("poron", "poron_beta3_0.030")),
+    },
     "sensitivity": {
         "enabled": Key("bool", False, "Table 4.3: +10 % of mu and alpha of skin, fat, muscle and all three at the gait "
                        "instant (4 more solves; off by default to keep the demo short)"),
@@ -270,6 +279,12 @@ def _check_consistency(s: dict, file: str) -> None:
     if ident["enabled"] and (sub["source"] != "phantom" or not s["mri_experiment"]["enabled"]):
         raise StudyFileError(f"{_where(file, 'identification', 'enabled')}: needs the phantom subject and the MRI "
                              f"experiment (loaded images of a subject cannot be given in this version)")
+    from .interventions import parse_case_names
+
+    try:
+        s["interventions"]["cases"] = parse_case_names(s["interventions"]["cases"])
+    except ValueError as exc:
+        raise StudyFileError(f"{_where(file, 'interventions', 'cases')}: {exc}") from None
     counts = s["mesh_study"]["densities"]
     if any(c != int(c) or c < 50 for c in counts) or len(set(counts)) != len(counts):
         raise StudyFileError(f"{_where(file, 'mesh_study', 'densities')}: give distinct whole element counts >= 50, "

@@ -1,9 +1,9 @@
 """The study's stages, registered in the study's order on :data:`footfe.studies.pipeline.STAGES`.
 
-Landed: ``subject``, ``gait``, ``mri_experiment``; ``identification``, ``bone_configuration``
-and ``sensitivity`` (off unless the study file switches them on); ``gait_instant``,
-``mesh_study``. Registered as not available (its report section says so): ``interventions``. An analysis that lands replaces its
-placeholder in place, keeping the order::
+Landed: ``subject``, ``gait``, ``mri_experiment``; ``identification``, ``bone_configuration``,
+``interventions`` and ``sensitivity`` (off unless the study file switches them on);
+``gait_instant``, ``mesh_study``. An analysis that lands replaces its placeholder (registered
+with ``available=False``) in place, keeping the order::
 
     from footfe.studies.pipeline import register_stage
 
@@ -21,6 +21,7 @@ from .bone_config import bone_config_stage
 from .fe import gait_instant_stage, mri_stage
 from .gait_lab import gait_stage
 from .identification import identification_stage
+from .interventions import interventions_stage
 from .mesh_study import mesh_study_stage
 from .sensitivity import sensitivity_stage
 from .subject import subject_stage
@@ -37,8 +38,8 @@ register_stage("bone_configuration", "Bone configuration search", tables=("bone_
                needs=("subject",))(bone_config_stage)
 register_stage("gait_instant", "Internal stress at the gait instant (barefoot)", tables=("gait_instant",),
                needs=("subject",), version=2)(gait_instant_stage)
-register_stage("interventions", "Barefoot vs interventions (foam mat, ...)", tables=("interventions",),
-               available=False, enabled=lambda c: True)(None)
+register_stage("interventions", "Barefoot vs interventions (foam mat, ...)", tables=("interventions", "gait_instant"),
+               needs=("subject",))(interventions_stage)
 register_stage("sensitivity", "Sensitivity to the tissue parameters",
                tables=("sensitivity", "gait_instant", "mri_experiment"), needs=("subject",))(sensitivity_stage)
 register_stage("mesh_study", "2D mesh study (plane strain, 2nd ray)", tables=("mesh_study",))(mesh_study_stage)
