@@ -1,0 +1,106 @@
+"""``footfe interventions``: barefoot vs the foam mat and the interventions (Table 4.5) on the phantom.
+
+Solves the gait instant barefoot on the rigid floor and on the 12.7 mm mat with each of
+``--cases`` (flat_mat, metatarsal_pad, soft_plug, total_contact;
+:func:`footfe.studies.cases.compare_cases`), on ``--executor serial | processes | dask``.
+Prints Table 4.5; with ``--out DIR`` also writes ``table_4_5.md``, ``interventions.png``
+and, last, ``interventions.json``, only once every case has converged. Every option is
+checked before the phantom is meshed (one line, exit 2). Units mm, N, MPa.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+
+from . import app
+from .checks import fail, numbers, output_folder, phantom_mesh, positive, timed
+
+
+@app.command("interventions")
+@timed("interventions")
+def interventions_cmd(
+    cases: str = typer.Option("flat_mat", help="Cases compared with barefoot, comma separated: flat_mat, "
+                              "metatarsal_pad, soft_plug, total_contact."),
+    element_size: float = typer.Option(6.0, help="Phantom element size (mm): 6 is ~1.3k cells, 4 ~4k, 2 ~26k."),
+    spacing: float = typer.Option(0.5, help="Voxel size (mm) of the phantom's labels before meshing."),
+    grf: str = typer.Option("11,13,485", help="GRF on the midfoot (N): medio-lateral, antero-posterior, vertical."),
+    mat: str = typer.Option("poron", help="The mat's hyperfoam set: poron (printed) or poron_beta3_0.030."),
+    plug_under: str = typer.Option("MTH2", help="The metatarsal head over the soft plug (MTH1..MTH5)."),
+    executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
+    workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
+    scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
+    out: Path = typer.Option(None, "--out", "-o", help="Output folder: table_4_5.md, interventions.png, JSON."),
+) -> None:
+    """Barefoot vs the foam mat and the interventions: Table 4.5 with % changes."""
+    from ..analysis.executor import check_executor
+    from ..model.interventions import MTH_NAMES
+    from ..studies.interventions import MAT_SETS, parse_case_names
+
+    cmd = "interventions"
+    try:
+        try:
+            names = parse_case_names(cases)
+        except ValueError as exc:
+            raise ValueError(f"--cases: {exc}") from None
+        positive(element_size, "--element-size", "mm")
+        positive(spacing, "--spacing", "mm")
+        force = numbers(grf, "--grf", "three forces in N separated by commas, e.g. 11,13,485", count=3)
+        if not force[2] > 0:
+            raise ValueError(f"--grf: the vertical force (third value) must be > 0 N, got {grf!r}")
+        if mat not in MAT_SETS:
+            raise ValueError(f"--mat must be one of {', '.join(MAT_SETS)}, got {mat!r}")
+        if plug_under not in MTH_NAMES:
+            raise ValueError(f"--plug-under must be one of {', '.join(MTH_NAMES)}, got {plug_under!r}")
+        try:
+            check_executor(executor, workers, scheduler)
+        except ValueError as exc:
+            raise ValueError(f"--executor {executor}: {exc}") from None
+        if out is not None:
+            output_folder(out, "--out")
+    except ValueError as exc:
+        fail(cmd, exc)
+
+    import json
+    import tempfile
+
+    from ..analysis.executor import TaskFailed
+    from ..model import FoamMat
+    from ..solve import SolveFailed
+    from ..solve.items import NoContactError
+    from ..studies.cases import compare_cases
+    from ..studies.interventions import intervention_cases
+
+    t0 = time.perf_counter()
+    typer.echo(f"footfe {cmd}: meshing the phantom at {element_size:g} mm", err=True)
+    mesh = phantom_mesh(cmd, element_size, spacing=spacing)
+    every = intervention_cases(mesh, grf_N=tuple(force), mat=FoamMat(material=mat),
+                               plug=plug_under if "soft_plug" in names else None)
+
+    def say(message: str) -> None:
+        typer.echo(f"footfe {cmd}: {message}", err=True)
+
+    say(f"{mesh.n_cells} cells")
+    try:
+        comp = compare_cases({n: every[n] for n in ["barefoot"] + names}, executor=executor, workers=workers,
+                             scheduler=scheduler, log=say)
+    except (SolveFailed, NoContactError, TaskFailed, ValueError, OSError) as exc:
+        fail(cmd, f"a solve failed: {exc}", code=1)
+    typer.echo(comp.table())
+    for name, rel in comp.load_balance().items():
+        say(f"{name}: the support carries the GRF to {100 * rel:.2g} %")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=out) as tmp:  # a failure leaves no partial set
+            tmp = Path(tmp)
+            (tmp / "table_4_5.md").write_text(comp.table() + "\n")
+            comp.plot(tmp / "interventions.png")
+            doc = json.loads(comp.to_json())
+            doc["mesh_cells"] = int(mesh.n_cells)
+            (tmp / "interventions.json").write_text(json.dumps(doc, indent=1))
+            for f in ("table_4_5.md", "interventions.png", "interventions.json"):  # the JSON last: it marks a set
+                (tmp / f).replace(out / f)
+    say(f"{len(comp.cases)} solves in {comp.wall_s:.1f} s; total {time.perf_counter() - t0:.1f} s"
+        + (f"; files in {out}" if out is not None else ""))
