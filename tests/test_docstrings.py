@@ -34,7 +34,8 @@ WITH_EXAMPLES = (
     | {f"footfe.inverse.{m}" for m in ("identifiability", "identify", "objective", "registration", "store",
                                        "study_optimiser")}
     | {f"footfe.studies.{m}" for m in ("pipeline", "studyfile", "plane_strain", "convergence", "progress",
-                                       "bone_config", "stages.figures", "sensitivity", "sensitivity_result")} | {"footfe.report.html", "footfe.report.provenance"}
+                                       "bone_config", "stages.figures", "sensitivity", "sensitivity_result", "cases",
+                                       "interventions")} | {"footfe.report.html", "footfe.report.provenance"}
     | {f"footfe.phantom.{m}" for m in ("forefoot", "raster", "images", "sdf")}
     | {"footfe.anatomy", "footfe.shapes", "footfe.imaging.warp"}
 )
