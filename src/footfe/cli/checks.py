@@ -148,3 +148,28 @@ def phantom_mesh(command: str, element_size: float | None = None, n_cells: int =
     for w in volume_warnings(m):
         warn(w)
     return m
+
+
+def executor_option(executor: str, workers, scheduler) -> None:
+    """``ValueError`` naming ``--executor`` unless :func:`footfe.analysis.executor.check_executor`
+    accepts the executor options (cheap: before any heavy work)."""
+    from ..analysis.executor import check_executor
+
+    try:
+        check_executor(executor, workers, scheduler)
+    except ValueError as exc:
+        raise ValueError(f"--executor {executor}: {exc}") from None
+
+
+def write_files(out: Path, writers: dict) -> None:
+    """Write a set of output files into ``out``: ``writers`` maps file name -> ``write(path)``;
+    all are written into a temporary folder inside ``out`` first and moved in the given
+    order (the last one, e.g. the JSON, marks a complete set), so a failure leaves no partial set."""
+    import tempfile
+
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out) as tmp:
+        for name, write in writers.items():
+            write(Path(tmp) / name)
+        for name in writers:
+            (Path(tmp) / name).replace(out / name)

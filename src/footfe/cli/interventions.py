@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import fail, numbers, output_folder, phantom_mesh, positive, timed
+from .checks import executor_option, fail, numbers, output_folder, phantom_mesh, positive, timed, write_files
 
 
 @app.command("interventions")
@@ -35,7 +35,6 @@ def interventions_cmd(
     out: Path = typer.Option(None, "--out", "-o", help="Output folder: table_4_5.md, interventions.png, JSON."),
 ) -> None:
     """Barefoot vs the foam mat and the interventions: Table 4.5 with % changes."""
-    from ..analysis.executor import check_executor
     from ..model.interventions import MTH_NAMES
     from ..studies.interventions import MAT_SETS, parse_case_names
 
@@ -54,17 +53,13 @@ def interventions_cmd(
             raise ValueError(f"--mat must be one of {', '.join(MAT_SETS)}, got {mat!r}")
         if plug_under not in MTH_NAMES:
             raise ValueError(f"--plug-under must be one of {', '.join(MTH_NAMES)}, got {plug_under!r}")
-        try:
-            check_executor(executor, workers, scheduler)
-        except ValueError as exc:
-            raise ValueError(f"--executor {executor}: {exc}") from None
+        executor_option(executor, workers, scheduler)
         if out is not None:
             output_folder(out, "--out")
     except ValueError as exc:
         fail(cmd, exc)
 
     import json
-    import tempfile
 
     from ..analysis.executor import TaskFailed
     from ..model import FoamMat
@@ -92,15 +87,12 @@ def interventions_cmd(
     for name, rel in comp.load_balance().items():
         say(f"{name}: the support carries the GRF to {100 * rel:.2g} %")
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=out) as tmp:  # a failure leaves no partial set
-            tmp = Path(tmp)
-            (tmp / "table_4_5.md").write_text(comp.table() + "\n")
-            comp.plot(tmp / "interventions.png")
+        def json_file(path):
             doc = json.loads(comp.to_json())
             doc["mesh_cells"] = int(mesh.n_cells)
-            (tmp / "interventions.json").write_text(json.dumps(doc, indent=1))
-            for f in ("table_4_5.md", "interventions.png", "interventions.json"):  # the JSON last: it marks a set
-                (tmp / f).replace(out / f)
+            path.write_text(json.dumps(doc, indent=1))
+
+        write_files(out, {"table_4_5.md": lambda p: p.write_text(comp.table() + "\n"),
+                          "interventions.png": comp.plot, "interventions.json": json_file})
     say(f"{len(comp.cases)} solves in {comp.wall_s:.1f} s; total {time.perf_counter() - t0:.1f} s"
         + (f"; files in {out}" if out is not None else ""))

@@ -18,7 +18,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import fail, numbers, output_folder, phantom_mesh, positive
+from .checks import executor_option, fail, numbers, output_folder, phantom_mesh, positive, write_files
 
 SCENARIOS = ("gait-instant", "mri-experiment")
 
@@ -48,8 +48,6 @@ def sensitivity_cmd(
     out: Path = typer.Option(None, "--out", "-o", help="Output folder: sensitivity.json, table_4_3.md, PNG."),
 ) -> None:
     """Material sensitivity: +10 % of mu and alpha per tissue, Table 4.3 and elasticities."""
-    from ..analysis.executor import check_executor
-
     cmd = "sensitivity"
     try:
         if scenario not in SCENARIOS:
@@ -61,17 +59,13 @@ def sensitivity_cmd(
         forces = numbers(loads, "--loads", "plate forces in N separated by commas, e.g. 75,150,225,300")
         if any(not f > 0 for f in forces):
             raise ValueError(f"--loads: plate forces must be positive, got {loads!r}")
-        try:
-            check_executor(executor, workers, scheduler)
-        except ValueError as exc:
-            raise ValueError(f"--executor {executor}: {exc}") from None
+        executor_option(executor, workers, scheduler)
         if out is not None:
             output_folder(out, "--out")
     except ValueError as exc:
         fail(cmd, exc)
 
     import json
-    import tempfile
 
     from ..analysis.executor import TaskFailed
     from ..solve import SolveFailed
@@ -100,15 +94,13 @@ def sensitivity_cmd(
         typer.echo(f"check {r['output']}, {r['case']}: exact {r['exact']:+.4f}, finite difference "
                    f"{r['finite_difference']:+.4f} (difference {r['difference']:+.4f})")
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=out) as tmp:  # a failure leaves no partial set
-            tmp = Path(tmp)
+        def json_file(path):
             doc = json.loads(study.to_json())
             doc["mesh_cells"] = int(mesh.n_cells)
-            (tmp / "sensitivity.json").write_text(json.dumps(doc, indent=1))
-            (tmp / "table_4_3.md").write_text(study.table() + "\n\n" + study.elasticity_table() + "\n")
-            study.plot(tmp / "sensitivity.png")
-            for f in sorted(tmp.iterdir()):
-                f.replace(out / f.name)
+            path.write_text(json.dumps(doc, indent=1))
+
+        write_files(out, {"table_4_3.md": lambda p: p.write_text(study.table() + "\n\n" + study.elasticity_table()
+                                                                 + "\n"),
+                          "sensitivity.png": study.plot, "sensitivity.json": json_file})
     typer.echo(f"footfe {cmd}: {study.solves} solves in {study.wall_s:.1f} s; total "
                f"{time.perf_counter() - t0:.1f} s" + (f"; files in {out}" if out is not None else ""))
