@@ -102,3 +102,14 @@ def test_bad_inputs_fail_before_any_solve():
         compare_cases(models, base="shoe")
     with pytest.raises(ValueError, match="at least one case"):
         compare_cases({"barefoot": models["barefoot"]})
+
+
+def test_the_support_is_the_plate_floor_or_mat_of_the_model():
+    from footfe.model import Cast, Model, Plate
+
+    assert Model(None, {}, contacts=[Cast(), Plate()]).support().name == "plate"
+    assert Model(None, {}, contacts=[FoamMat(name="poron")]).support().name == "poron"  # not by its name
+    with pytest.raises(ValueError, match="exactly one plate, floor or mat"):
+        Model(None, {}, contacts=[Cast()]).support()
+    with pytest.raises(ValueError, match="exactly one plate, floor or mat"):
+        Model(None, {}, contacts=[Floor(), FoamMat()]).support()
