@@ -11,7 +11,7 @@ from small_foot import MATERIALS, small_foot
 from footfe.analysis.peaks import QUANTITIES
 from footfe.materials.models import Hyperfoam
 from footfe.model import Floor, FoamMat
-from footfe.studies.cases import CaseComparison, compare_cases
+from footfe.studies.cases import MOMENTS_SUFFIX, CaseComparison, compare_cases
 from footfe.studies.interventions import intervention_cases
 from footfe.studies.sensitivity_result import PRESSURE, SKIN_UNDER_PEAK
 
@@ -29,11 +29,11 @@ def _models():
 
 @pytest.fixture(scope="module")
 def serial():
-    return compare_cases(_models(), base="barefoot")
+    return compare_cases(_models(), base="barefoot", moment_controlled=("flat_mat",))
 
 
 def test_changes_are_against_the_base_cases_own_numbers(serial):
-    assert serial.names == ["barefoot", "flat_mat"]
+    assert serial.names == ["barefoot", "flat_mat", "flat_mat" + MOMENTS_SUFFIX]
     bare, mat = serial.case("barefoot"), serial.case("flat_mat")
     # independent of CaseComparison.entry: straight from the case dicts
     for p in bare["peaks"]:
@@ -46,13 +46,23 @@ def test_changes_are_against_the_base_cases_own_numbers(serial):
 
 
 def test_each_support_carries_the_grf(serial):
-    bare, mat = serial.case("barefoot"), serial.case("flat_mat")
+    bare, mat, free = (serial.case(n) for n in serial.names)
     assert bare["plantar_pressure"]["contact"] == "floor"  # picked from each model
-    assert mat["plantar_pressure"]["contact"] == "mat"
-    for c in (bare, mat):
+    assert mat["plantar_pressure"]["contact"] == free["plantar_pressure"]["contact"] == "mat"
+    for c in (bare, mat, free):
         assert np.allclose(c["grf_N"], GRF)
         assert np.allclose(c["plantar_pressure"]["contact_force_N"], GRF, atol=1e-6 * GRF[2])
     assert max(serial.load_balance().values()) < 1e-6
+
+
+def test_moment_controlled_case_holds_the_base_moments_and_adapts_its_posture(serial):
+    bare, mat, free = (serial.case(n)["joints"] for n in serial.names)
+    assert set(bare["moment_Nmm"]) == {"TMT2", "MTP2"}
+    for j, m in bare["moment_Nmm"].items():
+        assert free["moment_Nmm"][j] == pytest.approx(m, rel=1e-6)
+        assert mat["angle_rad"][j] == pytest.approx(bare["angle_rad"][j], abs=1e-12)  # angles held alike
+    # on the mat the moments of the held angles differ from barefoot, so freeing them moves the joints
+    assert max(abs(free["angle_rad"][j] - mat["angle_rad"][j]) for j in bare["angle_rad"]) > 1e-4
 
 
 def test_skin_under_the_peak_is_a_skin_stress_no_higher_than_the_skin_peak(serial):
@@ -87,12 +97,15 @@ def test_json_round_trip_and_plot(serial, tmp_path):
 
 
 def test_processes_executor_gives_the_serial_numbers(serial):
-    par = compare_cases(_models(), base="barefoot", executor="processes", workers=2)
+    par = compare_cases(_models(), base="barefoot", executor="processes", workers=2, moment_controlled=("flat_mat",))
+    assert par.names == serial.names
     for name in serial.names:
         for var in serial.variables():
             (a, wa), (b, wb) = serial.entry(name, var), par.entry(name, var)
             # the same arithmetic; the sparse solver's threads may order sums differently
-            assert a == pytest.approx(b, rel=1e-10, abs=1e-14) or (math.isnan(a) and math.isnan(b)), (name, var)
+            # (1e-15), and the moment case starts from the base's moments, which carry that
+            # round-off through its Newton tolerance (2.6e-10 measured)
+            assert a == pytest.approx(b, rel=1e-8, abs=1e-14) or (math.isnan(a) and math.isnan(b)), (name, var)
             assert wa == wb
 
 
@@ -100,6 +113,8 @@ def test_bad_inputs_fail_before_any_solve():
     models = _models()
     with pytest.raises(ValueError, match="base case 'shoe'"):
         compare_cases(models, base="shoe")
+    with pytest.raises(ValueError, match="moment-controlled cases must be cases other than the base"):
+        compare_cases(models, moment_controlled=("barefoot",))
     with pytest.raises(ValueError, match="at least one case"):
         compare_cases({"barefoot": models["barefoot"]})
 

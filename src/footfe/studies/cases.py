@@ -8,7 +8,9 @@ section-2 variables (:func:`footfe.studies.sensitivity.case_outputs`: per tissue
 von Mises, I1/3 and -I1/3, max principal stress and max principal nominal strain with
 their location in words), the peak plantar pressure with its site, and the von Mises
 stress of the plantar skin under that peak, each with its % change against the ``base``
-case's own numbers.
+case's own numbers. With ``moment_controlled`` a case is also solved with its joints
+moment-controlled at the base case's joint moments (the study held the angles; on a
+compliant mat the foot may adapt its posture).
 
 The contact that carries the foot differs per case (the floor, the mat):
 :meth:`footfe.model.Model.support` picks it from each model. The cases are independent
@@ -30,7 +32,7 @@ Example
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -40,7 +42,10 @@ from ..model.spec import Model, lateral_y
 from .sensitivity import case_outputs
 from .sensitivity_result import PRESSURE, SKIN_UNDER_PEAK, case_entry, change_bars, change_table, json_text, unit
 
-__all__ = ["ModelCase", "solve_model_case", "compare_cases", "CaseComparison"]
+__all__ = ["MOMENTS_SUFFIX", "ModelCase", "solve_model_case", "with_joint_moments", "compare_cases", "CaseComparison"]
+
+#: Suffix of a case solved again with its joints moment-controlled at the base case's moments.
+MOMENTS_SUFFIX = " (base moments)"
 
 
 @dataclass
@@ -60,11 +65,24 @@ def solve_model_case(task: ModelCase) -> dict:
     out = case_outputs(problem, res, task.model.support().name)
     grf = task.model.steps[-1].grf_xyz(lateral_y(task.model.mesh))
     out["grf_N"] = [float(v) for v in grf]
+    s = res.steps[-1].summary
+    out["joints"] = {"angle_rad": {k: float(v) for k, v in s.get("joint_angle_rad", {}).items()},
+                     "moment_Nmm": {k: float(v) for k, v in s.get("joint_moment_Nmm", {}).items()}}
     return out
 
 
+def with_joint_moments(model: Model, moments: dict) -> Model:
+    """``model`` with every joint of ``moments`` (name -> N mm) moment-controlled at that
+    moment in every step instead of held at its angle (the foot may adapt its posture on a
+    compliant support)."""
+    if not moments:
+        raise ValueError("the base case has no joint moments (a model without TMT / MTP joints)")
+    m = {k: float(v) for k, v in moments.items()}
+    return replace(model, moment_controlled=tuple(m), steps=[replace(st, joint_moments=dict(m)) for st in model.steps])
+
+
 def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "serial", workers: int | None = None,
-                  scheduler: str | None = None, options=None, log=None) -> "CaseComparison":
+                  scheduler: str | None = None, options=None, moment_controlled=(), log=None) -> "CaseComparison":
     """Solve every model of ``models`` (``{name: Model}``) and compare them with ``base``.
 
     Parameters
@@ -74,6 +92,9 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
     base : the case the others are compared with (it must be in ``models``)
     executor, workers, scheduler : where the cases run (:func:`footfe.analysis.executor.make_executor`)
     options : solver options of every solve
+    moment_controlled : names of cases also solved with the joints moment-controlled at
+        the base case's joint moments (N mm), named ``name + MOMENTS_SUFFIX`` (after the
+        base is solved: a second round on the executor)
     log : ``log(message)`` when the cases start and when they are done
     """
     check_executor(executor, workers, scheduler)
@@ -83,6 +104,9 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
         raise ValueError("give at least one case besides the base case")
     for name, m in models.items():
         m.support()  # a model without exactly one support fails here, before any solve
+    bad = [n for n in moment_controlled if n not in models or n == base]
+    if bad:
+        raise ValueError(f"moment-controlled cases must be cases other than the base, got {bad}")
     names = [base] + [n for n in models if n != base]
     tasks = [ModelCase(n, models[n], dict(options or {})) for n in names]
     t0 = time.perf_counter()
@@ -90,6 +114,14 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
         log(f"{len(tasks)} cases ({', '.join(names)}) on the {executor} executor")
     with make_executor(executor, workers, scheduler) as ex:
         outs = ex.map(solve_model_case, tasks)
+        if moment_controlled:
+            moments = outs[0]["joints"]["moment_Nmm"]
+            extra = [ModelCase(n + MOMENTS_SUFFIX, with_joint_moments(models[n], moments), dict(options or {}))
+                     for n in moment_controlled]
+            if log is not None:
+                log(f"{len(extra)} cases with the joints at the {base} moments")
+            outs += ex.map(solve_model_case, extra)
+            names += [t.name for t in extra]
     if log is not None:
         log(f"{len(outs)} cases solved in {time.perf_counter() - t0:.1f} s")
     return CaseComparison([{"case": n, **o} for n, o in zip(names, outs)], base=base, executor=executor,
