@@ -2,7 +2,8 @@
 
 Solves the gait instant barefoot on the rigid floor and on the 12.7 mm mat with each of
 ``--cases`` (flat_mat, metatarsal_pad, soft_plug, total_contact;
-:func:`footfe.studies.cases.compare_cases`), on ``--executor serial | processes | dask``.
+:func:`footfe.studies.cases.compare_cases`; ``--moments``: each also with the joints
+moment-controlled at the barefoot moments), on ``--executor serial | processes | dask``.
 Prints Table 4.5; with ``--out DIR`` also writes ``table_4_5.md``, ``interventions.png``
 and, last, ``interventions.json``, only once every case has converged. Every option is
 checked before the phantom is meshed (one line, exit 2). Units mm, N, MPa.
@@ -29,6 +30,8 @@ def interventions_cmd(
     grf: str = typer.Option("11,13,485", help="GRF on the midfoot (N): medio-lateral, antero-posterior, vertical."),
     mat: str = typer.Option("poron", help="The mat's hyperfoam set: poron (printed) or poron_beta3_0.030."),
     plug_under: str = typer.Option("MTH2", help="The metatarsal head over the soft plug (MTH1..MTH5)."),
+    moments: bool = typer.Option(False, "--moments/--no-moments", help="Also solve each case with the joints "
+                                 "moment-controlled at the barefoot moments (the foot adapts its posture)."),
     executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
     workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
     scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
@@ -80,7 +83,7 @@ def interventions_cmd(
     say(f"{mesh.n_cells} cells")
     try:
         comp = compare_cases({n: every[n] for n in ["barefoot"] + names}, executor=executor, workers=workers,
-                             scheduler=scheduler, log=say)
+                             scheduler=scheduler, moment_controlled=tuple(names) if moments else (), log=say)
     except (SolveFailed, NoContactError, TaskFailed, ValueError, OSError) as exc:
         fail(cmd, f"a solve failed: {exc}", code=1)
     typer.echo(comp.table())

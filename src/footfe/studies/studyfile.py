@@ -151,6 +151,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
                           choices=("MTH1", "MTH2", "MTH3", "MTH4", "MTH5")),
         "mat": Key("str", "poron", "the mat's hyperfoam set: the printed one or the corrected beta3 = -0.030",
                    choices=("poron", "poron_beta3_0.030")),
+        "moments": Key("bool", False, "also solve each case with the joints moment-controlled at the barefoot "
+                       "moments (the foot may adapt its posture on the mat)"),
     },
     "sensitivity": {
         "enabled": Key("bool", False, "Table 4.3: +10 % of mu and alpha of skin, fat, muscle and all three at the gait "

@@ -3,7 +3,8 @@
 
 Off unless ``[interventions] enabled = true``. Barefoot on the rigid floor and each of
 ``[interventions] cases`` (flat_mat, metatarsal_pad, soft_plug under ``plug_under``,
-total_contact, on the ``mat`` hyperfoam set) are solved on the subject's mesh with the
+total_contact, on the ``mat`` hyperfoam set; with ``moments`` each also with the joints
+moment-controlled at the barefoot moments) are solved on the subject's mesh with the
 ``[gait_instant]`` GRF and increments, on the study file's executor. Writes
 ``interventions.json``, Table 4.5 (CSV) and the %-change figure. Units mm, N, MPa.
 """
@@ -30,7 +31,8 @@ def interventions_stage(ctx) -> dict:
     ex = ctx.executor_options()
     ctx.log(f"barefoot and {len(names)} cases: {', '.join(names)} (executor: {ex['kind']})")
     comp = compare_cases({n: every[n] for n in ["barefoot"] + names}, base="barefoot", executor=ex["kind"],
-                         workers=ex["workers"], scheduler=ex["scheduler"], log=ctx.log)
+                         workers=ex["workers"], scheduler=ex["scheduler"],
+                         moment_controlled=tuple(names) if cfg["moments"] else (), log=ctx.log)
     (ctx.folder / "interventions.json").write_text(comp.to_json())
     head, rows = comp.rows()
     ctx.table("interventions", head, rows,
@@ -44,4 +46,4 @@ def interventions_stage(ctx) -> dict:
     ctx.provenance = {"executor": comp.executor, "workers": comp.workers, "solves": len(comp.cases),
                       "wall_s": comp.wall_s, "mat": cfg["mat"]}
     return {"cases": comp.names,
-            "peak_pressure_change_pct": {n: comp.change(n, "peak plantar pressure") for n in names}}
+            "peak_pressure_change_pct": {n: comp.change(n, "peak plantar pressure") for n in comp.names[1:]}}
