@@ -173,3 +173,14 @@ def write_files(out: Path, writers: dict) -> None:
             write(Path(tmp) / name)
         for name in writers:
             (Path(tmp) / name).replace(out / name)
+
+
+def solve_errors() -> tuple:
+    """The exceptions a command ends with one line on (exit 1) when its solves fail: a
+    solve that does not converge, a contact that never forms, a failed executor task, a
+    bad value found late, a file error (imported here, when a command has its arguments)."""
+    from ..analysis.executor import TaskFailed
+    from ..solve import SolveFailed
+    from ..solve.items import NoContactError
+
+    return SolveFailed, NoContactError, TaskFailed, ValueError, OSError

@@ -17,7 +17,8 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import executor_option, fail, numbers, output_folder, phantom_mesh, positive, timed, write_files
+from .checks import (executor_option, fail, numbers, output_folder, phantom_mesh, positive, solve_errors, timed,
+                     write_files)
 
 
 @app.command("interventions")
@@ -64,10 +65,7 @@ def interventions_cmd(
 
     import json
 
-    from ..analysis.executor import TaskFailed
     from ..model import FoamMat
-    from ..solve import SolveFailed
-    from ..solve.items import NoContactError
     from ..studies.cases import compare_cases
     from ..studies.interventions import intervention_cases
 
@@ -84,7 +82,7 @@ def interventions_cmd(
     try:
         comp = compare_cases({n: every[n] for n in ["barefoot"] + names}, executor=executor, workers=workers,
                              scheduler=scheduler, moment_controlled=tuple(names) if moments else (), log=say)
-    except (SolveFailed, NoContactError, TaskFailed, ValueError, OSError) as exc:
+    except solve_errors() as exc:
         fail(cmd, f"a solve failed: {exc}", code=1)
     typer.echo(comp.table())
     for name, rel in comp.load_balance().items():

@@ -18,7 +18,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import executor_option, fail, numbers, output_folder, phantom_mesh, positive, write_files
+from .checks import executor_option, fail, numbers, output_folder, phantom_mesh, positive, solve_errors, write_files
 
 SCENARIOS = ("gait-instant", "mri-experiment")
 
@@ -67,9 +67,6 @@ def sensitivity_cmd(
 
     import json
 
-    from ..analysis.executor import TaskFailed
-    from ..solve import SolveFailed
-    from ..solve.items import NoContactError
     from ..studies import gait_instant_model, mri_experiment_model
     from ..studies.sensitivity import sensitivity
 
@@ -85,7 +82,7 @@ def sensitivity_cmd(
         study = sensitivity(model, factor=1.0 + increase / 100.0, executor=executor, workers=workers,
                             scheduler=scheduler, scenario=scenario.replace("-", " "), plugins=[_Increments(say)],
                             log=say)
-    except (SolveFailed, NoContactError, TaskFailed, ValueError, OSError) as exc:
+    except solve_errors() as exc:
         fail(cmd, f"a solve failed: {exc}", code=1)
     typer.echo(study.table())
     typer.echo("")
