@@ -148,3 +148,39 @@ def phantom_mesh(command: str, element_size: float | None = None, n_cells: int =
     for w in volume_warnings(m):
         warn(w)
     return m
+
+
+def executor_option(executor: str, workers, scheduler) -> None:
+    """``ValueError`` naming ``--executor`` unless :func:`footfe.analysis.executor.check_executor`
+    accepts the executor options (cheap: before any heavy work)."""
+    from ..analysis.executor import check_executor
+
+    try:
+        check_executor(executor, workers, scheduler)
+    except ValueError as exc:
+        raise ValueError(f"--executor {executor}: {exc}") from None
+
+
+def write_files(out: Path, writers: dict) -> None:
+    """Write a set of output files into ``out``: ``writers`` maps file name -> ``write(path)``;
+    all are written into a temporary folder inside ``out`` first and moved in the given
+    order (the last one, e.g. the JSON, marks a complete set), so a failure leaves no partial set."""
+    import tempfile
+
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out) as tmp:
+        for name, write in writers.items():
+            write(Path(tmp) / name)
+        for name in writers:
+            (Path(tmp) / name).replace(out / name)
+
+
+def solve_errors() -> tuple:
+    """The exceptions a command ends with one line on (exit 1) when its solves fail: a
+    solve that does not converge, a contact that never forms, a failed executor task, a
+    bad value found late, a file error (imported here, when a command has its arguments)."""
+    from ..analysis.executor import TaskFailed
+    from ..solve import SolveFailed
+    from ..solve.items import NoContactError
+
+    return SolveFailed, NoContactError, TaskFailed, ValueError, OSError
