@@ -135,12 +135,17 @@ def volume_warnings(mesh) -> list[str]:
             f"keeps every tissue and bone of the phantom (labels at 0.5 mm) within 2 % (docs/mesh.md)"]
 
 
-def phantom_mesh(command: str, element_size: float | None = None, n_cells: int = 26_000, spacing: float = 0.5):
+def phantom_mesh(command: str, element_size: float | None = None, n_cells: int = 26_000, spacing: float = 0.5,
+                 announce: bool = False):
     """The default phantom meshed for ``footfe <command>``
     (:func:`footfe.studies.default_mesh`), its volume warnings on stderr; a meshing failure
-    ends the command with one line (exit 1)."""
+    ends the command with one line (exit 1). ``announce``: say on stderr that it is
+    meshing (tens of seconds), for commands whose progress goes to stderr."""
     from ..studies import default_mesh
 
+    size = f"at {element_size:g} mm" if element_size is not None else f"to about {n_cells} cells"
+    if announce:
+        typer.echo(f"footfe {command}: meshing the phantom {size}", err=True)
     try:
         m = default_mesh(element_size=element_size, n_cells=n_cells, spacing=spacing)
     except ValueError as exc:

@@ -70,8 +70,7 @@ def interventions_cmd(
     from ..studies.interventions import intervention_cases
 
     t0 = time.perf_counter()
-    typer.echo(f"footfe {cmd}: meshing the phantom at {element_size:g} mm", err=True)
-    mesh = phantom_mesh(cmd, element_size, spacing=spacing)
+    mesh = phantom_mesh(cmd, element_size, spacing=spacing, announce=True)
     every = intervention_cases(mesh, grf_N=tuple(force), mat=FoamMat(material=mat),
                                plug=plug_under if "soft_plug" in names else None)
 

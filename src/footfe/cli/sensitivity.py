@@ -71,8 +71,7 @@ def sensitivity_cmd(
     from ..studies.sensitivity import sensitivity
 
     t0 = time.perf_counter()
-    typer.echo(f"footfe {cmd}: meshing the phantom at {element_size:g} mm", err=True)
-    mesh = phantom_mesh(cmd, element_size, spacing=spacing)
+    mesh = phantom_mesh(cmd, element_size, spacing=spacing, announce=True)
     model = (gait_instant_model(mesh) if scenario == "gait-instant" else mri_experiment_model(mesh, loads_N=forces))
     typer.echo(f"footfe {cmd}: {mesh.n_cells} cells; solving the base case and 4 cases ({executor})", err=True)
     def say(message: str) -> None:
