@@ -55,3 +55,19 @@ def test_phantom_on_the_mat_converges_on_the_default_settings(material, incremen
     mesh = default_mesh(element_size=4.0)
     problem, model, result, r = _solve(mesh, material, increments, grf=(11.0, 13.0, 485.0))
     _check_conservation(problem, model, result, r, rtol=1e-5)
+
+
+def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
+    """The cap is the Job's, not one scenario's: a model built by hand gets it too, a model
+    on the rigid floor does not, and the model's own solver options win."""
+    import dataclasses
+
+    from footfe.analysis.job import FOAM_MAT_OPTIONS
+
+    on_mat = gait_instant_model(foot, grf_N=(0.7, 0.8, 30.0), materials=dict(MATERIALS), mat=FoamMat(thickness=6.0))
+    by_hand = dataclasses.replace(on_mat, solver={})
+    floor = gait_instant_model(foot, grf_N=(0.7, 0.8, 30.0), materials=dict(MATERIALS))
+    own = dataclasses.replace(on_mat, solver={"max_step": 3.0})
+    assert Job(compile(by_hand)).options["max_step"] == FOAM_MAT_OPTIONS["max_step"]
+    assert "max_step" not in Job(compile(floor)).options
+    assert Job(compile(own)).options["max_step"] == 3.0

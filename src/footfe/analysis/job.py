@@ -32,17 +32,23 @@ from __future__ import annotations
 
 import time
 
+from ..model.spec import FoamMat
 from ..solve.stepping import Solver
 from .problem import Problem
 from .results import RunResult, StepRecord
 from .summary import step_summary
 
-__all__ = ["DEFAULT_OPTIONS", "Job", "Plugin"]
+__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "Job", "Plugin"]
 
 #: Solver options of every Job unless the model's ``solver`` dict or the Job override
 #: them: a force tolerance of 1e-6 of the reaction norm balances forces to ~1e-6 (the
 #: scenarios need 1e-3); 1e-8 costs one more Newton iteration per increment.
 DEFAULT_OPTIONS = {"rtol_force": 1e-6}
+#: Added for a model with a foam mat: on the soft mat the first Newton iterations of an
+#: increment would move single skin and mat nodes at the rim of the footprint by tens of
+#: mm and invert elements (cutbacks); a 1 mm cap on a Newton step keeps them admissible
+#: (docs/model.md). Here, not in one scenario, so every model on a mat gets it.
+FOAM_MAT_OPTIONS = {"max_step": 1.0}
 
 
 class Plugin:
@@ -81,7 +87,7 @@ class Job:
     plugins : sequence of plugin objects
     options : dict
         Solver options (:class:`footfe.solve.Solver` keywords, plus ``linear_solver``
-        and ``precision``) over :data:`DEFAULT_OPTIONS` and the model's ``solver`` dict.
+        and ``precision``) over :data:`DEFAULT_OPTIONS` (and :data:`FOAM_MAT_OPTIONS` on a mat) and the model's ``solver`` dict.
     verbose : bool
         One line per increment on stdout.
 
@@ -96,7 +102,8 @@ class Job:
             raise ValueError(f"Job needs a footfe.analysis.Problem (see footfe.analysis.compile), got {type(problem).__name__}")
         self.problem = problem
         self.plugins = list(plugins)
-        self.options = {**DEFAULT_OPTIONS, **dict(problem.model.solver), **dict(options or {})}
+        mat = FOAM_MAT_OPTIONS if any(isinstance(c, FoamMat) for c in problem.model.contacts) else {}
+        self.options = {**DEFAULT_OPTIONS, **mat, **dict(problem.model.solver), **dict(options or {})}
         self.verbose = bool(verbose)
         self.solver = None
         self.records: list[StepRecord] = []

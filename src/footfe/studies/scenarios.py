@@ -145,11 +145,7 @@ def gait_instant_model(mesh=None, grf_N=STUDY_GRF_N, joint_angles=None, joint_mo
         midfoot="free",
         bones="joints",
         moment_controlled=tuple(moments),
-        steps=[step],
-        # on the soft mat the first iterations of an increment would move single skin
-        # and mat nodes at the rim of the footprint by tens of mm and invert elements
-        # (cutbacks); a 1 mm cap on a Newton step keeps them admissible (docs/model.md)
-        solver={"max_step": 1.0} if mat is not None else {},
+        steps=[step],  # on a mat the Job caps Newton steps (analysis.job.FOAM_MAT_OPTIONS)
     )
 
 
