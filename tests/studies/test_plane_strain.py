@@ -155,34 +155,24 @@ def test_section_force_balance_and_outputs(labels):
 
 
 def test_force_converges_over_the_coarse_densities(labels):
-    """Floor force at the study's two coarse densities (0.25 mm labels, 3.8 mm travel):
-    measured 8.37 and 8.59 N/mm, a change of 2.6 % (the study: 9.00 / 9.04 N, 0.4 %).
-
-    Why not the study's 2 %: footfe's sections are uniform grids fitted to the label
-    boundaries, so refining also changes the meshed geometry that carries the load
-    (plantar outline, skin and fat pad thickness); the study's graded meshes kept one
-    outline. The force converges slowly: Richardson over 1,160 / 3,633 / 15,066 cells
-    (8.37 / 8.59 / 8.75 N/mm) gives order 0.85 and a converged 8.94 N/mm, i.e. errors
-    ``C h^p`` of 6.4 % and 3.9 % on the two coarse meshes, whose difference 2.5 % is the
-    change expected here; the asserted 3 % adds the mesher's +-2 % tolerance on the cell
-    count. Only the intermediate -> fine change (1.8 %) is within 2 % (slow test below).
-    The force must also rise with refinement (it does at every density)."""
+    """Floor force at the study's two coarse densities within 1 % (the study: 9.00 / 9.04 N,
+    0.4 %; measured 0.2 % at 3.95 mm travel) when every density is fitted to the one
+    smoothed outline (OUTLINE_SIGMA_MM). Fitted to the raw voxel boundaries instead (the
+    old default) a finer mesh follows terraces a coarse one cuts, above all the dip under
+    the PH2 tip, and the force changes by 2.6 % at 3.8 mm travel: at least twice as much."""
     study = density_study((1160, 3633), labels=labels[0], landmarks=labels[1])
-    f = study.values("force_N")
-    assert 0 < (f[1] - f[0]) / f[1] < 0.03, f
+    raw = density_study((1160, 3633), travel=3.8, labels=labels[0], landmarks=labels[1], outline_sigma=0.0)
+    assert study.force_spread() < 0.01, study.values("force_N")
+    assert raw.force_spread() > 2 * study.force_spread(), (raw.values("force_N"), study.values("force_N"))
 
 
 @pytest.mark.slow
-def test_force_within_bound_across_the_study_densities():
-    """The study's three densities: the force rises monotonically, the intermediate ->
-    fine change is below the study's 2 % and smaller than the coarse -> intermediate one
-    (convergent), and Richardson finds a positive order."""
+def test_force_within_2_percent_across_the_study_densities():
+    """Table 4.4's acceptance: the floor force over the study's three densities within 2 %
+    ((max - min) / mean; the study 0.8 %; measured 0.3 %, it was 4.4 % on the raw voxel
+    outline)."""
     study = density_study(DENSITIES[:3])
-    f = study.values("force_N")
-    d = np.diff(f) / f[1:]
-    assert np.all(d > 0) and d[1] < d[0] and d[1] < 0.02, f
-    est = study.richardson()["floor force N/mm"]
-    assert est.converging and est.order > 0
+    assert study.force_spread() <= 0.02, study.values("force_N")
 
 
 def test_ripple_study_layered_ripples_uniform_does_not(labels):

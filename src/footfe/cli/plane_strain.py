@@ -40,12 +40,14 @@ def _counts(text: str, what: str) -> list[int]:
 @timed("plane-strain")
 def plane_strain_cmd(
     densities: str = typer.Option("1160,3633,15066,30132", help="Element counts, comma separated."),
-    travel: float = typer.Option(3.8, help="Bone travel towards the floor, mm (3.8 ~ the study's 9 N/mm)."),
+    travel: float = typer.Option(3.95, help="Bone travel towards the floor, mm (3.95 ~ the study's 9 N/mm)."),
     increments: int = typer.Option(4, help="Size of the first increment is 1/increments (they adapt)."),
     friction: float = typer.Option(0.0, help="Floor Coulomb friction coefficient (0: frictionless)."),
     ripples: bool = typer.Option(False, "--ripples/--no-ripples", help="Also compare layered, uniform and graded materials."),
     ripple_densities: str = typer.Option("1160,3633,15066", help="Element counts of the ripple comparison."),
     layers: int = typer.Option(3, help="Element layers of the graded skin-fat transition."),
+    outline_sigma: float = typer.Option(0.5, help="Smoothing of the label boundaries every density is meshed to, mm "
+                                                  "(0: the raw voxel terraces)."),
     out: Path = typer.Option(None, "--out", help="Output folder for JSON, CSV and PNG."),
 ) -> None:
     """2D plane-strain section of ray 2 pressed onto a rigid floor: Table 4.4, convergence, ripples."""
@@ -61,6 +63,8 @@ def plane_strain_cmd(
         _fail(f"--friction must be 0 or more, got {friction}")
     if not 1 <= layers <= 10:
         _fail(f"--layers must be between 1 and 10, got {layers}")
+    if not (math.isfinite(outline_sigma) and 0 <= outline_sigma <= 5):
+        _fail(f"--outline-sigma must be between 0 and 5 mm, got {outline_sigma}")
     if out is not None and out.exists() and not out.is_dir():
         _fail(f"--out {out} exists and is not a folder")
 
@@ -83,9 +87,10 @@ def plane_strain_cmd(
     opts = {"friction": friction}
     try:
         study = density_study(counts, travel=travel, increments=increments, labels=labels, landmarks=landmarks,
-                              model_options=opts, progress=show)
+                              model_options=opts, progress=show, outline_sigma=outline_sigma)
         rip = ripple_study(rcounts, travel=travel, increments=increments, layers=layers, labels=labels,
-                           landmarks=landmarks, progress=show, model_options=opts) if ripples else None
+                           landmarks=landmarks, progress=show, model_options=opts,
+                           outline_sigma=outline_sigma) if ripples else None
     except (ValueError, SolveFailed) as exc:
         typer.echo(f"footfe plane-strain: the solve failed: {exc}", err=True)
         raise typer.Exit(1) from None

@@ -117,17 +117,23 @@ def _section_field(labels, table: LabelTable, y: float | None, landmarks: dict |
 
 
 def sagittal_section(labels, table: LabelTable | None = None, y: float | None = None, element_size: float = 2.08,
-                     n_cells: int | None = None, smooth: bool = True, landmarks: dict | None = None) -> FootMesh:
+                     n_cells: int | None = None, smooth: bool = True, landmarks: dict | None = None,
+                     outline_sigma: float | None = None) -> FootMesh:
     """2D plane-strain quad mesh of the sagittal plane ``y`` (default through MTH2), mm.
 
     Points are ``(x, z)``. Tissues as in the study's 2D model: bones, plantar skin, fat
     pad, lumped muscle (dorsal skin is merged into it), toe tissue. Sets as in 3D, with
     line facets (``plantar``, ``dorsal``, ``proximal``, ``surface``). ``n_cells`` (e.g.
     1160, 3633, 15066) overrides ``element_size`` by the size that gives that count.
-    The mesh carries ``mesh.quality`` and ``mesh.section_y`` (mm).
+    ``outline_sigma`` (mm, optional) smooths the label boundaries the mesh is fitted to
+    (Gaussian on their distance fields, :attr:`LabelField.sigma`): without it a fine mesh
+    follows the voxel terraces of the labels and a coarse one cannot, so the meshed outline
+    changes with the density. The mesh carries ``mesh.quality`` and ``mesh.section_y`` (mm).
     """
     table = table or LabelTable.default()
     field, y0 = _section_field(labels, table, y, landmarks)
+    if outline_sigma:
+        field.sigma = np.full(2, float(outline_sigma)) / np.asarray(field.spacing, float)
     if n_cells is not None:
         element_size = _size_for(field, n_cells, element_size)
     mesh, quality = build_mesh(field, element_size, smooth, landmarks)

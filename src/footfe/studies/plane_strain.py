@@ -1,7 +1,8 @@
 """The study's 2D plane-strain model of the 2nd ray (Table 4.4; mm, N per mm thickness, MPa).
 
 The sagittal section through MTH2 (:func:`footfe.mesh.sagittal_section`: bones, plantar
-skin, fat pad, muscle with the dorsal skin lumped into it, toe tissue) is pressed onto a
+skin, fat pad, muscle with the dorsal skin lumped into it, toe tissue; every density is
+fitted to the same label boundaries smoothed by :data:`OUTLINE_SIGMA_MM`) is pressed onto a
 rigid frictionless floor: every bone node (metatarsal and phalanges, one rigid ray) and
 every node of the proximal cut moves by a prescribed ``(0, -travel)`` (Dirichlet), in a
 few adaptive increments; the floor (``felupe.ContactRigidPlane``, normal ``+z``, penalty
@@ -50,6 +51,7 @@ from .convergence import richardson
 __all__ = [
     "DENSITIES",
     "QUANTITIES",
+    "OUTLINE_SIGMA_MM",
     "STUDY_TABLE_4_4",
     "DensityStudy",
     "PlaneStrainRay",
@@ -65,7 +67,10 @@ __all__ = [
 #: Element counts: the study's three sections and a finer fourth (twice the fine count).
 DENSITIES = tuple(STUDY_2D_COUNTS) + (2 * STUDY_2D_COUNTS[-1],)
 #: Default bone travel (mm): gives about the study's 9 N/mm floor force on the phantom.
-TRAVEL_MM = 3.8
+TRAVEL_MM = 3.95
+#: Smoothing (mm, Gaussian sigma) of the label boundaries every density is fitted to: two
+#: voxels of the 0.25 mm labels, so that all densities mesh one outline (docs/plane_strain.md).
+OUTLINE_SIGMA_MM = 0.5
 #: Peak quantities per tissue and which extreme is the peak.
 QUANTITIES = {"von_mises": "max", "i1_third": "min", "pressure": "max", "max_principal": "max",
               "max_nominal_strain": "max"}
@@ -110,12 +115,16 @@ def section_labels(phantom=None, spacing: float = 0.25, half_width: float = 1.0)
     return ff.rasterize(spacing=(spacing,) * 3, bounds=box), landmarks
 
 
-def section_mesh(labels, landmarks: dict, n_cells: int) -> FootMesh:
-    """The sagittal quad mesh through MTH2 with about ``n_cells`` cells (+-2 %)."""
+def section_mesh(labels, landmarks: dict, n_cells: int, outline_sigma: float | None = OUTLINE_SIGMA_MM) -> FootMesh:
+    """The sagittal quad mesh through MTH2 with about ``n_cells`` cells (+-2 %), fitted
+    to the label boundaries smoothed by ``outline_sigma`` mm (None or 0: the raw voxel
+    boundaries, whose terraces a fine mesh follows and a coarse one cannot)."""
     if int(n_cells) < 50:
         raise ValueError(f"the section needs at least 50 cells, got {n_cells}")
+    if outline_sigma is not None and not outline_sigma >= 0:
+        raise ValueError(f"outline_sigma must be >= 0 mm, got {outline_sigma!r}")
     y = float(np.asarray(landmarks["MTH2_centre"])[1])
-    return sagittal_section(labels, y=y, n_cells=int(n_cells), landmarks=landmarks)
+    return sagittal_section(labels, y=y, n_cells=int(n_cells), landmarks=landmarks, outline_sigma=outline_sigma)
 
 
 def layered_materials() -> dict:
@@ -437,12 +446,12 @@ class DensityStudy:
 
 def density_study(counts=DENSITIES, *, travel: float = TRAVEL_MM, increments: int = 4, materials=None,
                   variant: str = "layered", labels=None, landmarks=None, model_options: dict | None = None,
-                  progress=None) -> DensityStudy:
+                  progress=None, outline_sigma: float | None = OUTLINE_SIGMA_MM) -> DensityStudy:
     """Solve the section at each element count (coarse to fine) and collect the results.
 
     ``materials`` defaults to :func:`layered_materials`; ``labels``/``landmarks`` to
-    :func:`section_labels` (pass them to reuse a rasterised slab); ``progress(result)`` is
-    called after each density."""
+    :func:`section_labels` (pass them to reuse a rasterised slab); ``outline_sigma`` goes
+    to :func:`section_mesh`; ``progress(result)`` is called after each density."""
     counts = [int(c) for c in counts]
     if not counts or any(c < 50 for c in counts):
         raise ValueError(f"element counts must be integers >= 50, got {counts}")
@@ -451,7 +460,7 @@ def density_study(counts=DENSITIES, *, travel: float = TRAVEL_MM, increments: in
     materials = layered_materials() if materials is None else materials
     out = []
     for c in sorted(counts):
-        mesh = section_mesh(labels, landmarks, c)
+        mesh = section_mesh(labels, landmarks, c, outline_sigma)
         r = PlaneStrainRay(mesh, materials, variant=variant, **(model_options or {})).solve(travel, increments)
         out.append(r)
         if progress is not None:

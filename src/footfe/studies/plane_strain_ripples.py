@@ -35,7 +35,7 @@ import numpy as np
 from ..analysis.ripple import ripple
 from ..materials.models import Ogden
 from ..solve import SolveFailed
-from .plane_strain import TRAVEL_MM, PlaneStrainRay, layered_materials, section_labels, section_mesh, uniform_materials
+from .plane_strain import OUTLINE_SIGMA_MM, TRAVEL_MM, PlaneStrainRay, layered_materials, section_labels, section_mesh, uniform_materials
 
 __all__ = ["VARIANTS", "RippleStudy", "graded_transition", "profile_ripple", "ripple_study"]
 
@@ -150,11 +150,13 @@ class RippleStudy:
 
 def ripple_study(counts=(1160, 3633), *, travel: float = TRAVEL_MM, increments: int = 4, variants=VARIANTS,
                  layers: int = 3, scale: float = 3.0, labels=None, landmarks=None, progress=None,
-                 solver_options: dict | None = None, model_options: dict | None = None) -> RippleStudy:
+                 solver_options: dict | None = None, model_options: dict | None = None,
+                 outline_sigma: float | None = OUTLINE_SIGMA_MM) -> RippleStudy:
     """Solve each material set of ``variants`` at each element count (see module docs); a
     solve that fails is recorded (None, with the reason in ``failures``), not raised.
     ``model_options`` go to every :class:`PlaneStrainRay` (e.g. ``{"friction": 0.5}``), as
-    in :func:`~footfe.studies.plane_strain.density_study`."""
+    in :func:`~footfe.studies.plane_strain.density_study`; ``outline_sigma`` goes to
+    :func:`~footfe.studies.plane_strain.section_mesh`."""
     unknown = sorted(set(variants) - set(VARIANTS))
     if unknown:
         raise ValueError(f"unknown material variant(s) {unknown}; choose from {list(VARIANTS)}")
@@ -164,7 +166,7 @@ def ripple_study(counts=(1160, 3633), *, travel: float = TRAVEL_MM, increments: 
     out = {v: [] for v in variants}
     failures: dict = {}
     for c in counts:
-        mesh = section_mesh(labels, landmarks, c)
+        mesh = section_mesh(labels, landmarks, c, outline_sigma)
         for v in variants:
             m, mat = mesh, uniform_materials() if v == "uniform" else layered_materials()
             if v == "graded":

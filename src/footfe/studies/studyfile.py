@@ -165,7 +165,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "enabled": Key("bool", True, "2D plane strain of the 2nd ray at several densities (Table 4.4)"),
         "densities": Key("floats", [1160.0, 3633.0], "distinct whole element counts of the section (the study's: "
                          "1160, 3633, 15066)", positive=True),
-        "travel": Key("float", 3.8, "bone travel towards the floor (3.8 mm gives about the study's 9 N/mm)",
+        "travel": Key("float", 3.95, "bone travel towards the floor (3.95 mm gives about the study's 9 N/mm)",
                       unit="mm", positive=True),
     },
 }
