@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from types import SimpleNamespace
 
@@ -53,6 +54,8 @@ def run_method(labels, landmarks, counts, travel, increments, outline_sigma) -> 
                      "solve_cpu_s": cpu, "newton_iterations": res.iterations, "baseline_s": base,
                      "ratio": res.wall_s / base, "force_N": res.force_N, "peak_pressure_MPa": res.peak_pressure_MPa,
                      "timings": {k: v for k, v in model.solver.timings.items() if isinstance(v, (int, float))}})
+        # one line per solve on stderr: a run cut short still leaves its finished rows
+        print(json.dumps({"outline_sigma_mm": outline_sigma, **rows[-1]}), file=sys.stderr, flush=True)
     f = [r["force_N"] for r in rows]
     return {"outline_sigma_mm": outline_sigma, "travel_mm": travel, "densities": rows,
             "solve_s": sum(r["solve_s"] for r in rows), "solve_cpu_s": sum(r["solve_cpu_s"] for r in rows),

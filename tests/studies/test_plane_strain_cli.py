@@ -19,6 +19,7 @@ from footfe.cli import _load_commands, app
     (["--friction", "-0.1"], "--friction"),
     (["--ripples", "--ripple-densities", "x"], "--ripple-densities"),
     (["--layers", "0"], "--layers"),
+    (["--outline-sigma", "-0.5"], "--outline-sigma"),
 ])
 def test_bad_arguments_are_one_line_errors(args, word, tmp_path):
     _load_commands()

@@ -59,6 +59,7 @@ __all__ = [
     "TRAVEL_MM",
     "density_study",
     "layered_materials",
+    "mean_cell_side",
     "section_labels",
     "section_mesh",
     "uniform_materials",
@@ -290,7 +291,7 @@ class PlaneStrainRay:
         m0 = self.mesh0
         lm = {k_: float(v[0]) for k_, v in m0.landmarks.items() if k_ in ("MTH2_centre", "PH2_base_centre")}
         return SectionResult(
-            n_cells=m0.n_cells, h_mm=float(np.sqrt(_areas(m0).mean())), h_mth2_mm=self.side_under("MTH2_centre"),
+            n_cells=m0.n_cells, h_mm=mean_cell_side(m0), h_mth2_mm=self.side_under("MTH2_centre"),
             travel_mm=float(travel), force_N=float(step.reactions["floor"][1]), peak_pressure_MPa=float(p[k]),
             peak_pressure_x_mm=float(x[k]), x_mm=x, pressure_MPa=p, peaks=self.peaks(), landmarks_x_mm=lm,
             iterations=step.iterations, wall_s=wall, variant=self.variant)
@@ -346,8 +347,9 @@ class PlaneStrainRay:
         return out
 
 
-def _areas(mesh: FootMesh) -> np.ndarray:
-    return np.abs(cell_volumes(mesh.points, mesh.cells, "quad"))
+def mean_cell_side(mesh: FootMesh) -> float:
+    """``sqrt(mean cell area)`` of a quad mesh (mm): the size used for extrapolation."""
+    return float(np.sqrt(np.abs(cell_volumes(mesh.points, mesh.cells, "quad")).mean()))
 
 
 @dataclass

@@ -35,7 +35,7 @@ import numpy as np
 from ..analysis.ripple import ripple
 from ..materials.models import Ogden
 from ..solve import SolveFailed
-from .plane_strain import OUTLINE_SIGMA_MM, TRAVEL_MM, PlaneStrainRay, layered_materials, section_labels, section_mesh, uniform_materials
+from .plane_strain import OUTLINE_SIGMA_MM, TRAVEL_MM, PlaneStrainRay, mean_cell_side, layered_materials, section_labels, section_mesh, uniform_materials
 
 __all__ = ["VARIANTS", "RippleStudy", "graded_transition", "profile_ripple", "ripple_study"]
 
@@ -151,12 +151,17 @@ class RippleStudy:
 def ripple_study(counts=(1160, 3633), *, travel: float = TRAVEL_MM, increments: int = 4, variants=VARIANTS,
                  layers: int = 3, scale: float = 3.0, labels=None, landmarks=None, progress=None,
                  solver_options: dict | None = None, model_options: dict | None = None,
-                 outline_sigma: float | None = OUTLINE_SIGMA_MM) -> RippleStudy:
+                 outline_sigma: float | None = OUTLINE_SIGMA_MM, graded_mm: float | None = None) -> RippleStudy:
     """Solve each material set of ``variants`` at each element count (see module docs); a
     solve that fails is recorded (None, with the reason in ``failures``), not raised.
     ``model_options`` go to every :class:`PlaneStrainRay` (e.g. ``{"friction": 0.5}``), as
     in :func:`~footfe.studies.plane_strain.density_study`; ``outline_sigma`` goes to
-    :func:`~footfe.studies.plane_strain.section_mesh`."""
+    :func:`~footfe.studies.plane_strain.section_mesh`. ``graded_mm`` (mm, optional) gives the
+    graded zone one physical thickness on every density: ``layers = max(1, round(graded_mm /
+    h))`` with ``h`` the mean cell side (``layers`` alone is a zone ``layers`` cells thick,
+    about 4 mm at 1,160 cells and 1 mm at 15,066)."""
+    if graded_mm is not None and not graded_mm > 0:
+        raise ValueError(f"graded_mm must be a positive thickness in mm, got {graded_mm!r}")
     unknown = sorted(set(variants) - set(VARIANTS))
     if unknown:
         raise ValueError(f"unknown material variant(s) {unknown}; choose from {list(VARIANTS)}")
@@ -170,7 +175,8 @@ def ripple_study(counts=(1160, 3633), *, travel: float = TRAVEL_MM, increments: 
         for v in variants:
             m, mat = mesh, uniform_materials() if v == "uniform" else layered_materials()
             if v == "graded":
-                m, mat = graded_transition(mesh, mat, layers)
+                k = layers if graded_mm is None else max(1, round(graded_mm / mean_cell_side(mesh)))
+                m, mat = graded_transition(mesh, mat, k)
             try:
                 r = PlaneStrainRay(m, mat, variant=v, solver_options=solver_options,
                                    **(model_options or {})).solve(travel, increments)
