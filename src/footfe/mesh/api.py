@@ -133,7 +133,8 @@ def sagittal_section(labels, table: LabelTable | None = None, y: float | None = 
     table = table or LabelTable.default()
     field, y0 = _section_field(labels, table, y, landmarks)
     if outline_sigma:
-        field.sigma = np.full(2, float(outline_sigma)) / np.asarray(field.spacing, float)
+        sigma = np.full(2, float(outline_sigma)) / np.asarray(field.spacing, float)
+        field.sigma = sigma if field.sigma is None else np.maximum(field.sigma, sigma)
     if n_cells is not None:
         element_size = _size_for(field, n_cells, element_size)
     mesh, quality = build_mesh(field, element_size, smooth, landmarks)
