@@ -113,8 +113,14 @@ def test_tangent_matches_finite_differences_for_slave_motion(state):
         assert np.allclose((rp - rm) / (2 * h), K[:, d], atol=1e-5 * np.abs(K).max())
 
 
+SHIFT = {"stick": (0.0005, 0.00025), "slide": (0.05, 0.02)}
+# trial friction force ~ the Coulomb limit: inside the C1 stick-slip transition
+BAND_SHIFT = {None: (0.0104, 0.0042), 0.02: (0.0186, 0.0074)}
+
+
 @pytest.mark.parametrize("mu, slip, state", [(0.0, None, "stick"), (0.3, None, "stick"), (0.3, None, "slide"),
-                                            (0.3, 0.02, "stick"), (0.3, 0.02, "slide")])
+                                            (0.3, 0.02, "stick"), (0.3, 0.02, "slide"), (0.3, None, "band"),
+                                            (0.3, 0.02, "band")])
 def test_tangent_matches_finite_differences_for_every_node_on_a_tilted_mat(mu, slip, state):
     """All 21 node dofs of each contact (slave, projection triangle, anchor triangle) on a
     mat whose top is tilted and warped, so its normal rotates and the projection
@@ -126,17 +132,27 @@ def test_tangent_matches_finite_differences_for_every_node_on_a_tilted_mat(mu, s
     # tilt by ~6 deg about x, with a smooth warp: no triangle is flat or coplanar with another
     u[mat_top, 2] += 0.1 * (X[mat_top, 1] - 2.0) + 0.03 * np.sin(1.3 * X[mat_top, 0])
     u[mat_top, 0] += 0.02 * np.cos(X[mat_top, 1])
-    contact = NodeToSurfaceContact(field, pad.points, _mat_top_quads(), friction=mu, multiplier=5.0, elastic_slip=slip)
-    s = contact.points
+    s = pad.points
     u[s, 2] += 0.1 * (X[s, 1] - 2.0) + 0.03 * np.sin(1.3 * X[s, 0]) - 0.03  # penetrate the tilted top
+    # made in the penetrated state: each slave's triangle and anchor are chosen there
+    contact = NodeToSurfaceContact(field, s, _mat_top_quads(), friction=mu, multiplier=5.0, elastic_slip=slip)
     contact.assemble.vector()
     contact.results.update_statevars()  # anchors at the projections
-    u[s, 0] += 0.001 if state == "stick" else 0.05
-    u[s, 1] += 0.0005 if state == "stick" else 0.02
+    shift = BAND_SHIFT[slip] if state == "band" else SHIFT[state]
+    u[s, 0] += shift[0]
+    u[s, 1] += shift[1]
     contact.assemble.vector()
     on = contact.results.active
     assert on.sum() == len(s)
-    assert np.all(contact.results.slip[on] == (state == "slide")) or mu == 0
+    if state == "band":  # partial slip: friction force between 1 - 0.1 and 1 of mu fn
+        sl = contact.results.slip & on
+        f, n = contact.nodal_forces()[sl], contact.normals()[sl]
+        fn = np.einsum("ij,ij->i", f, n)
+        ratio = np.linalg.norm(f - fn[:, None] * n, axis=1) / (mu * fn)
+        assert sl.sum() >= on.sum() // 2 and np.all((ratio > 0.9) & (ratio <= 1 + 1e-12)), ratio
+        assert np.sum(ratio < 0.999) >= sl.sum() // 2, ratio
+    else:
+        assert np.all(contact.results.slip[on] == (state == "slide")) or mu == 0
     K = contact.assemble.matrix().toarray()
     dofs = np.flatnonzero(np.abs(K).sum(axis=0) > 0)
     h = 1e-7

@@ -88,6 +88,17 @@ def _skew(v):
     return S
 
 
+def _stick_slip(z, delta):
+    """Friction force over the Coulomb limit, ``phi(z)``, and ``phi'(z)`` for the trial
+    force ratio ``z >= 0``: ``z`` (stick) up to ``1 - delta``, 1 (slide) from ``1 + delta``
+    on, a C1 quadratic between (``phi <= 1``: the cone holds). A sharp switch lets a node
+    at the cone flip between stick and slip every Newton iteration (a 2-cycle)."""
+    zc = np.minimum(z, 1.0 + delta)
+    phi = np.where(zc <= 1.0 - delta, zc, zc - (zc - 1.0 + delta) ** 2 / (4.0 * delta))
+    dphi = np.where(zc <= 1.0 - delta, 1.0, (1.0 + delta - zc) / (2.0 * delta))
+    return np.where(np.isfinite(z), phi, 1.0), np.where(np.isfinite(z), dphi, 0.0)
+
+
 def _barycentric(p, a, b, c):
     v0, v1, v2 = b - a, c - a, p - a
     d00 = np.einsum("ij,ij->i", v0, v0)
@@ -130,11 +141,17 @@ class NodeToSurfaceContact:
         FElupe's rigid contacts and commercial codes), so a node slides once it has
         slipped that far from its anchor; ``multiplier_tangential`` is not used. None:
         the constant ``multiplier_tangential``.
+    slip_smoothing : float
+        Half-width, relative to the Coulomb limit ``mu f_n``, of the C1 transition from
+        stick to slip: a slave whose trial friction force is within ``1 -+ slip_smoothing``
+        of the limit partly slides (force ``mu f_n phi``, at least ``1 - slip_smoothing / 4``
+        of the limit at the cone). Without it a slave at the cone flips between stick and
+        slip from one Newton iteration to the next and the increment does not converge.
     name : str
     """
 
     def __init__(self, field, points, facets, friction=0.0, multiplier=1.0, multiplier_tangential=None,
-                 search=None, smoothing=None, elastic_slip=None, name="surface"):
+                 search=None, smoothing=None, elastic_slip=None, slip_smoothing=0.1, name="surface"):
         self.field = field
         self.mesh = field.region.mesh
         self.points = np.asarray(points, dtype=np.int64)
@@ -156,6 +173,9 @@ class NodeToSurfaceContact:
         if elastic_slip is not None and not elastic_slip > 0:
             raise ValueError(f"contact {name!r}: elastic_slip must be > 0 mm or None, got {elastic_slip!r}")
         self.elastic_slip = None if elastic_slip is None else float(elastic_slip)
+        if not 0 < slip_smoothing < 1:
+            raise ValueError(f"contact {name!r}: slip_smoothing must be in (0, 1), got {slip_smoothing!r}")
+        self.slip_smoothing = float(slip_smoothing)
         self.triangles = tris
         self.friction = float(friction)
         self.multiplier = float(multiplier)
@@ -259,6 +279,7 @@ class NodeToSurfaceContact:
         e_norm = np.zeros(m)
         stick = np.zeros(m, bool)
         e_tri, e_w = tri.copy(), w.copy()
+        phi_, dphi_, phi_z_ = np.ones(m), np.zeros(m), np.zeros(m)
         if mu > 0:
             old = active & sv["active"]
             a_tri = np.where(old, sv["tri"], tri)
@@ -271,14 +292,19 @@ class NodeToSurfaceContact:
             ft = -kt[:, None] * e
             ftn = np.linalg.norm(ft, axis=1)
             limit = mu * fn
-            slide = active & (ftn > limit * (1 + 1e-12)) & (ftn > 0)
+            # z: trial force over the Coulomb limit; the friction force is limit phi(z)
+            z = np.where(limit > 0, ftn / np.where(limit > 0, limit, 1.0), np.where(ftn > 0, np.inf, 0.0))
+            phi, dphi = _stick_slip(z, self.slip_smoothing)
+            slide = active & (z > 1.0 - self.slip_smoothing)
             stick = active & ~slide
             e_norm = np.linalg.norm(e, axis=1)
             t_hat[slide] = ft[slide] / ftn[slide, None]
-            ft[slide] = limit[slide, None] * t_hat[slide]
+            ft[slide] = (limit * phi)[slide, None] * t_hat[slide]
+            phi_z = np.where(slide & np.isfinite(z), np.where(np.isfinite(z), z, 0.0) * dphi, 0.0)  # z phi'(z)
             ft[~active] = 0.0
             force += ft
             slip = slide
+            phi_, dphi_, phi_z_ = np.where(slide, phi, 1.0), np.where(slide, dphi, 0.0), phi_z
             # return mapping: move the anchor to x_s + ft / kt, projected on its triangle
             # (a sliding node has kt > 0: its trial force exceeds mu fn >= 0)
             new_anchor = xs + ft / np.where(kt > 0, kt, 1.0)[:, None]
@@ -293,7 +319,8 @@ class NodeToSurfaceContact:
         self.results.active = active
         self.results.slip = slip
         self._trial = dict(active=active, tri=tri, w=w, nrm=nrm, fn=fn, dfn=dfn, force=force, stick=stick, slip=slip,
-                           a_tri=np.where(active, e_tri, 0), a_w=e_w, t_hat=t_hat, e_norm=e_norm,
+                           a_tri=np.where(active, e_tri, 0), a_w=e_w, t_hat=t_hat, e_norm=e_norm, phi=phi_,
+                           dphi=dphi_, phi_z=phi_z_,
                            old=active & sv["active"], xs=xs)
         return self._trial
 
@@ -393,10 +420,17 @@ class NodeToSurfaceContact:
                 e = dvec - np.einsum("ai,ai->a", dvec, n)[:, None] * n
                 dFt[stick] -= (mu / self.elastic_slip) * np.einsum("ai,aj->aij", e[stick], dfn[stick])
             if np.any(slide):
+                # ft = mu fn phi(z) t: z = kt |e| / (mu fn), t = -e / |e|
                 th = tr["t_hat"][on][slide]
                 en = np.maximum(tr["e_norm"][on][slide], 1e-300)
-                proj = (eye - np.einsum("ai,aj->aij", th, th)) * (fn[slide] / en)[:, None, None]
-                dFt[slide] = mu * (np.einsum("ai,aj->aij", th, dfn[slide]) - np.einsum("aij,ajk->aik", proj, de[slide]))
+                phi, dphi = tr["phi"][on][slide], tr["dphi"][on][slide]
+                # d(z)/d(fn) = -z / fn with a constant kt; 0 with kt proportional to fn
+                cz = 0.0 if self.elastic_slip is not None else tr["phi_z"][on][slide]
+                tt = np.einsum("ai,aj->aij", th, th)
+                proj = (eye - tt) * (fn[slide] * phi / en)[:, None, None]
+                dFt[slide] = (mu * np.einsum("ai,aj->aij", th, dfn[slide]) * (phi - cz)[:, None, None]
+                              - mu * np.einsum("aij,ajk->aik", proj, de[slide])
+                              - (kt[slide] * dphi)[:, None, None] * np.einsum("aij,ajk->aik", tt, de[slide]))
             dF = dF + dFt
         # derivatives of the weights N_a
         dN = np.zeros((m, 3, 21))
