@@ -135,7 +135,8 @@ def test_tangent_matches_finite_differences_for_every_node_on_a_tilted_mat(mu, s
     s = pad.points
     u[s, 2] += 0.1 * (X[s, 1] - 2.0) + 0.03 * np.sin(1.3 * X[s, 0]) - 0.03  # penetrate the tilted top
     # made in the penetrated state: each slave's triangle and anchor are chosen there
-    contact = NodeToSurfaceContact(field, s, _mat_top_quads(), friction=mu, multiplier=5.0, elastic_slip=slip)
+    contact = NodeToSurfaceContact(field, s, _mat_top_quads(), friction=mu, multiplier=5.0, elastic_slip=slip,
+                                   slip_smoothing=0.1 if state == "band" else 0.0)
     contact.assemble.vector()
     contact.results.update_statevars()  # anchors at the projections
     shift = BAND_SHIFT[slip] if state == "band" else SHIFT[state]

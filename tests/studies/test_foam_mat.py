@@ -14,13 +14,30 @@ from footfe.studies import gait_instant_model
 SETS = ("poron", "poron_beta3_0.030")  # the printed set and the corrected beta3 = -0.030
 
 
-def _solve(mesh, material, increments, grf, materials=None, **mat):
+def _solve(mesh, material, increments, grf, materials=None, perturb=None, **mat):
     model = gait_instant_model(mesh, grf_N=grf, materials=materials, increments=increments,
                                mat=FoamMat(material=material, **mat))
     problem = compile(model)
+    if perturb is not None:
+        perturb_round_off(problem.linear_solver("auto"), seed=perturb)
     job = Job(problem)
     result = job.run()
     return problem, model, result, job.solver.r
+
+
+def perturb_round_off(linear, seed, rel=1e-12):
+    """Make every solution of ``linear`` (the Job's, cached by the Problem) off by a seeded
+    relative ``rel``: the round-off of a threaded factorization (which varies from run to
+    run with the load of the machine), made repeatable, so a path that only converges for
+    one particular round-off fails here."""
+    rng = np.random.default_rng(seed)
+    exact = linear.solve
+
+    def solve(b):
+        z = exact(b)
+        return z * (1.0 + rel * rng.standard_normal(np.shape(z)))
+
+    linear.solve = solve
 
 
 def _check_conservation(problem, model, result, r, rtol):
@@ -44,6 +61,17 @@ def test_small_foot_on_the_mat_converges_and_the_mat_carries_the_grf(foot, mater
     _check_conservation(problem, model, result, r, rtol=1e-5)
     # the skin really presses into the mat (a soft support: the foot sinks)
     assert problem.contacts["mat"].results.active.sum() > 50
+
+
+@pytest.mark.parametrize("material", SETS)
+@pytest.mark.parametrize("seed", [1, 2])
+def test_small_foot_at_60_N_converges_whatever_the_round_off(foot, material, seed):
+    """60 N on the 6 mm mat compresses the foam into its softening range (the printed
+    set is Drucker-stable only to ~40 % compression): where the path is fragile, a
+    1e-12 change of every linear solution sends Newton elsewhere."""
+    problem, model, result, r = _solve(foot, material, 3, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS),
+                                       perturb=seed, thickness=6.0, layers=3, margin=3.0)
+    _check_conservation(problem, model, result, r, rtol=1e-5)
 
 
 @pytest.mark.slow

@@ -91,8 +91,10 @@ def _skew(v):
 def _stick_slip(z, delta):
     """Friction force over the Coulomb limit, ``phi(z)``, and ``phi'(z)`` for the trial
     force ratio ``z >= 0``: ``z`` (stick) up to ``1 - delta``, 1 (slide) from ``1 + delta``
-    on, a C1 quadratic between (``phi <= 1``: the cone holds). A sharp switch lets a node
-    at the cone flip between stick and slip every Newton iteration (a 2-cycle)."""
+    on, a C1 quadratic between (``phi <= 1``: the cone holds); ``delta = 0``: the sharp
+    Coulomb switch at ``z = 1``."""
+    if delta == 0:
+        return np.minimum(z, 1.0), np.where(z > 1.0, 0.0, 1.0)
     zc = np.minimum(z, 1.0 + delta)
     phi = np.where(zc <= 1.0 - delta, zc, zc - (zc - 1.0 + delta) ** 2 / (4.0 * delta))
     dphi = np.where(zc <= 1.0 - delta, 1.0, (1.0 + delta - zc) / (2.0 * delta))
@@ -145,13 +147,15 @@ class NodeToSurfaceContact:
         Half-width, relative to the Coulomb limit ``mu f_n``, of the C1 transition from
         stick to slip: a slave whose trial friction force is within ``1 -+ slip_smoothing``
         of the limit partly slides (force ``mu f_n phi``, at least ``1 - slip_smoothing / 4``
-        of the limit at the cone). Without it a slave at the cone flips between stick and
-        slip from one Newton iteration to the next and the increment does not converge.
+        of the limit at the cone). 0 (default): the sharp Coulomb switch. Measured on the
+        foot on the mat (docs/model.md): 0.1 stops a slave at the cone from flipping
+        between stick and slip every Newton iteration, but did not make the increments
+        converge faster, and it moved the peak nodal mat pressure by ~10 %.
     name : str
     """
 
     def __init__(self, field, points, facets, friction=0.0, multiplier=1.0, multiplier_tangential=None,
-                 search=None, smoothing=None, elastic_slip=None, slip_smoothing=0.1, name="surface"):
+                 search=None, smoothing=None, elastic_slip=None, slip_smoothing=0.0, name="surface"):
         self.field = field
         self.mesh = field.region.mesh
         self.points = np.asarray(points, dtype=np.int64)
@@ -173,8 +177,8 @@ class NodeToSurfaceContact:
         if elastic_slip is not None and not elastic_slip > 0:
             raise ValueError(f"contact {name!r}: elastic_slip must be > 0 mm or None, got {elastic_slip!r}")
         self.elastic_slip = None if elastic_slip is None else float(elastic_slip)
-        if not 0 < slip_smoothing < 1:
-            raise ValueError(f"contact {name!r}: slip_smoothing must be in (0, 1), got {slip_smoothing!r}")
+        if not 0 <= slip_smoothing < 1:
+            raise ValueError(f"contact {name!r}: slip_smoothing must be in [0, 1), got {slip_smoothing!r}")
         self.slip_smoothing = float(slip_smoothing)
         self.triangles = tris
         self.friction = float(friction)
@@ -295,7 +299,7 @@ class NodeToSurfaceContact:
             # z: trial force over the Coulomb limit; the friction force is limit phi(z)
             z = np.where(limit > 0, ftn / np.where(limit > 0, limit, 1.0), np.where(ftn > 0, np.inf, 0.0))
             phi, dphi = _stick_slip(z, self.slip_smoothing)
-            slide = active & (z > 1.0 - self.slip_smoothing)
+            slide = active & ((z > 1.0 - self.slip_smoothing) if self.slip_smoothing else (z > 1.0 + 1e-12))
             stick = active & ~slide
             e_norm = np.linalg.norm(e, axis=1)
             t_hat[slide] = ft[slide] / ftn[slide, None]
