@@ -64,11 +64,12 @@ def test_small_foot_on_the_mat_converges_and_the_mat_carries_the_grf(foot, mater
 
 
 @pytest.mark.parametrize("material", SETS)
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("seed", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_small_foot_at_60_N_converges_whatever_the_round_off(foot, material, seed):
-    """60 N on the 6 mm mat compresses the foam into its softening range (the printed
-    set is Drucker-stable only to ~40 % compression): where the path is fragile, a
-    1e-12 change of every linear solution sends Newton elsewhere."""
+    """60 N on the 6 mm mat: the printed set needs a cutback at 2/3 of the load there
+    (Newton stalls at |r| ~ 1 N with constant contact and slip sets). A path that only
+    converges for one particular round-off fails here: every linear solution is off by
+    a seeded relative 1e-12, as a threaded factorization's round-off varies."""
     problem, model, result, r = _solve(foot, material, 3, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS),
                                        perturb=seed, thickness=6.0, layers=3, margin=3.0)
     _check_conservation(problem, model, result, r, rtol=1e-5)
@@ -77,11 +78,12 @@ def test_small_foot_at_60_N_converges_whatever_the_round_off(foot, material, see
 @pytest.mark.slow
 @pytest.mark.parametrize("material", SETS)
 @pytest.mark.parametrize("increments", [2, 5])
-def test_phantom_on_the_mat_converges_on_the_default_settings(material, increments):
+@pytest.mark.parametrize("seed", [None, 1])
+def test_phantom_on_the_mat_converges_on_the_default_settings(material, increments, seed):
     from footfe.studies.scenarios import default_mesh
 
     mesh = default_mesh(element_size=4.0)
-    problem, model, result, r = _solve(mesh, material, increments, grf=(11.0, 13.0, 485.0))
+    problem, model, result, r = _solve(mesh, material, increments, grf=(11.0, 13.0, 485.0), perturb=seed)
     _check_conservation(problem, model, result, r, rtol=1e-5)
 
 
