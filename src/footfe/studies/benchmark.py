@@ -41,3 +41,22 @@ def mesh_for(args):
     t0 = time.perf_counter()
     mesh = default_mesh(element_size=args.element_size, n_cells=args.n_cells)
     return mesh, time.perf_counter() - t0
+
+
+def growth_exponent(sizes, costs) -> float:
+    """Exponent ``p`` of the least-squares fit ``cost = c * size**p`` (a straight line
+    through ``log cost`` over ``log size``) of two or more positive measurements, e.g.
+    the CPU seconds (s) of one scenario at several mesh sizes (cells or dofs).
+
+    Example
+    -------
+    >>> round(growth_exponent([1e3, 1e4, 1e5], [2.0, 2.0 * 10**1.5, 2.0 * 10**3.0]), 12)
+    1.5
+    """
+    n = np.asarray(sizes, dtype=float)
+    t = np.asarray(costs, dtype=float)
+    if n.shape != t.shape or n.size < 2:
+        raise ValueError("growth_exponent needs two or more (size, cost) pairs")
+    if np.any(n <= 0) or np.any(t <= 0) or np.unique(n).size < 2:
+        raise ValueError("growth_exponent needs positive costs at two or more distinct positive sizes")
+    return float(np.polyfit(np.log(n), np.log(t), 1)[0])
