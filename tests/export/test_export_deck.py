@@ -135,3 +135,14 @@ def test_soft_plug_of_a_mat_is_its_own_hyperfoam_section():
     text = export_model(model, "abaqus", penalty="estimate").text
     assert text.count("*HYPERFOAM, N=3") == 2
     assert "*SOLID SECTION, ELSET=mat_plug, MATERIAL=MAT_PLUG" in text
+
+
+def test_penalties_from_a_given_problem_match_a_fresh_compile():
+    from footfe.analysis import compile
+
+    model = domed_block_model(get("toe"), [0.5, 1.0], h=4.0, friction=0.5)
+    problem = compile(model)
+    assert export_model(model, "calculix", problem=problem).text == export_model(model, "calculix").text
+    other = domed_block_model(get("toe"), [0.5, 1.0], h=4.0, friction=0.5)
+    with pytest.raises(ValueError, match="compiled Problem of this model"):
+        export_model(other, "calculix", problem=problem)

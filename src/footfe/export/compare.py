@@ -28,12 +28,15 @@ __all__ = ["footfe_levels", "ccx_levels", "differences"]
 
 
 def footfe_levels(model, workdir=None, **solver_kwargs) -> tuple[list[dict], float]:
-    """Solve ``model`` with footfe (:func:`footfe.analysis.compile` and
-    :func:`footfe.analysis.run`); per-level results and the wall time (s, compile included)."""
-    from ..analysis import compile, run
+    """Solve ``model`` (a Model, or the Problem compiled from one, which
+    :func:`ccx_levels` can reuse) with footfe (:func:`footfe.analysis.compile` and
+    :func:`footfe.analysis.run`); per-level results and the wall time (s, compile
+    included unless a Problem is given)."""
+    from ..analysis import Problem, compile, run
 
     t0 = time.perf_counter()
-    problem = compile(model)
+    problem = model if isinstance(model, Problem) else compile(model)
+    model = problem.model
     res = run(problem, out_dir=workdir, **solver_kwargs)
     wall = time.perf_counter() - t0
     n0 = model.mesh.n_points
@@ -55,7 +58,9 @@ def footfe_levels(model, workdir=None, **solver_kwargs) -> tuple[list[dict], flo
 
 def ccx_levels(model, workdir, threads: int = 1, **export_kwargs):
     """Export ``model`` in the CalculiX dialect, run ccx in ``workdir``; per-level
-    results, the :class:`~footfe.export.calculix.CalculixResult` and the deck."""
+    results, the :class:`~footfe.export.calculix.CalculixResult` and the deck.
+    ``export_kwargs`` go to :func:`~footfe.export.inp.export_model` (``problem=``: the
+    model's compiled Problem, e.g. the one :func:`footfe_levels` solved, spares a compile)."""
     deck = export_model(model, "calculix", **export_kwargs)
     res = run_ccx(deck, workdir, threads=threads)
     plate = next((c for c in model.contacts if isinstance(c, Plate)), None)

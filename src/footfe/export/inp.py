@@ -169,18 +169,25 @@ def _slope(mesh, materials, facets, penalty, k_node=None):
     return penalty * float(np.mean(E)) / mean_edge(mesh.points, facets)
 
 
-def _footfe_penalties(model) -> dict:
+def _footfe_penalties(model, problem=None) -> dict:
     """footfe's nodal penalty (N/mm) of each contact of ``model``, as the compiled problem
-    records it (the tissue stiffness at compile time times the contact's factor)."""
-    from ..analysis import compile
+    records it (the tissue stiffness at compile time times the contact's factor); from
+    ``problem`` when given (the compile of ``model``: a second compile costs as much as the
+    first, ~8 s at 26k)."""
+    if problem is None:
+        from ..analysis import compile
 
-    return dict(compile(model).penalties.contacts)
+        problem = compile(model)
+    elif getattr(problem, "model", None) is not model:
+        raise ValueError("export_model: problem must be the compiled Problem of this model "
+                         "(footfe.analysis.compile(model))")
+    return dict(problem.penalties.contacts)
 
 
 def export_model(model: Model, dialect: str = "abaqus", *, soft_element: str | None = None,
                  contact_type: str = "node to surface", tool_thickness: float = 1.0,
                  stick_slope_ratio: float = 0.01, penalty: str = "footfe",
-                 field_output: bool = True) -> InpDeck:
+                 field_output: bool = True, problem=None) -> InpDeck:
     """The deck of ``model`` (see the module docstring).
 
     Parameters
@@ -202,6 +209,9 @@ def export_model(model: Model, dialect: str = "abaqus", *, soft_element: str | N
         built problem, over the mean tributary area) or ``"estimate"`` (the contact's
         penalty factor times E0 / h, no FE assembly)
     field_output : write the displacement field (and contact stresses) per increment
+    problem : the :class:`~footfe.analysis.Problem` compiled from ``model``, if the caller
+        has it: ``penalty="footfe"`` then takes the penalties from it instead of compiling
+        ``model`` again
     """
     if dialect not in DIALECTS:
         raise ValueError(f"dialect must be one of {DIALECTS}, got {dialect!r}")
@@ -308,7 +318,7 @@ def export_model(model: Model, dialect: str = "abaqus", *, soft_element: str | N
         slave_facets[name] = facets
 
     h_skin = mean_edge(mesh0.points, facets_plantar)
-    k_nodes = _footfe_penalties(model) if penalty == "footfe" else {}
+    k_nodes = _footfe_penalties(model, problem) if penalty == "footfe" else {}
 
     def plantar_contact(c, nodes=plantar):
         """The pair of a tool under the foot: the plantar contact facets (of ``nodes``) on its master."""
