@@ -14,7 +14,7 @@ extrapolate to exceeds ``--max-rss-gb`` or the machine's available memory. Wall 
 a shared machine are noisy: the load average is recorded before and after each point.
 
 Usage: python benchmarks/scaling.py [--scenario mri|barefoot] [--sizes 4000,26000,40000]
-       [--max-rss-gb 16]
+       [--max-rss-gb 16] [--mesh-cache DIR]
 """
 
 from __future__ import annotations
@@ -30,17 +30,37 @@ import warnings
 SCENARIOS = ("mri", "barefoot")
 
 
-def _point(scenario: str, n_cells: int) -> dict:
+def _mesh(n_cells: int, cache: str | None):
+    """The default phantom at ``n_cells`` hexahedra, from ``cache`` (a folder of pickled
+    meshes, made on first use) when given: meshing is not what is measured, and at 26k it
+    costs minutes on a loaded machine."""
+    from footfe.studies.scenarios import default_mesh
+
+    if cache is None:
+        return default_mesh(n_cells=n_cells)
+    import pickle
+
+    path = os.path.join(cache, f"phantom_{n_cells}.pkl")
+    if os.path.exists(path):
+        with open(path, "rb") as f:
+            return pickle.load(f)
+    mesh = default_mesh(n_cells=n_cells)
+    os.makedirs(cache, exist_ok=True)
+    with open(path + ".part", "wb") as f:
+        pickle.dump(mesh, f)
+    os.replace(path + ".part", path)
+    return mesh
+
+
+def _point(scenario: str, n_cells: int, cache: str | None = None) -> dict:
     """One size, in this process: mesh, compile, solve; what it cost."""
     warnings.simplefilter("ignore")
     from footfe.analysis import compile, run
     from footfe.studies import gait_instant_model, mri_experiment_model
     from footfe.studies.benchmark import peak_rss_mb
-    from footfe.studies.scenarios import default_mesh
-
     out = {"scenario": scenario, "n_cells_requested": n_cells, "load_before": os.getloadavg()[0]}
     t0 = time.perf_counter()
-    mesh = default_mesh(n_cells=n_cells)
+    mesh = _mesh(n_cells, cache)
     out["mesh_s"] = time.perf_counter() - t0
     model = mri_experiment_model(mesh) if scenario == "mri" else gait_instant_model(mesh)
     t0 = time.perf_counter()
@@ -57,10 +77,10 @@ def _point(scenario: str, n_cells: int) -> dict:
         out["converged"] = True
         out["newton_iterations"] = [int(r.summary["newton_iterations"]) for r in res.steps]
         out["increments"] = [int(r.summary["increments"]) for r in res.steps]
-        tm = res.stats["timings"]
+        tm = res.solver["timings"]
         out.update({k: tm.get(k) for k in ("n_factorize", "n_analysis", "n_solve", "n_vector", "n_matrix")})
         out["seconds"] = {k: tm.get(k) for k in ("factorize", "linear_solve", "assemble_vector", "assemble_matrix")}
-        out["solver"] = res.solver
+        out["solver"] = res.solver["linear_solver"]
     except Exception as exc:  # a failed solve is a result too
         out["converged"] = False
         out["error"] = f"{type(exc).__name__}: {exc}"[:500]
@@ -122,6 +142,7 @@ def main(argv=None) -> int:
     p.add_argument("--scenario", choices=SCENARIOS, default="mri")
     p.add_argument("--sizes", default="4000,26000", help="hexahedra per point, comma separated")
     p.add_argument("--max-rss-gb", type=float, default=16.0, help="skip sizes expected to need more")
+    p.add_argument("--mesh-cache", default=None, help="folder of pickled phantom meshes (made on first use)")
     p.add_argument("--point", action="store_true", help=argparse.SUPPRESS)  # one size, in this process
     args = p.parse_args(argv)
     try:
@@ -131,7 +152,7 @@ def main(argv=None) -> int:
     if not sizes or any(s < 100 for s in sizes):
         p.error("--sizes: every size must be at least 100 hexahedra")
     if args.point:
-        print(json.dumps(_point(args.scenario, sizes[0])))
+        print(json.dumps(_point(args.scenario, sizes[0], args.mesh_cache)))
         return 0
     points = []
     for n in sorted(sizes):
@@ -140,7 +161,8 @@ def main(argv=None) -> int:
         if guess is not None and guess > limit:
             points.append({"n_cells_requested": n, "skipped": f"expected peak RSS {guess:.0f} MiB > {limit:.0f} MiB"})
             continue
-        proc = subprocess.run([sys.executable, __file__, "--point", "--scenario", args.scenario, "--sizes", str(n)],
+        cmd = [sys.executable, __file__, "--point", "--scenario", args.scenario, "--sizes", str(n)]
+        proc = subprocess.run(cmd + (["--mesh-cache", args.mesh_cache] if args.mesh_cache else []),
                               capture_output=True, text=True)
         lines = proc.stdout.strip().splitlines()
         if proc.returncode != 0 or not lines:
