@@ -98,6 +98,35 @@ def test_embed_keeps_values_and_builds_the_union():
     assert same and np.array_equal(C2.indices, B.indices) and np.allclose(C2.toarray(), C.toarray())
 
 
+def test_embed_cache_gives_the_uncached_result():
+    """The cached positions are used only for a pattern seen last, in the same analysed
+    pattern: a new pattern inside it, one outside it and a changed analysed pattern all
+    give what the uncached search gives."""
+    rng = np.random.default_rng(3)
+    P = sp.random(50, 50, density=0.3, random_state=4, format="csr")
+    P.sum_duplicates()
+    P.sort_indices()
+    inside = [P.multiply(sp.random(50, 50, density=0.6, random_state=s, format="csr") != 0).tocsr() for s in (5, 6)]
+    outside = sp.random(50, 50, density=0.1, random_state=7, format="csr")
+    cache = {}
+    for A in [inside[0], inside[0], inside[1], inside[0], outside, inside[1]]:
+        A = A.copy()
+        A.sum_duplicates()
+        A.sort_indices()
+        A.data = rng.standard_normal(A.nnz)
+        want, same0 = _embed(A, P)
+        got, same = _embed(A, P, cache)
+        assert same == same0
+        assert np.array_equal(got.indptr, want.indptr) and np.array_equal(got.indices, want.indices)
+        assert np.array_equal(got.data, want.data)
+    P2 = (abs(P) + abs(outside)).tocsr()  # a new analysed pattern: no stale positions
+    A = inside[1].copy()
+    A.data = rng.standard_normal(A.nnz)
+    got, same = _embed(A, P2, cache)
+    want, _ = _embed(A, P2)
+    assert same and np.array_equal(got.indices, want.indices) and np.array_equal(got.data, want.data)
+
+
 @pytest.mark.skipif(not pardiso_available(), reason="PARDISO not available")
 @pytest.mark.parametrize("symmetric", [True, False])
 def test_seeded_pattern_is_analysed_once(symmetric):

@@ -31,10 +31,22 @@ import numpy as np
 import scipy.sparse as sp
 
 
-def _embed(A, P):
+def _embed(A, P, cache=None):
     """``(B, same)``: ``A`` (csr, sorted, no duplicates) with the entries of pattern
     ``P`` added as explicit zeros; ``same`` is True when ``A``'s pattern lies inside
-    ``P`` (then ``B`` has exactly ``P``'s pattern)."""
+    ``P`` (then ``B`` has exactly ``P``'s pattern).
+
+    ``cache`` (a dict owned by the caller) keeps the positions of the last ``A``'s
+    pattern in ``P``: Newton's tangents repeat one pattern until a contact node enters or
+    leaves, and the search costs more than the copy (at 26k, 7 M entries: a sort-search
+    per factorization was 8 % of the MRI scenario, docs/solve.md)."""
+    if cache is not None:
+        hit = cache.get("pos")
+        if (hit is not None and np.array_equal(cache["P_indptr"], P.indptr) and np.array_equal(cache["P_indices"], P.indices)
+                and np.array_equal(cache["A_indptr"], A.indptr) and np.array_equal(cache["A_indices"], A.indices)):
+            data = np.zeros(P.nnz, dtype=A.dtype)
+            data[hit] = A.data
+            return sp.csr_matrix((data, P.indices, P.indptr), shape=A.shape), True
     n = A.shape[1]
     rows_a = np.repeat(np.arange(A.shape[0], dtype=np.int64), np.diff(A.indptr))
     key_a = rows_a * n + A.indices
@@ -45,6 +57,9 @@ def _embed(A, P):
     if np.all(key_p[pos_c] == key_a):
         data = np.zeros(len(key_p), dtype=A.dtype)
         data[pos_c] = A.data
+        if cache is not None:
+            cache.update(pos=pos_c, P_indptr=P.indptr.copy(), P_indices=P.indices.copy(),
+                         A_indptr=A.indptr.copy(), A_indices=A.indices.copy())
         return sp.csr_matrix((data, P.indices, P.indptr), shape=A.shape), True
     key = np.union1d(key_p, key_a)
     data = np.zeros(len(key), dtype=A.dtype)
@@ -160,6 +175,7 @@ class LinearSolver:
         #: includes (e.g. every dof coupling a contact may create), so later
         #: factorizations of that shape reuse it
         self.seed = None
+        self._embed_cache: dict = {}  # positions of the last tangent's pattern in the analysed one
 
     @property
     def name(self) -> str:
@@ -220,7 +236,7 @@ class LinearSolver:
                 # the contact set; embedding A in the union with the analysed pattern
                 # keeps the fill-reducing ordering (one PARDISO analysis per solve
                 # instead of one per contact change)
-                A, same_pattern = _embed(A, self._A)
+                A, same_pattern = _embed(A, self._A, self._embed_cache)
             # same sparsity pattern: numerical factorization only (phase 22), keeping the
             # fill-reducing ordering and symbolic factorization of the last analysis
             self._pardiso.set_phase(22 if same_pattern else 12)
