@@ -161,3 +161,24 @@ def test_adaptive_increments_grow_after_easy_ones_and_reach_the_same_state():
     # 1/8, then doubled after every easy increment: 1/8 + 1/4 + 1/2 + the rest (1/8)
     assert [round(i["t"], 6) for i in out[True].increments] == [0.125, 0.375, 0.875, 1.0]
     assert np.allclose(out[True].u, out[False].u, rtol=0, atol=1e-9)
+
+
+def test_matrix_sum_equals_pairwise_sum_bit_for_bit():
+    """MatrixSum (the Assembler's tangent sum) against scipy's pairwise sum: same values
+    bit for bit over calls with repeated, changed and differently many patterns."""
+    from footfe.solve.assembly import MatrixSum
+
+    rng = np.random.default_rng(8)
+    mats = [sp.random(60, 60, density=d, random_state=s, format="csr") for s, d in ((1, 0.1), (2, 0.05), (3, 0.2))]
+    s = MatrixSum()
+    for case in range(6):
+        ms = [M.copy() for M in (mats if case != 3 else mats[:2])]
+        if case == 4:  # a pattern change (a contact node enters)
+            ms[1] = (ms[1] + sp.csr_matrix(([1.0], ([5], [7])), shape=(60, 60))).tocsr()
+        for M in ms:
+            M.data = rng.standard_normal(M.nnz)
+        want = ms[0]
+        for M in ms[1:]:
+            want = want + M
+        got = s.add(ms)
+        assert np.array_equal(got.toarray(), want.toarray())

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["Assembler", "Diverged", "as_matrix", "as_vector", "dot", "norm"]
+__all__ = ["Assembler", "Diverged", "MatrixSum", "as_matrix", "as_vector", "dot", "norm"]
 
 
 class Diverged(Exception):
@@ -57,6 +57,61 @@ def as_matrix(K, n: int):
     return K
 
 
+class MatrixSum:
+    """Sum of same-shape csr matrices whose patterns repeat between calls (the items'
+    tangents between Newton iterations): the positions of each matrix's entries in the
+    union pattern are kept while every pattern is unchanged, so a sum is one scatter-add
+    per matrix instead of a merge per pair (the merges were 7 % of the 26k MRI scenario's
+    profile, docs/solve.md). The values equal the pairwise sum ``A + B + ...`` bit for bit
+    (same order of additions); the pattern may keep entries that cancel to zero.
+
+    Example
+    -------
+    >>> import numpy as np, scipy.sparse as sp
+    >>> from footfe.solve.assembly import MatrixSum
+    >>> A, B = sp.csr_matrix(np.eye(3)), sp.csr_matrix(np.ones((3, 3)))
+    >>> s = MatrixSum()
+    >>> np.array_equal(s.add([A, B]).toarray(), (A + B).toarray()), float(s.add([2 * A, B])[0, 0])
+    (True, 3.0)
+    """
+
+    def __init__(self):
+        self._patterns = None  # [(indptr, indices)] of the last call's matrices
+        self._union = None  # (indptr, indices) of their union
+        self._pos = None  # per matrix: positions of its entries in the union
+
+    def add(self, mats):
+        """The sum of ``mats`` (csr, one shape) as a csr matrix."""
+        mats = [sp.csr_matrix(M) for M in mats]
+        for M in mats:
+            if not M.has_canonical_format:
+                M.sum_duplicates()
+        if len(mats) == 1:
+            return mats[0].copy()
+        if not self._same(mats):
+            self._analyse(mats)
+        indptr, indices = self._union
+        data = np.zeros(len(indices), dtype=np.result_type(*[M.dtype for M in mats]))
+        for M, pos in zip(mats, self._pos):
+            data[pos] += M.data
+        return sp.csr_matrix((data, indices, indptr), shape=mats[0].shape)
+
+    def _same(self, mats) -> bool:
+        return (self._patterns is not None and len(self._patterns) == len(mats)
+                and all(np.array_equal(p, M.indptr) and np.array_equal(i, M.indices)
+                        for (p, i), M in zip(self._patterns, mats)))
+
+    def _analyse(self, mats) -> None:
+        n = mats[0].shape[1]
+        keys = [np.repeat(np.arange(M.shape[0], dtype=np.int64), np.diff(M.indptr)) * n + M.indices for M in mats]
+        union = np.unique(np.concatenate(keys))
+        rows, cols = np.divmod(union, n)
+        indptr = np.zeros(mats[0].shape[0] + 1, dtype=np.int32)
+        np.cumsum(np.bincount(rows, minlength=mats[0].shape[0]), out=indptr[1:])
+        self._union = (indptr, cols.astype(np.int32))
+        self._pos = [np.searchsorted(union, k) for k in keys]
+        self._patterns = [(M.indptr.copy(), M.indices.copy()) for M in mats]
+
 
 class Assembler:
     """Residual and tangent of a list of items on one global field (see module docstring).
@@ -91,6 +146,7 @@ class Assembler:
         self.ndof = int(np.sum(field.fieldsizes))
         self.release_buffers = release_buffers
         self.K = None  # last assembled full tangent (csr)
+        self._sum = MatrixSum()
         self.r = None  # last assembled full residual
         self.timings = {"assemble_vector": 0.0, "assemble_matrix": 0.0, "n_vector": 0, "n_matrix": 0}
 
@@ -139,19 +195,20 @@ class Assembler:
     def assemble_matrix(self):
         """Full tangent matrix (csr) at the state of the last :meth:`assemble_vector`."""
         t0 = time.perf_counter()
-        K = None
+        mats = []
         for item in self.items:
             Ki = as_matrix(item.assemble.matrix(), self.ndof)
             m = getattr(item.assemble, "multiplier", None)
             if m is not None:
                 Ki = Ki * m
-            K = Ki if K is None else K + Ki
+            mats.append(Ki)
             if self.release_buffers and self._felupe_solid(item):
                 # FElupe keeps the 4th-order elasticity (81 values per point) and the
                 # element matrices as reusable buffers; dropping them before the
                 # factorization lowers the peak memory (docs/solve.md)
                 res = item.results
                 res.hessian = res.elasticity = res.stiffness_values = res.stiffness = None
+        K = self._sum.add(mats)
         self.timings["assemble_matrix"] += time.perf_counter() - t0
         self.timings["n_matrix"] += 1
         if not np.all(np.isfinite(K.data)):
