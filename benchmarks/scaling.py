@@ -81,6 +81,10 @@ def _point(scenario: str, n_cells: int, cache: str | None = None) -> dict:
         out.update({k: tm.get(k) for k in ("n_factorize", "n_analysis", "n_solve", "n_vector", "n_matrix")})
         out["seconds"] = {k: tm.get(k) for k in ("factorize", "linear_solve", "assemble_vector", "assemble_matrix")}
         out["solver"] = res.solver["linear_solver"]
+        if scenario == "mri":  # the converged state, to compare runs of the same size
+            plate = problem.points["plate"]
+            out["plate_travel_mm"] = [float(r.u[plate, 2]) for r in res.steps]
+            out["peak_plantar_pressure_MPa"] = [r.summary["contacts"]["plate"]["peak_pressure_MPa"] for r in res.steps]
     except Exception as exc:  # a failed solve is a result too
         out["converged"] = False
         out["error"] = f"{type(exc).__name__}: {exc}"[:500]

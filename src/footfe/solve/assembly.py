@@ -63,7 +63,9 @@ class MatrixSum:
     union pattern are kept while every pattern is unchanged, so a sum is one scatter-add
     per matrix instead of a merge per pair (the merges were 7 % of the 26k MRI scenario's
     profile, docs/solve.md). The values equal the pairwise sum ``A + B + ...`` bit for bit
-    (same order of additions); the pattern may keep entries that cancel to zero.
+    (same order of additions); the pattern may keep entries that cancel to zero. A changed
+    pattern re-analyses the union (a sort of every entry, ~10 pairwise merges), so it is
+    for matrices of fixed pattern (the solid bodies).
 
     Example
     -------
@@ -195,20 +197,25 @@ class Assembler:
     def assemble_matrix(self):
         """Full tangent matrix (csr) at the state of the last :meth:`assemble_vector`."""
         t0 = time.perf_counter()
-        mats = []
+        solids, others = [], []
         for item in self.items:
             Ki = as_matrix(item.assemble.matrix(), self.ndof)
             m = getattr(item.assemble, "multiplier", None)
             if m is not None:
                 Ki = Ki * m
-            mats.append(Ki)
+            # the bodies' patterns are fixed (their cells); contacts change theirs with
+            # the active set, and re-analysing the union each time costs more than a merge
+            (solids if self._felupe_solid(item) else others).append(Ki)
             if self.release_buffers and self._felupe_solid(item):
                 # FElupe keeps the 4th-order elasticity (81 values per point) and the
                 # element matrices as reusable buffers; dropping them before the
                 # factorization lowers the peak memory (docs/solve.md)
                 res = item.results
                 res.hessian = res.elasticity = res.stiffness_values = res.stiffness = None
-        K = self._sum.add(mats)
+        K = self._sum.add(solids) if solids else None
+        for Ki in others:
+            if Ki.nnz or K is None:
+                K = Ki if K is None else K + Ki
         self.timings["assemble_matrix"] += time.perf_counter() - t0
         self.timings["n_matrix"] += 1
         if not np.all(np.isfinite(K.data)):
