@@ -98,6 +98,35 @@ def test_embed_keeps_values_and_builds_the_union():
     assert same and np.array_equal(C2.indices, B.indices) and np.allclose(C2.toarray(), C.toarray())
 
 
+def test_embed_cache_gives_the_uncached_result():
+    """The cached positions are used only for a pattern seen last, in the same analysed
+    pattern: a new pattern inside it, one outside it and a changed analysed pattern all
+    give what the uncached search gives."""
+    rng = np.random.default_rng(3)
+    P = sp.random(50, 50, density=0.3, random_state=4, format="csr")
+    P.sum_duplicates()
+    P.sort_indices()
+    inside = [P.multiply(sp.random(50, 50, density=0.6, random_state=s, format="csr") != 0).tocsr() for s in (5, 6)]
+    outside = sp.random(50, 50, density=0.1, random_state=7, format="csr")
+    cache = {}
+    for A in [inside[0], inside[0], inside[1], inside[0], outside, inside[1]]:
+        A = A.copy()
+        A.sum_duplicates()
+        A.sort_indices()
+        A.data = rng.standard_normal(A.nnz)
+        want, same0 = _embed(A, P)
+        got, same = _embed(A, P, cache)
+        assert same == same0
+        assert np.array_equal(got.indptr, want.indptr) and np.array_equal(got.indices, want.indices)
+        assert np.array_equal(got.data, want.data)
+    P2 = (abs(P) + abs(outside)).tocsr()  # a new analysed pattern: no stale positions
+    A = inside[1].copy()
+    A.data = rng.standard_normal(A.nnz)
+    got, same = _embed(A, P2, cache)
+    want, _ = _embed(A, P2)
+    assert same and np.array_equal(got.indices, want.indices) and np.array_equal(got.data, want.data)
+
+
 @pytest.mark.skipif(not pardiso_available(), reason="PARDISO not available")
 @pytest.mark.parametrize("symmetric", [True, False])
 def test_seeded_pattern_is_analysed_once(symmetric):
@@ -132,3 +161,24 @@ def test_adaptive_increments_grow_after_easy_ones_and_reach_the_same_state():
     # 1/8, then doubled after every easy increment: 1/8 + 1/4 + 1/2 + the rest (1/8)
     assert [round(i["t"], 6) for i in out[True].increments] == [0.125, 0.375, 0.875, 1.0]
     assert np.allclose(out[True].u, out[False].u, rtol=0, atol=1e-9)
+
+
+def test_matrix_sum_equals_pairwise_sum_bit_for_bit():
+    """MatrixSum (the Assembler's tangent sum) against scipy's pairwise sum: same values
+    bit for bit over calls with repeated, changed and differently many patterns."""
+    from footfe.solve.assembly import MatrixSum
+
+    rng = np.random.default_rng(8)
+    mats = [sp.random(60, 60, density=d, random_state=s, format="csr") for s, d in ((1, 0.1), (2, 0.05), (3, 0.2))]
+    s = MatrixSum()
+    for case in range(6):
+        ms = [M.copy() for M in (mats if case != 3 else mats[:2])]
+        if case == 4:  # a pattern change (a contact node enters)
+            ms[1] = (ms[1] + sp.csr_matrix(([1.0], ([5], [7])), shape=(60, 60))).tocsr()
+        for M in ms:
+            M.data = rng.standard_normal(M.nnz)
+        want = ms[0]
+        for M in ms[1:]:
+            want = want + M
+        got = s.add(ms)
+        assert np.array_equal(got.toarray(), want.toarray())
