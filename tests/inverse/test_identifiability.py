@@ -7,7 +7,7 @@ import pytest
 from scipy import optimize, stats
 
 from footfe.inverse import identifiability
-from footfe.inverse.identifiability import analyse, log_scaled, profile
+from footfe.inverse.identifiability import analyse, log_scaled, profile, spatial_blocks
 
 
 def _problem(seed, n=40, sigma=0.3):
@@ -96,3 +96,67 @@ def test_input_checks():
 def test_docstring_examples():
     res = doctest.testmod(identifiability, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert res.attempted > 0 and res.failed == 0
+
+
+def _foot_grid(h=4.0):
+    ax = [np.arange(0, 100, h), np.arange(0, 100, h), np.arange(0, 40, h)]
+    return np.array(np.meshgrid(*ax, indexing="ij")).reshape(3, -1).T
+
+
+def _model_error_problem():
+    """A linear twin whose data carry a systematic error near the sole (z < 8 mm, x < 50)
+    rather than noise: the least-squares optimum is pulled far off the truth."""
+    X = _foot_grid()
+    x, y, z = X.T / 100.0
+    J = -np.column_stack([1.0 + z, 1.0 + 0.9 * z + 0.1 * x * y])  # r = data - model: dr/dp = -dmodel/dp
+    p_true = np.array([1.0, 2.0])
+    bias = np.where((X[:, 2] < 8) & (X[:, 0] < 50), 0.5 * np.sin(X[:, 1] / 7.0) + 0.4, 0.0)
+    data = -J @ p_true + bias
+    p = np.linalg.lstsq(-J, data, rcond=None)[0]
+    return X, J, data + J @ p, p, p_true
+
+
+def test_block_jackknife_sees_a_model_error_that_the_noise_model_calls_determined():
+    X, J, r, p, p_true = _model_error_problem()
+    err = np.abs(p / p_true - 1)
+    assert err[0] > 0.3 and err[1] > 0.15  # the systematic error moved the optimum by 36 % / 20 %
+    plain = analyse(J, r, p=p, names=["a", "b"])
+    # the noise model reads the residual as noise: b, 20 % off, "determined" within +/- 7 %
+    assert plain.determined(0.25).tolist() == [False, True] and not plain.not_noise
+    assert np.all((p_true < plain.interval[:, 0]) | (p_true > plain.interval[:, 1]))
+    ident = analyse(J, r, p=p, names=["a", "b"], groups=spatial_blocks(X, 20.0))
+    assert ident.not_noise and ident.n_groups == 5 * 5 * 2
+    assert np.all(ident.std_error_blocks > 2 * ident.std_error_noise)
+    # the model-error bound covers the actual shift, and nothing 25 % off is called determined
+    assert np.all(np.abs(p - p_true) <= ident.model_error)
+    assert np.all((ident.interval[:, 0] <= p_true) & (p_true <= ident.interval[:, 1])), (ident.interval, p_true)
+    assert not ident.determined(0.25)[err > 0.25].any()
+    assert ident.verdict().startswith("The residual is not noise")
+    # the same error elsewhere (the front of the foot, a spot inside): still covered
+    for where in ((X[:, 0] > 60), np.linalg.norm(X - [30, 50, 10], axis=1) < 15):
+        data = -J @ p_true + np.where(where, 0.5 * np.sin(X[:, 1] / 7.0) + 0.4, 0.0)
+        q = np.linalg.lstsq(-J, data, rcond=None)[0]
+        iv = analyse(J, data + J @ q, p=q, groups=spatial_blocks(X, 20.0)).interval
+        assert np.all((iv[:, 0] <= p_true) & (p_true <= iv[:, 1])), (iv, p_true)
+
+
+def test_block_jackknife_agrees_with_the_noise_model_on_noise():
+    X = _foot_grid()
+    x, y, z = X.T / 100.0
+    J = -np.column_stack([np.ones(len(X)), x, z])
+    rng = np.random.default_rng(3)
+    data = -J @ [1.0, 2.0, -1.0] + rng.normal(0, 0.1, len(X))
+    p = np.linalg.lstsq(-J, data, rcond=None)[0]
+    ident = analyse(J, data + J @ p, p=p, groups=spatial_blocks(X, 20.0))
+    ratio = ident.std_error_blocks / ident.std_error_noise
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), ratio
+    assert not ident.not_noise and "not noise" not in ident.verdict()
+    assert np.array_equal(ident.interval, analyse(J, data + J @ p, p=p).interval)  # noise: the t intervals
+
+
+def test_groups_are_checked():
+    J, r = np.ones((6, 1)), np.arange(6.0)
+    with pytest.raises(ValueError, match="6 residuals"):
+        analyse(J, r, groups=[0, 1])
+    with pytest.raises(ValueError, match="at least 3 groups"):
+        analyse(J, r, groups=[0, 0, 0, 1, 1, 1])

@@ -21,7 +21,7 @@ from .deformable import register_deformable
 from .forward import ForwardModel, ForwardSolution
 from .identify import METHODS, FEObjective, IdentificationError, identify, identify_starts, resolve_starts
 from .identify_result import IdentificationResult, StartResult
-from .identifiability import Identifiability, analyse, log_scaled, profile
+from .identifiability import Identifiability, analyse, log_scaled, profile, spatial_blocks
 from .objective import (IntensityObjective, LevelResult, ObjectiveResult, displacement_objective, inside_image,
                         sample_with_gradient, toe_node_mask)
 from .preprocess import median_filtered, objective_image, rician_noise
@@ -38,7 +38,7 @@ __all__ = [
     "register_deformable",
     "ParameterSpace", "optimise", "Evaluator", "Evaluation", "OptimiseResult", "line_search", "serial_map",
     "STARTS", "STUDY_TISSUES", "FAILED_SCORE",
-    "analyse", "Identifiability", "log_scaled", "profile",
+    "analyse", "Identifiability", "log_scaled", "profile", "spatial_blocks",
     "EvaluationStore", "Record", "StoreError", "fingerprint",
     "ForwardModel", "ForwardSolution",
     "identify", "identify_starts", "resolve_starts", "FEObjective", "IdentificationError", "METHODS",

@@ -11,6 +11,31 @@ optimum of ``E = |r|^2``, the Gauss-Newton approximation gives
   ``p +/- t_{0.975, dof} * se`` (Student t, ``dof = n_res - n_par``),
 * a plain-language verdict (:meth:`Identifiability.verdict`).
 
+Those intervals treat the residual as independent noise. Noise-free data of a model that
+is not exact (a twin's interpolation floor, a real foot's modelling error) leave a
+residual that is *not* noise: it is correlated in space, and a few thousand residual rows
+then shrink the intervals as if the data were far better than they are. With ``groups``
+(one label per residual row, e.g. :func:`spatial_blocks`: all load levels of the nodes
+in one block of the foot share a label) :func:`analyse` also looks at the blocks' shares
+of the optimum (linearised, no solve; ``A = J^T J``):
+
+* the delete-one-block jackknife: block ``g`` left out moves the optimum by ``d_g =
+  -(A - J_g^T J_g)^-1 (J^T r - J_g^T r_g)``, ``se_jack^2 = (G-1)/G sum_g (d_g - mean
+  d)^2``. For independent noise ``se_jack`` agrees with the noise model's ``se``; when
+  it exceeds it by more than a factor 2 the residual is *not noise*
+  (:attr:`Identifiability.not_noise`), an error that differs between parts of the foot.
+* then the intervals widen to the *model-error bound* ``b = sum_g |A^-1 J_g^T r_g|``
+  (per parameter): the shift of the optimum if the contributions of every block's error
+  pulled the same way. The true shift is ``A^-1 J^T e`` for an error ``e`` of the data,
+  a sum of block contributions, while the residual's own contributions cancel (``J^T r
+  = 0`` at the optimum), so their spread, not their sum, is what the data show; summing
+  their magnitudes covers an error concentrated in some blocks (a thin layer under the
+  bones, one region of the foot) as long as those blocks hold less than half of the
+  information.
+
+A bias shared alike by every block cannot be seen from the data alone (a twin sees it as
+E(end) < E(truth)).
+
 Directions with eigenvalue below ``rcond * max eigenvalue`` are *undetermined*: a
 parameter with more than 10 % of its weight (squared loading 0.01) in them gets an infinite
 standard error. :func:`profile` evaluates the true objective along a direction (e.g. the
@@ -69,6 +94,15 @@ class Identifiability:
         Approximate ``confidence`` intervals.
     undetermined : (n,) bool
     confidence : float
+    std_error_noise : (n,) float
+        The noise-model standard errors (``std_error`` without groups).
+    std_error_blocks : (n,) float or None
+        The block jackknife's (``groups`` given), else None.
+    n_groups : int
+        Number of groups of the jackknife (0 without).
+    model_error : (n,) float or None
+        The model-error bound ``sum_g |A^-1 J_g^T r_g|`` (``groups`` given); the interval's
+        half-width when :attr:`not_noise`.
     """
 
     names: list
@@ -83,6 +117,26 @@ class Identifiability:
     interval: np.ndarray
     undetermined: np.ndarray
     confidence: float
+    std_error_noise: np.ndarray | None = None
+    std_error_blocks: np.ndarray | None = None
+    n_groups: int = 0
+    model_error: np.ndarray | None = None
+
+    @property
+    def not_noise(self) -> bool:
+        """The block jackknife's standard errors exceed the noise model's by more than a
+        factor 2 for some parameter: the residual is correlated in space (model error)."""
+        if self.std_error_blocks is None:
+            return False
+        ok = np.isfinite(self.std_error_noise) & (self.std_error_noise > 0)
+        return bool(np.any(self.std_error_blocks[ok] > 2.0 * self.std_error_noise[ok]))
+
+    def determined(self, rel_tol: float = 0.25) -> np.ndarray:
+        """(n,) bool: the parameters the verdict calls determined, i.e. not undetermined
+        and with an interval half-width within ``rel_tol`` of the value."""
+        half = 0.5 * (self.interval[:, 1] - self.interval[:, 0])
+        with np.errstate(invalid="ignore"):
+            return (~self.undetermined) & (np.abs(self.p) > 0) & (half <= rel_tol * np.abs(self.p))
 
     @property
     def condition(self) -> float:
@@ -102,14 +156,21 @@ class Identifiability:
         half = 0.5 * (self.interval[:, 1] - self.interval[:, 0])
         pct = int(round(100 * self.confidence))
         good, loose, none = [], [], []
+        ok = self.determined(rel_tol)
         for i, n in enumerate(self.names):
             if self.undetermined[i]:
                 none.append(n)
-            elif abs(self.p[i]) > 0 and half[i] <= rel_tol * abs(self.p[i]):
+            elif ok[i]:
                 good.append(f"{n} (+/- {100 * half[i] / abs(self.p[i]):.2g} %)")
             else:
                 loose.append(f"{n} (+/- {half[i]:.3g})")
         lines = []
+        if self.not_noise:
+            ratio = np.nanmax(np.where(self.std_error_noise > 0, self.std_error_blocks / self.std_error_noise, np.nan))
+            lines.append(f"The residual is not noise: it differs between parts of the foot (leaving out one of "
+                         f"{self.n_groups} blocks moves the optimum up to {ratio:.3g} times more than noise would), "
+                         f"so the intervals are the model-error bound: how far the optimum moves if the errors of "
+                         f"all blocks pulled the same way.")
         if good:
             lines.append(f"The data determine: {', '.join(good)} ({pct} % intervals).")
         if loose:
@@ -131,9 +192,49 @@ class Identifiability:
         return "\n".join(lines)
 
 
-def analyse(J, residuals, p=None, names=None, confidence: float = 0.95, rcond: float = 1e-10) -> Identifiability:
+def spatial_blocks(points, size_mm: float, n_levels: int = 1) -> np.ndarray:
+    """Group labels of the residual rows of ``n_levels`` load levels of ``points`` (rows
+    level after level, as :meth:`~footfe.inverse.objective.ObjectiveResult.residuals`):
+    cubes of side ``size_mm`` (mm) over the points' bounding box, one label per cube, the
+    same for a node at every level (its errors at the levels are not independent).
+
+    >>> spatial_blocks([[0, 0, 0], [1, 0, 0], [12, 0, 0]], 10.0, n_levels=2).tolist()
+    [0, 0, 1, 0, 0, 1]
+    """
+    x = np.asarray(points, dtype=float).reshape(-1, 3)
+    if not size_mm > 0:
+        raise ValueError(f"spatial_blocks: size_mm must be > 0, got {size_mm!r}")
+    ijk = np.floor((x - x.min(axis=0)) / float(size_mm)).astype(np.int64)
+    _, labels = np.unique(ijk, axis=0, return_inverse=True)
+    return np.tile(labels.reshape(-1), int(n_levels))
+
+
+def _blocks(J, r, groups, V, null):
+    """Delete-one-group jackknife standard errors and the model-error bound of the
+    linearised optimum (module docstring), on the determined subspace only."""
+    Vk = V[:, ~null]
+    A = J.T @ J
+    Ak = Vk.T @ A @ Vk
+    g = J.T @ r
+    shifts, shares = [], []
+    for lab in np.unique(groups):
+        m = groups == lab
+        Jg = J[m]
+        gg = Jg.T @ r[m]
+        shifts.append(-Vk @ np.linalg.lstsq(Ak - Vk.T @ (Jg.T @ Jg) @ Vk, Vk.T @ (g - gg), rcond=None)[0])
+        shares.append(Vk @ np.linalg.solve(Ak, Vk.T @ gg))
+    D = np.asarray(shifts)
+    G = len(D)
+    var = (G - 1) / G * np.sum((D - D.mean(axis=0)) ** 2, axis=0)
+    return np.sqrt(var), np.sum(np.abs(np.asarray(shares)), axis=0), G
+
+
+def analyse(J, residuals, p=None, names=None, confidence: float = 0.95, rcond: float = 1e-10,
+            groups=None) -> Identifiability:
     """:class:`Identifiability` from the residual Jacobian ``J`` (n_res, n_par) and the
-    residuals (n_res,) at an optimum ``p`` (in the same parameter scaling as ``J``)."""
+    residuals (n_res,) at an optimum ``p`` (in the same parameter scaling as ``J``);
+    ``groups`` (n_res,) labels of rows whose errors may be correlated switch on the block
+    jackknife (module docstring; at least 3 groups)."""
     J = np.asarray(J, dtype=float)
     r = np.asarray(residuals, dtype=float).reshape(-1)
     if J.ndim != 2 or J.shape[0] != len(r):
@@ -162,8 +263,26 @@ def analyse(J, residuals, p=None, names=None, confidence: float = 0.95, rcond: f
     corr[:, undetermined] = np.nan
     np.fill_diagonal(corr, np.where(undetermined, np.nan, 1.0))
     q = float(stats.t.ppf(0.5 + confidence / 2.0, dof))
-    interval = np.column_stack([p - q * se, p + q * se])
-    return Identifiability(names, p, w, V, sigma2, dof, cov, corr, se, interval, undetermined, confidence)
+    half = q * se
+    se_noise, se_blocks, n_groups = se.copy(), None, 0
+    if groups is not None:
+        groups = np.asarray(groups).reshape(-1)
+        if groups.shape != r.shape:
+            raise ValueError(f"analyse: {len(groups)} group labels for {len(r)} residuals")
+        if len(np.unique(groups)) < 3:
+            raise ValueError(f"analyse: the jackknife needs at least 3 groups, got {len(np.unique(groups))}")
+        se_blocks, bound, n_groups = _blocks(J, r, groups, V, null)
+        se_blocks[undetermined] = np.inf
+        bound[undetermined] = np.inf
+    out = Identifiability(names, p, w, V, sigma2, dof, cov, corr, se, np.column_stack([p - half, p + half]),
+                          undetermined, confidence,
+                          se_noise, se_blocks, n_groups, None if se_blocks is None else bound)
+    if out.not_noise:
+        qj = float(stats.t.ppf(0.5 + confidence / 2.0, n_groups - 1))
+        half = np.maximum.reduce([half, qj * se_blocks, bound])
+        out.std_error = np.maximum(se, se_blocks)
+        out.interval = np.column_stack([p - half, p + half])
+    return out
 
 
 def profile(function, p, direction, ts, map_fn=None) -> np.ndarray:

@@ -53,15 +53,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .identifiability import analyse
+from .identifiability import analyse, spatial_blocks
 from .identify_result import FailedStart, IdentificationResult, StartResult, TracePoint
 from .store import EvaluationStore
 from .study_optimiser import FAILED_SCORE, STARTS, ParameterSpace, optimise, serial_map
 
-__all__ = ["METHODS", "IdentificationError", "Point", "FEObjective", "identify", "identify_starts", "resolve_starts"]
+__all__ = ["METHODS", "BLOCK_MM", "DETERMINED_REL", "IdentificationError", "Point", "FEObjective", "identify", "identify_starts", "resolve_starts"]
 
 #: The optimisation methods of :func:`identify`.
 METHODS = ("gauss-newton", "lbfgs", "study")
+#: Side (mm) of the blocks of nodes of the identifiability's jackknife
+#: (:func:`~footfe.inverse.identifiability.spatial_blocks`): a model error is correlated
+#: over a few elements, and the phantom's forefoot (~100 x 100 x 47 mm) holds ~40 of them.
+BLOCK_MM = 20.0
+#: A parameter is called determined when its 95 % interval's half-width is within this
+#: fraction of its value.
+DETERMINED_REL = 0.25
 
 
 class IdentificationError(ValueError):
@@ -350,11 +357,16 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
     verdict, determined, interval = "", None, None
     if used.sum() > len(p):
         # the verdict words relative errors of p itself (analysed in p); the intervals come
-        # from log p, so they stay positive and multiplicative
-        linear = analyse(final.jacobian[used], final.r[used], p=p, names=list(space.names))
-        verdict, determined = linear.verdict(), ~linear.undetermined
+        # from log p, so they stay positive and multiplicative. Rows are every node of
+        # every level: the jackknife's blocks group a node's rows over the levels.
+        pts = np.asarray(objective.points, float)
+        groups = spatial_blocks(pts, BLOCK_MM, len(final.residual) // len(pts))[used]
+        if len(np.unique(groups)) < 3:
+            groups = None  # too small a foot for blocks: the noise model alone
+        linear = analyse(final.jacobian[used], final.r[used], p=p, names=list(space.names), groups=groups)
+        verdict, determined = linear.verdict(DETERMINED_REL), linear.determined(DETERMINED_REL)
         interval = np.exp(analyse(final.jacobian[used] * p[None, :], final.r[used], p=np.log(p),
-                                  names=list(space.names)).interval)
+                                  names=list(space.names), groups=groups).interval)
     at_bound = bound_active(p, space) if method != "study" else {}  # study: penalties, not hard bounds
     if at_bound:
         words = ", ".join(f"{n} on its {side} bound" for n, side in at_bound.items())
