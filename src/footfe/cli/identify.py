@@ -6,6 +6,11 @@ final set, images of the phantom warped by the truth's displacements, bone poses
 registered from them, then identification from the chosen start(s). ``--images DIR``
 reads ``unloaded.nii.gz``, ``unloaded_labels.nii.gz``, ``landmarks.json`` and per load
 level ``loaded_<N>N.nii.gz`` / ``loaded_<N>N_labels.nii.gz`` (e.g. ``loaded_75N.nii.gz``).
+Both read images through the same image model: a Gaussian of ``--smooth-mm`` (sigma,
+default :data:`footfe.inverse.preprocess.SMOOTH_MM`, the twin's; 0 = as given) smooths
+every image before the objective reads it (:func:`footfe.inverse.preprocess.smoothed`;
+a segmentation painted with uniform intensities needs it, an MRI's own point spread may
+already be enough); the run states it in its output and in ``identification.json``.
 
 Writes to ``--out``: ``identification.json`` (the results table per start, the verdict,
 the twin's truth), ``convergence.png`` (E and every parameter per evaluation) and
@@ -30,6 +35,7 @@ import typer
 
 from . import app
 from ..analysis.executor import check_executor, make_executor
+from ..inverse.preprocess import SMOOTH_MM
 from .checks import fail, numbers, output_folder, positive, timed
 
 STARTS = ("mean", "stiff", "soft", "all")
@@ -47,7 +53,7 @@ def level_files(folder: Path, levels) -> dict:
 
 
 def _check(phantom, images, levels, start, method, objective, store, resume, element_size, out, tissues,
-           max_evaluations) -> tuple[list, list]:
+           max_evaluations, smooth_mm=SMOOTH_MM) -> tuple[list, list]:
     if phantom == (images is not None):
         raise ValueError("give either --phantom (twin experiment) or --images DIR, not both or neither")
     loads = numbers(levels, "--levels", "plate forces in N, e.g. 75,150,225,300")
@@ -60,6 +66,8 @@ def _check(phantom, images, levels, start, method, objective, store, resume, ele
     if objective != "intensity":
         raise ValueError(f"--objective: only 'intensity' (Eq. 3.3) is wired to the FE model, got {objective!r}")
     positive(element_size, "--element-size", "mm")
+    if not smooth_mm >= 0:
+        raise ValueError(f"--smooth-mm must be 0 (images as given) or a positive sigma in mm, got {smooth_mm:g}")
     positive(max_evaluations, "--max-evaluations", "", integer=True)
     ts = [t.strip() for t in tissues.split(",") if t.strip()]
     bad = [t for t in ts if t not in TISSUES]
@@ -84,26 +92,44 @@ def _check(phantom, images, levels, start, method, objective, store, resume, ele
     return loads, ts
 
 
-def _setup(phantom: bool, images: Path | None, loads, tissues, element_size, say):
+def read_images(folder: Path, loads, smooth_mm: float = SMOOTH_MM):
+    """The images of ``--images folder``: ``(unloaded, unloaded labels, landmarks, [(loaded,
+    loaded labels) per level])``, every intensity image smoothed by the image model's
+    Gaussian of ``smooth_mm`` (mm; 0 = as given), labels as given."""
+    from ..imaging import read_image
+    from ..inverse.preprocess import smoothed
+
+    files = level_files(folder, loads)
+    ref = smoothed(read_image(files["unloaded"]), smooth_mm)
+    labels = read_image(files["unloaded_labels"])
+    landmarks = json.loads(files["landmarks"].read_text())
+    loaded = [(smoothed(read_image(files[f"{f:g}"][0]), smooth_mm), read_image(files[f"{f:g}"][1])) for f in loads]
+    return ref, labels, landmarks, loaded
+
+
+def image_model_line(smooth_mm: float) -> str:
+    """The progress line that states the image model of a run."""
+    how = "as given (no smoothing)" if smooth_mm == 0 else f"smoothed by a Gaussian of sigma {smooth_mm:g} mm"
+    return f"image model: the objective reads the images {how} (--smooth-mm)"
+
+
+def _setup(phantom: bool, images: Path | None, loads, tissues, element_size, say, smooth_mm: float = SMOOTH_MM):
     """``(forward, objective, space, truth or None, mesh)``."""
     import numpy as np
 
+    say(image_model_line(smooth_mm))
     if phantom:
         from ..studies.twin import phantom_twin
 
-        tw = phantom_twin(element_size, loads, tissues, log=say)
+        tw = phantom_twin(element_size, loads, tissues, log=say, smooth_mm=smooth_mm)
         return tw.forward, tw.objective, tw.space, tw.truth, tw.mesh
     from ..analysis import compile
-    from ..imaging import read_image
     from ..inverse import ForwardModel, IntensityObjective, scenario_poses, toe_node_mask
     from ..mesh import from_labels
     from ..studies import mri_experiment_model
     from ..studies.twin import twin_space
 
-    files = level_files(images, loads)
-    ref, labels = read_image(files["unloaded"]), read_image(files["unloaded_labels"])
-    landmarks = json.loads(files["landmarks"].read_text())
-    loaded = [(read_image(files[f"{f:g}"][0]), read_image(files[f"{f:g}"][1])) for f in loads]
+    ref, labels, landmarks, loaded = read_images(images, loads, smooth_mm)
     mesh = from_labels(labels, None, element_size, landmarks=landmarks)
     say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells")
     poses = scenario_poses(labels, [lab for _, lab in loaded], mesh.landmarks,
@@ -114,9 +140,10 @@ def _setup(phantom: bool, images: Path | None, loads, tissues, element_size, say
     return forward, objective, space, None, mesh
 
 
-def setup_task(phantom: bool, images, loads, tissues, element_size):
+def setup_task(phantom: bool, images, loads, tissues, element_size, smooth_mm: float = SMOOTH_MM):
     """Picklable ``setup()`` of an executor task: ``(forward, objective, space)``."""
-    forward, objective, space, _, _ = _setup(phantom, images, loads, tissues, element_size, lambda text: None)
+    forward, objective, space, _, _ = _setup(phantom, images, loads, tissues, element_size, lambda text: None,
+                                             smooth_mm)
     return forward, objective, space
 
 
@@ -128,11 +155,13 @@ def print_progress(label, pt):
     typer.echo(f"{label}: {e} at ({p}) ({src})")
 
 
-def _key(phantom, images, loads, tissues, element_size) -> str:
+def _key(phantom, images, loads, tissues, element_size, smooth_mm: float = SMOOTH_MM) -> str:
     from ..inverse import fingerprint
 
     settings = {"scenario": "mri_experiment", "levels": list(loads), "tissues": list(tissues),
                 "element_size": element_size, "objective": "intensity", "version": 1}
+    if smooth_mm != SMOOTH_MM:  # stores made with the default before the option existed stay valid
+        settings["smooth_mm"] = float(smooth_mm)
     if phantom:
         return fingerprint({"phantom": "default", **settings})
     import hashlib
@@ -176,6 +205,9 @@ def identify_cmd(
     store: Path = typer.Option(Path("identify.sqlite"), help="SQLite store of every evaluation."),
     resume: bool = typer.Option(False, "--resume", help="Reuse the evaluations of an existing --store."),
     element_size: float = typer.Option(4.0, help="Element size of the mesh in mm."),
+    smooth_mm: float = typer.Option(SMOOTH_MM, "--smooth-mm",
+                                    help="Image model: Gaussian sigma in mm smoothing every image the objective "
+                                         "reads (0: as given)."),
     tissues: str = typer.Option("skin,fat,muscle", help="Tissues whose (mu, alpha) are identified."),
     max_evaluations: int = typer.Option(100, help="Objective evaluations per start at most."),
     workers: int = typer.Option(0, help="Run the starts on this many local processes (0: one after the other)."),
@@ -185,7 +217,7 @@ def identify_cmd(
     """Identify Ogden (mu, alpha) of the soft tissues from images under load."""
     try:
         loads, ts = _check(phantom, images, levels, start, method, objective, store, resume, element_size, out,
-                           tissues, max_evaluations)
+                           tissues, max_evaluations, smooth_mm)
         kind, n_workers = _executor_kind(workers, scheduler)
         try:
             check_executor(kind, n_workers, scheduler)
@@ -195,7 +227,7 @@ def identify_cmd(
         fail("identify", exc)
     from ..inverse import EvaluationStore, StoreError
 
-    key = _key(phantom, images, loads, ts, element_size)
+    key = _key(phantom, images, loads, ts, element_size, smooth_mm)
     names = [f"{t}.{p}" for t in ts for p in ("mu", "alpha")]
     executor = make_executor(kind, n_workers, scheduler)
     try:
@@ -208,12 +240,13 @@ def identify_cmd(
         except StoreError as exc:
             fail("identify", f"--store {exc}")
         _run(phantom, images, loads, ts, element_size, start, method, store, key, names, max_evaluations, out,
-             executor)
+             executor, smooth_mm)
     finally:
         executor.__exit__(None, None, None)
 
 
-def _run(phantom, images, loads, ts, element_size, start, method, store, key, names, max_evaluations, out, executor):
+def _run(phantom, images, loads, ts, element_size, start, method, store, key, names, max_evaluations, out, executor,
+         smooth_mm=SMOOTH_MM):
     """Set up (in this process only when the starts run here), identify, write the outputs."""
     from ..inverse import EvaluationStore
     from ..inverse.identify import IdentificationError, identify
@@ -226,7 +259,7 @@ def _run(phantom, images, loads, ts, element_size, start, method, store, key, na
     serial = executor.kind == "serial"
     if serial:
         try:
-            forward, obj, space, truth, mesh = _setup(phantom, images, loads, ts, element_size, say)
+            forward, obj, space, truth, mesh = _setup(phantom, images, loads, ts, element_size, say, smooth_mm)
         except ValueError as exc:
             fail("identify", f"setting up the identification failed: {exc}", code=1)
         mesh_doc = {"nodes": len(mesh.points), "cells": len(mesh.cells), "element_size_mm": element_size}
@@ -237,6 +270,7 @@ def _run(phantom, images, loads, ts, element_size, start, method, store, key, na
         truth = truth_vector(space) if phantom else None
         mesh_doc = {"element_size_mm": element_size}
         say(f"{executor.kind} executor ready; every start builds its own problem")
+        say(image_model_line(smooth_mm))
     best = {}
 
     def progress(label, pt):
@@ -254,7 +288,7 @@ def _run(phantom, images, loads, ts, element_size, start, method, store, key, na
         (out / stale).unlink(missing_ok=True)
     try:
         if not serial:
-            result = _parallel(executor, (phantom, images, loads, ts, element_size), space, start, method,
+            result = _parallel(executor, (phantom, images, loads, ts, element_size, smooth_mm), space, start, method,
                                store, key, max_evaluations)
         else:
             with EvaluationStore(store, key, names) as st:
@@ -264,7 +298,7 @@ def _run(phantom, images, loads, ts, element_size, start, method, store, key, na
         (out / "identification.failed.json").write_text(json.dumps({"status": "failed", "reason": str(exc)}))
         fail("identify", exc, code=1)
     doc = {"status": "ok", **result.to_json(), "levels_N": loads, "store": str(store),
-           "mesh": mesh_doc}
+           "mesh": mesh_doc, "image_model": {"smooth_mm": float(smooth_mm)}}
     if truth is not None:
         doc["truth"] = dict(zip(space.names, map(float, truth)))
         doc["error_pct"] = {s.start: {n: 100 * (float(v) / float(t) - 1) for n, v, t in zip(space.names, s.p, truth)}

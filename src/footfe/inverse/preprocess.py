@@ -1,9 +1,16 @@
-"""Images for the objective: which image, median filtering, and Rician noise at a given SNR.
+"""Images for the objective: which image, smoothing, median filtering, Rician noise at a given SNR.
 
 The study compared the model with *recoloured* images (the segmentation painted with one
 uniform intensity per tissue, :func:`footfe.phantom.mri.recoloured`): that is the default
 of :func:`objective_image`. The raw T1 image can be used instead, optionally
 median-filtered (SimpleITK) to suppress noise while keeping tissue edges.
+
+:func:`smoothed` is the objective's image model: Eq. 3.3 assumes each tissue point
+carries its intensity, which a sampled image does only where the intensity is smooth on
+the voxel scale (an MRI is band-limited by its point spread; a painted segmentation's step
+edges are not, and resampling them moves the edge by a fraction of a voxel). The twin
+smooths its recoloured image by :data:`SMOOTH_MM` before warping it, and ``footfe
+identify --images`` smooths a user's images by the same default (``--smooth-mm``).
 
 :func:`rician_noise` adds magnitude-image noise: ``|I + n1 + i n2|`` with ``n1, n2``
 independent normal of standard deviation ``sigma = signal / snr``; a voxel of true value
@@ -29,6 +36,30 @@ from ..imaging.image import Image
 from .sitk_bridge import as_sitk, from_sitk_array
 
 KINDS = ("recoloured", "t1")
+#: Gaussian sigma (mm) of the objective's image model (module docstring; measured in
+#: docs/inverse.md, "Why E(truth) was not ~0").
+SMOOTH_MM = 1.0
+
+
+def smoothed(image: Image, sigma_mm: float) -> Image:
+    """``image`` smoothed by a Gaussian of standard deviation ``sigma_mm`` (mm, per axis in
+    voxels of its spacing; edges continued); ``sigma_mm = 0`` returns it unchanged.
+
+    >>> import numpy as np
+    >>> from footfe.imaging import Image
+    >>> a = np.zeros((9, 9, 9)); a[4:] = 100.0  # a step edge, 1 mm voxels
+    >>> row = smoothed(Image(a), 1.0).array[:, 4, 4]
+    >>> round(float(row[3]), 1), round(float(row[4]), 1)  # continuous Gaussian: 100 Phi(-/+0.5) = 30.9 / 69.1
+    (30.1, 69.9)
+    """
+    from scipy import ndimage
+
+    if not sigma_mm >= 0:
+        raise ValueError(f"smoothed: sigma_mm must be >= 0 mm, got {sigma_mm!r}")
+    if sigma_mm == 0:
+        return image
+    sig = float(sigma_mm) / np.asarray(image.spacing, dtype=float)
+    return image.with_array(ndimage.gaussian_filter(np.asarray(image.array, float), sig, mode="nearest"))
 
 
 def rician_noise(image: Image, snr: float, seed: int = 0, signal: float | None = None) -> Image:

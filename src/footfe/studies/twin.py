@@ -51,6 +51,7 @@ import numpy as np
 
 from ..inverse import (ForwardModel, IntensityObjective, ParameterSpace, objective_image, scenario_poses,
                        toe_node_mask)
+from ..inverse.preprocess import SMOOTH_MM, rician_noise, smoothed
 from ..inverse.study_optimiser import STUDY_TISSUES
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
@@ -59,9 +60,9 @@ __all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", 
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
-#: Air around the phantom in the twin's field of view (mm), and the Gaussian sigma (mm) of
-#: its objective image (module docstring).
-FOV_MARGIN_MM, SMOOTH_MM = 5.0, 1.0
+#: Air around the phantom in the twin's field of view (mm); the Gaussian sigma (mm) of its
+#: objective image is :data:`footfe.inverse.preprocess.SMOOTH_MM` (module docstring).
+FOV_MARGIN_MM = 5.0
 
 
 def twin_space(tissues=STUDY_TISSUES) -> ParameterSpace:
@@ -88,33 +89,39 @@ class Twin:
     truth_wall_s: float
 
 
-def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM) -> dict:
-    """The phantom's unloaded labels and objective image (``{"labels", "recoloured"}``) at
+def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM,
+                kind: str = "recoloured") -> dict:
+    """The phantom's unloaded labels and objective image (``{"labels", kind}``) at
     ``spacing`` mm in a field of view ``fov_margin`` mm larger than the phantom on every
-    side; the recoloured image smoothed by a Gaussian of ``smooth_mm`` (sigma, mm; 0 =
-    the bare piecewise-constant image). See the module docstring for why."""
-    from scipy import ndimage
-
+    side; the objective image smoothed by a Gaussian of ``smooth_mm`` (sigma, mm; 0 = as
+    made). ``kind``: "recoloured" (the painted segmentation, the study's choice) or "t1"
+    (the synthetic raw T1: point spread, bias field, no noise; noise is the twin's
+    ``snr``). See the module docstring for why."""
+    from ..inverse.preprocess import KINDS
     from ..phantom import Forefoot
     from ..phantom.images import phantom_images
 
+    if kind not in KINDS:
+        raise ValueError(f"twin_images: kind must be one of {KINDS}, got {kind!r}")
     foot = Forefoot()
     box = foot.bounds() + np.array([[-1.0], [1.0]]) * float(fov_margin)
-    images = phantom_images(foot, spacing=(spacing,) * 3, subvoxel=min(0.5, spacing), bounds=box)
-    rec = images["recoloured"]
-    if smooth_mm > 0:
-        rec = rec.with_array(ndimage.gaussian_filter(np.asarray(rec.array, float),
-                                                     float(smooth_mm) / np.asarray(rec.spacing), mode="nearest"))
-    return {"labels": images["labels"], "recoloured": rec}
+    images = phantom_images(foot, spacing=(spacing,) * 3, subvoxel=min(0.5, spacing), bounds=box, noise=0.0)
+    return {"labels": images["labels"], kind: smoothed(images[kind], smooth_mm)}
 
 
 def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY_TISSUES, spacing: float = 1.0,
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
-                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0) -> Twin:
+                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
+                 snr: float | None = None, seed: int = 0) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
-    ``spacing`` mm (:func:`twin_images`), the deformation on a grid of ``field_spacing`` mm;
-    ``log(text)`` gets progress lines. Raises ``ValueError`` if the truth does not solve."""
+    ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
+    deformation on a grid of ``field_spacing`` mm; ``log(text)`` gets progress lines.
+    ``snr``: Rician noise (:func:`~footfe.inverse.rician_noise`, sigma = the image's
+    largest value / snr) added to the unloaded and to every loaded objective image, each
+    its own draw (``seed``, ``seed + 1``, ...), as separate scans are; the bone poses are
+    still registered from the (noise-free) label images. Raises ``ValueError`` if the
+    truth does not solve."""
     import time
 
     from ..analysis import compile
@@ -125,7 +132,9 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     truth = truth_vector(space)
     mesh = default_mesh(element_size=element_size) if mesh is None else mesh
     say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells")
-    images = twin_images(spacing, fov_margin, smooth_mm)
+    if snr is not None and not snr > 0:
+        raise ValueError(f"phantom_twin: snr must be > 0, got {snr!r}")
+    images = twin_images(spacing, fov_margin, smooth_mm, kind)
     n = len(mesh.points)
     problem = compile(mri_experiment_model(mesh, loads_N))
     t0 = time.perf_counter()
@@ -141,8 +150,11 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     say("bone poses registered from the warped label images")
     forward = ForwardModel(compile(mri_experiment_model(mesh, loads_N, bone_poses=poses)), list(space.names),
                            options=options)
-    objective = IntensityObjective(objective_image(images), mesh.points, [objective_image(lv) for lv in loaded],
-                                   exclude=toe_node_mask(mesh))
+    scans = [objective_image(im, kind) for im in [images, *loaded]]
+    if snr is not None:
+        signal = float(np.max(scans[0].array))  # one scanner, one noise level for every scan
+        scans = [rician_noise(im, snr, seed=seed + i, signal=signal) for i, im in enumerate(scans)]
+    objective = IntensityObjective(scans[0], mesh.points, scans[1:], exclude=toe_node_mask(mesh))
     return Twin(forward, objective, space, truth, mesh, poses, wall)
 
 
