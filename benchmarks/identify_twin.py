@@ -3,9 +3,16 @@ each method from each start, the study's optimiser as the baseline in the same r
 Prints one JSON object: E at the truth, and per method and start the FE solves, evaluations, wall time (s),
 E start -> end, improvement %, parameter errors (% of the truth) and the verdict.
 
+E at the truth comes with the linearised shift of the optimum it implies: one Gauss-Newton
+step from the truth on its own residual floor (``floor_shift_pct``), where an identification
+from any start should end if the floor is the only error.
+
 Usage: python benchmarks/identify_twin.py [--quick] [--element-size 4] [--levels 75,150,225,300]
        [--tissues skin,fat,muscle] [--starts mean] [--methods gauss-newton,study]
+       [--noise SNR] [--images recoloured|raw] [--spacing 1]
 --quick: element size 8 mm, levels 75,150 N, fat only, study method without coordinate sweeps.
+--noise SNR: Rician noise (sigma = fat intensity / SNR) on every scan; --images raw: the
+synthetic raw T1 instead of the recoloured segmentation.
 """
 
 from __future__ import annotations
@@ -28,28 +35,44 @@ def main(argv=None) -> int:
     p.add_argument("--truth-only", action="store_true", help="only set up and report E at the truth")
     p.add_argument("--smooth-mm", type=float, default=None, help="Gaussian sigma of the objective image (mm)")
     p.add_argument("--fov-margin", type=float, default=None, help="air around the phantom in the images (mm)")
+    p.add_argument("--noise", type=float, default=None, metavar="SNR", help="Rician noise at this SNR on every scan")
+    p.add_argument("--images", choices=("recoloured", "raw"), default="recoloured", help="objective image")
+    p.add_argument("--spacing", type=float, default=1.0, help="image voxel size (mm)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise")
     args = p.parse_args(argv)
+    if args.noise is not None and not args.noise > 0:
+        p.error("--noise: the SNR must be > 0")
     if args.quick:
         args.element_size, args.levels, args.tissues = 8.0, "75,150", "fat"
     warnings.simplefilter("ignore")
-    from footfe.inverse import identify
+    import numpy as np
+
+    from footfe.inverse import FEObjective, identify
     from footfe.studies.benchmark import peak_rss_mb
     from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin
 
     t0 = time.perf_counter()
     smooth = SMOOTH_MM if args.smooth_mm is None else args.smooth_mm
     margin = FOV_MARGIN_MM if args.fov_margin is None else args.fov_margin
+    kind = "t1" if args.images == "raw" else "recoloured"
     tw = phantom_twin(args.element_size, [float(f) for f in args.levels.split(",")], args.tissues.split(","),
-                      fov_margin=margin, smooth_mm=smooth)
+                      spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind, snr=args.noise,
+                      seed=args.seed)
     out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": args.element_size,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
-           "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin, "setup_s": round(time.perf_counter() - t0, 1),
+           "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin,
+           "images": args.images, "snr": args.noise, "spacing_mm": args.spacing, "setup_s": round(time.perf_counter() - t0, 1),
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
     # E of the identification model at the truth (registered poses): the floor an unbiased
     # objective would reach; an E below it means the objective's minimum lies elsewhere
-    at_truth = tw.forward.solve(tw.truth)
-    n = len(tw.mesh.points)
-    out["E_truth"] = tw.objective.evaluate([u[:n] for u in at_truth.u]).energy if at_truth.ok else None
+    fe = FEObjective(tw.forward, tw.objective)
+    at_truth = fe(tw.truth)
+    out["E_truth"] = at_truth.energy if at_truth.ok else None
+    if at_truth.ok:
+        used = at_truth.used
+        Jx = at_truth.jacobian[used] * tw.truth[None, :]  # d r / d log p
+        step = -np.linalg.lstsq(Jx, at_truth.r[used], rcond=None)[0]
+        out["floor_shift_pct"] = dict(zip(tw.space.names, [round(100 * float(np.expm1(v)), 2) for v in step]))
     tw.forward.history.clear()
     for method in [] if args.truth_only else args.methods.split(","):
         options = {"max_sweeps": 0} if (method == "study" and args.quick) else {}
@@ -63,6 +86,9 @@ def main(argv=None) -> int:
                 "final": dict(zip(tw.space.names, s.p.tolist())),
                 "error_pct": dict(zip(tw.space.names, [round(100 * (v / t - 1), 3) for v, t in zip(s.p, tw.truth)])),
                 "determined": None if s.determined is None else dict(zip(tw.space.names, map(bool, s.determined))),
+                "interval_95": None if s.interval is None else dict(zip(tw.space.names, s.interval.tolist())),
+                "truth_in_interval": None if s.interval is None else dict(zip(tw.space.names, [
+                    bool(a <= t <= b) for (a, b), t in zip(s.interval, tw.truth)])),
                 "message": s.message, "verdict": s.verdict})
     out["peak_rss_mb"] = peak_rss_mb()
     print(json.dumps(out, indent=2))

@@ -26,3 +26,25 @@ def test_phantom_twin_recovers_the_determined_parameters():
     err = np.abs(s.p / tw.truth - 1.0)
     assert np.all(err[s.determined] < 0.02), dict(zip(tw.space.names, err))
     assert s.energy <= 1.01 * e_truth  # it reaches the truth's floor, not a point above it
+
+
+@pytest.mark.slow
+def test_noisy_twin_reports_intervals_that_hold_the_truth():
+    """Rician noise at SNR 20 on every scan (coarse twin: 8 mm, 75 / 150 N, skin's mu and
+    alpha): the identification ends near the truth and the truth lies within the 95 %
+    interval of every parameter the analysis calls determined; the verdict determines no
+    more than it does noise-free (noise only removes information)."""
+    from footfe.inverse import identify
+    from footfe.studies.twin import phantom_twin
+
+    runs = {}
+    for snr in (None, 20.0):
+        tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), tissues=("skin",), snr=snr)
+        res = identify(tw.forward, tw.objective, tw.space, start="mean", max_evaluations=25)
+        runs[snr] = (tw, res.starts[0])
+    tw, noisy = runs[20.0]
+    clean = runs[None][1]
+    assert noisy.failed == 0 and noisy.interval is not None and noisy.determined is not None
+    inside = (noisy.interval[:, 0] <= tw.truth) & (tw.truth <= noisy.interval[:, 1])
+    assert np.all(inside[noisy.determined]), (noisy.p, noisy.interval, tw.truth, noisy.verdict)
+    assert noisy.determined.sum() <= clean.determined.sum(), (noisy.verdict, clean.verdict)
