@@ -7,9 +7,10 @@ import pytest
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not reached yet (docs/inverse.md): at 8 mm, 4 levels, E(truth) is 2.3 % of "
-                   "E(start) and Gauss-Newton ends 23 % below it (98.2 % improvement) with skin.mu +53 %, called "
-                   "determined; the objective's minimum is still off the truth")
+@pytest.mark.xfail(strict=True, reason="not reached yet (docs/inverse.md, session 5): at 8 mm, 4 levels, the floor "
+                   "(1.5-3 % of E(start): thin plantar tissue, the registered MT4/MT5 roll) puts the objective's "
+                   "minimum at skin.mu +55 % (linearised from the truth); Gauss-Newton ends there (98 %); the verdict "
+                   "now calls nothing determined, so 'determined.any()' fails")
 def test_phantom_twin_recovers_the_determined_parameters():
     from footfe.inverse import identify
     from footfe.studies.twin import phantom_twin

@@ -67,8 +67,9 @@ METHODS = ("gauss-newton", "lbfgs", "study")
 #: over a few elements, and the phantom's forefoot (~100 x 100 x 47 mm) holds ~40 of them.
 BLOCK_MM = 20.0
 #: A parameter is called determined when its 95 % interval's half-width is within this
-#: fraction of its value.
-DETERMINED_REL = 0.25
+#: fraction of its value (on the 8 mm twin, skin.mu +53 % off had +/- 25 %: a looser
+#: threshold would sit on the edge of calling it determined; docs/inverse.md).
+DETERMINED_REL = 0.10
 
 
 class IdentificationError(ValueError):

@@ -26,6 +26,13 @@ The images are made so that the truth is the objective's minimum up to interpola
   :class:`footfe.imaging.warp.MeshDeformation`, still leaves the trilinear sampling
   across the kink biased). A tissue's deformation has no kinks; the spline has the
   truth's nodal values and none.
+* the bones move rigidly in the loaded images: besides the nodes, the spline passes
+  through points inside every bone cell that move with the bone's rigid motion (fitted
+  to its nodes, :func:`bone_controls`). Through the nodes alone the spline bends inside
+  a bone between its nodes (at 8 mm, up to the 0.6-1.3 mm the sole below is lifted):
+  the warped bone masks are then not a rigid motion of the unloaded ones and their
+  registration returns poses 0.6-0.8 mm off at 225 / 300 N, a residual the truth
+  cannot remove (docs/inverse.md).
 * the recoloured image is smoothed by a Gaussian of ``SMOOTH_MM`` before it is warped:
   Eq. 3.3 assumes each tissue point carries its intensity, and a sampled image can carry
   that only if the intensity is smooth on the voxel scale (an MRI is band-limited by its
@@ -56,7 +63,7 @@ from ..inverse.study_optimiser import STUDY_TISSUES
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
 __all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
-           "twin_images", "phantom_twin", "compression_curves"]
+           "twin_images", "bone_controls", "phantom_twin", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
@@ -109,10 +116,68 @@ def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_
     return {"labels": images["labels"], kind: smoothed(images[kind], smooth_mm)}
 
 
+def _rigid_fit(X, Y):
+    """Rotation ``R`` and centres ``(cx, cy)`` of the least-squares rigid map ``X -> Y`` (Kabsch)."""
+    cx, cy = X.mean(axis=0), Y.mean(axis=0)
+    U, _, Vt = np.linalg.svd((X - cx).T @ (Y - cy))
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    return Vt.T @ np.diag([1.0, 1.0, d]) @ U.T, cx, cy
+
+
+def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: float = 3.0):
+    """Control points of the loaded images' spline (module docstring): the mesh's nodes
+    with their displacements plus points inside every bone moving with its rigid motion,
+    fitted to the bone's nodes at each level. The points: ``per_axis^3`` in every bone
+    cell (trilinear points at the centres of ``per_axis`` equal parts of each axis:
+    ``xi = +/-0.5`` for 2), or, with ``labels`` (the unloaded label image), the bone's own
+    voxels every ``step_mm`` (mm): a coarse mesh's bone cells do not cover the imaged
+    bone, whose uncovered parts would bend with the tissue around them.
+    Returns ``(points (m, 3), [displacements (m, 3)])`` (mm).
+
+    >>> import numpy as np
+    >>> from footfe.mesh import FootMesh
+    >>> cube = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1.0]])
+    >>> m = FootMesh(cube * 4.0, np.arange(8)[None], tissue=np.array(["bone"]), bone=np.array(["MT2"]))
+    >>> P, (U,) = bone_controls(m, [np.tile([0.0, 0.0, 0.5], (8, 1))])
+    >>> P.shape, sorted(set(P[8:, 0].tolist())), bool(np.allclose(U, [0.0, 0.0, 0.5]))
+    ((16, 3), [1.0, 3.0], True)
+    """
+    X = np.asarray(mesh.points, dtype=float)
+    cells = np.asarray(mesh.cells)
+    bone = np.asarray(mesh.bone).astype(str)
+    t = (np.arange(per_axis) + 0.5) * 2.0 / per_axis - 1.0  # centres of per_axis equal parts of [-1, 1]
+    xi = np.array(np.meshgrid(t, t, t, indexing="ij")).reshape(3, -1).T
+    corners = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
+                        [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)  # hexahedron node order
+    N = np.prod(1.0 + xi[:, None, :] * corners[None, :, :], axis=2) / 8.0  # (k, 8) trilinear weights
+    names = sorted(set(bone.tolist()) - {""})
+    if labels is None:
+        inner = {b: np.einsum("kj,cjd->ckd", N, X[cells[bone == b]]).reshape(-1, 3) for b in names}
+    else:
+        from ..anatomy import LabelTable
+
+        table, arr = LabelTable.default(), np.asarray(labels.array)
+        k = np.maximum(1, np.round(float(step_mm) / np.asarray(labels.spacing)).astype(int))
+        sub = arr[::k[0], ::k[1], ::k[2]]
+        inner = {b: labels.index_to_physical(np.argwhere(sub == table.label_of_bone(b)) * k) for b in names}
+    P = np.concatenate([X, *inner.values()]) if names else X
+    out = []
+    for u in displacements:
+        u = np.asarray(u, dtype=float)
+        parts = [u]
+        for b in names:
+            nodes = np.unique(cells[bone == b])
+            R, cx, cy = _rigid_fit(X[nodes], X[nodes] + u[nodes])
+            Q = inner[b]
+            parts.append((Q - cx) @ R.T + cy - Q)
+        out.append(np.concatenate(parts))
+    return P, out
+
+
 def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY_TISSUES, spacing: float = 1.0,
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
                  smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
-                 snr: float | None = None, seed: int = 0) -> Twin:
+                 snr: float | None = None, seed: int = 0, rigid_bones: bool = True) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
@@ -120,7 +185,9 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     ``snr``: Rician noise (:func:`~footfe.inverse.rician_noise`, sigma = the image's
     largest value / snr) added to the unloaded and to every loaded objective image, each
     its own draw (``seed``, ``seed + 1``, ...), as separate scans are; the bone poses are
-    still registered from the (noise-free) label images. Raises ``ValueError`` if the
+    still registered from the (noise-free) label images. ``rigid_bones``: the loaded
+    images' spline also passes through points moving rigidly with every bone
+    (:func:`bone_controls`; False: through the nodes only, as before). Raises ``ValueError`` if the
     truth does not solve."""
     import time
 
@@ -144,7 +211,9 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         raise ValueError(f"the twin's truth does not solve: {sol.reason}")
     wall = time.perf_counter() - t0
     say(f"truth solved in {wall:.1f} s ({sum(sol.iterations)} Newton iterations)")
-    loaded = loaded_images(images, mesh, [u[:n] for u in sol.u], spacing=field_spacing, margin=6.0, smooth=True)
+    us = [u[:n] for u in sol.u]
+    ctrl, ctrl_u = bone_controls(mesh, us, labels=images["labels"]) if rigid_bones else (mesh.points, us)
+    loaded = loaded_images(images, ctrl, ctrl_u, spacing=field_spacing, margin=6.0, smooth=True)
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}))
     say("bone poses registered from the warped label images")
