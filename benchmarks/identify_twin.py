@@ -61,7 +61,8 @@ def main(argv=None) -> int:
     out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": args.element_size,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
            "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin,
-           "images": args.images, "snr": args.noise, "spacing_mm": args.spacing, "setup_s": round(time.perf_counter() - t0, 1),
+           "images": args.images, "snr": args.noise, "spacing_mm": args.spacing,
+           "setup_s": round(time.perf_counter() - t0, 1),
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
     # E of the identification model at the truth (registered poses): the floor an unbiased
     # objective would reach; an E below it means the objective's minimum lies elsewhere

@@ -58,7 +58,8 @@ from .identify_result import FailedStart, IdentificationResult, StartResult, Tra
 from .store import EvaluationStore
 from .study_optimiser import FAILED_SCORE, STARTS, ParameterSpace, optimise, serial_map
 
-__all__ = ["METHODS", "BLOCK_MM", "DETERMINED_REL", "IdentificationError", "Point", "FEObjective", "identify", "identify_starts", "resolve_starts"]
+__all__ = ["METHODS", "BLOCK_MM", "DETERMINED_REL",
+           "IdentificationError", "Point", "FEObjective", "identify", "identify_starts", "resolve_starts"]
 
 #: The optimisation methods of :func:`identify`.
 METHODS = ("gauss-newton", "lbfgs", "study")
