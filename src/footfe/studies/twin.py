@@ -26,6 +26,13 @@ The images are made so that the truth is the objective's minimum up to interpola
   :class:`footfe.imaging.warp.MeshDeformation`, still leaves the trilinear sampling
   across the kink biased). A tissue's deformation has no kinks; the spline has the
   truth's nodal values and none.
+* the bones move rigidly in the loaded images: besides the nodes, the spline passes
+  through points inside every bone cell that move with the bone's rigid motion (fitted
+  to its nodes, :func:`bone_controls`). Through the nodes alone the spline bends inside
+  a bone between its nodes (at 8 mm, up to the 0.6-1.3 mm the sole below is lifted):
+  the warped bone masks are then not a rigid motion of the unloaded ones and their
+  registration returns poses 0.6-0.8 mm off at 225 / 300 N, a residual the truth
+  cannot remove (docs/inverse.md).
 * the recoloured image is smoothed by a Gaussian of ``SMOOTH_MM`` before it is warped:
   Eq. 3.3 assumes each tissue point carries its intensity, and a sampled image can carry
   that only if the intensity is smooth on the voxel scale (an MRI is band-limited by its
@@ -51,17 +58,18 @@ import numpy as np
 
 from ..inverse import (ForwardModel, IntensityObjective, ParameterSpace, objective_image, scenario_poses,
                        toe_node_mask)
+from ..inverse.preprocess import SMOOTH_MM, rician_noise, smoothed
 from ..inverse.study_optimiser import STUDY_TISSUES
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
 __all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
-           "twin_images", "phantom_twin", "compression_curves"]
+           "twin_images", "bone_controls", "phantom_twin", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
-#: Air around the phantom in the twin's field of view (mm), and the Gaussian sigma (mm) of
-#: its objective image (module docstring).
-FOV_MARGIN_MM, SMOOTH_MM = 5.0, 1.0
+#: Air around the phantom in the twin's field of view (mm); the Gaussian sigma (mm) of its
+#: objective image is :data:`footfe.inverse.preprocess.SMOOTH_MM` (module docstring).
+FOV_MARGIN_MM = 5.0
 
 
 def twin_space(tissues=STUDY_TISSUES) -> ParameterSpace:
@@ -88,33 +96,99 @@ class Twin:
     truth_wall_s: float
 
 
-def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM) -> dict:
-    """The phantom's unloaded labels and objective image (``{"labels", "recoloured"}``) at
+def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM,
+                kind: str = "recoloured") -> dict:
+    """The phantom's unloaded labels and objective image (``{"labels", kind}``) at
     ``spacing`` mm in a field of view ``fov_margin`` mm larger than the phantom on every
-    side; the recoloured image smoothed by a Gaussian of ``smooth_mm`` (sigma, mm; 0 =
-    the bare piecewise-constant image). See the module docstring for why."""
-    from scipy import ndimage
-
+    side; the objective image smoothed by a Gaussian of ``smooth_mm`` (sigma, mm; 0 = as
+    made). ``kind``: "recoloured" (the painted segmentation, the study's choice) or "t1"
+    (the synthetic raw T1: point spread, bias field, no noise; noise is the twin's
+    ``snr``). See the module docstring for why."""
+    from ..inverse.preprocess import KINDS
     from ..phantom import Forefoot
     from ..phantom.images import phantom_images
 
+    if kind not in KINDS:
+        raise ValueError(f"twin_images: kind must be one of {KINDS}, got {kind!r}")
     foot = Forefoot()
     box = foot.bounds() + np.array([[-1.0], [1.0]]) * float(fov_margin)
-    images = phantom_images(foot, spacing=(spacing,) * 3, subvoxel=min(0.5, spacing), bounds=box)
-    rec = images["recoloured"]
-    if smooth_mm > 0:
-        rec = rec.with_array(ndimage.gaussian_filter(np.asarray(rec.array, float),
-                                                     float(smooth_mm) / np.asarray(rec.spacing), mode="nearest"))
-    return {"labels": images["labels"], "recoloured": rec}
+    images = phantom_images(foot, spacing=(spacing,) * 3, subvoxel=min(0.5, spacing), bounds=box, noise=0.0)
+    return {"labels": images["labels"], kind: smoothed(images[kind], smooth_mm)}
+
+
+def _rigid_fit(X, Y):
+    """Rotation ``R`` and centres ``(cx, cy)`` of the least-squares rigid map ``X -> Y`` (Kabsch)."""
+    cx, cy = X.mean(axis=0), Y.mean(axis=0)
+    U, _, Vt = np.linalg.svd((X - cx).T @ (Y - cy))
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    return Vt.T @ np.diag([1.0, 1.0, d]) @ U.T, cx, cy
+
+
+def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: float = 3.0):
+    """Control points of the loaded images' spline (module docstring): the mesh's nodes
+    with their displacements plus points inside every bone moving with its rigid motion,
+    fitted to the bone's nodes at each level. The points: ``per_axis^3`` in every bone
+    cell (trilinear points at the centres of ``per_axis`` equal parts of each axis:
+    ``xi = +/-0.5`` for 2), or, with ``labels`` (the unloaded label image), the bone's own
+    voxels every ``step_mm`` (mm): a coarse mesh's bone cells do not cover the imaged
+    bone, whose uncovered parts would bend with the tissue around them.
+    Returns ``(points (m, 3), [displacements (m, 3)])`` (mm).
+
+    >>> import numpy as np
+    >>> from footfe.mesh import FootMesh
+    >>> cube = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1.0]])
+    >>> m = FootMesh(cube * 4.0, np.arange(8)[None], tissue=np.array(["bone"]), bone=np.array(["MT2"]))
+    >>> P, (U,) = bone_controls(m, [np.tile([0.0, 0.0, 0.5], (8, 1))])
+    >>> P.shape, sorted(set(P[8:, 0].tolist())), bool(np.allclose(U, [0.0, 0.0, 0.5]))
+    ((16, 3), [1.0, 3.0], True)
+    """
+    X = np.asarray(mesh.points, dtype=float)
+    cells = np.asarray(mesh.cells)
+    bone = np.asarray(mesh.bone).astype(str)
+    t = (np.arange(per_axis) + 0.5) * 2.0 / per_axis - 1.0  # centres of per_axis equal parts of [-1, 1]
+    xi = np.array(np.meshgrid(t, t, t, indexing="ij")).reshape(3, -1).T
+    corners = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
+                        [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)  # hexahedron node order
+    N = np.prod(1.0 + xi[:, None, :] * corners[None, :, :], axis=2) / 8.0  # (k, 8) trilinear weights
+    names = sorted(set(bone.tolist()) - {""})
+    if labels is None:
+        inner = {b: np.einsum("kj,cjd->ckd", N, X[cells[bone == b]]).reshape(-1, 3) for b in names}
+    else:
+        from ..anatomy import LabelTable
+
+        table, arr = LabelTable.default(), np.asarray(labels.array)
+        k = np.maximum(1, np.round(float(step_mm) / np.asarray(labels.spacing)).astype(int))
+        sub = arr[::k[0], ::k[1], ::k[2]]
+        inner = {b: labels.index_to_physical(np.argwhere(sub == table.label_of_bone(b)) * k) for b in names}
+    P = np.concatenate([X, *inner.values()]) if names else X
+    out = []
+    for u in displacements:
+        u = np.asarray(u, dtype=float)
+        parts = [u]
+        for b in names:
+            nodes = np.unique(cells[bone == b])
+            R, cx, cy = _rigid_fit(X[nodes], X[nodes] + u[nodes])
+            Q = inner[b]
+            parts.append((Q - cx) @ R.T + cy - Q)
+        out.append(np.concatenate(parts))
+    return P, out
 
 
 def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY_TISSUES, spacing: float = 1.0,
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
-                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0) -> Twin:
+                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
+                 snr: float | None = None, seed: int = 0, rigid_bones: bool = True) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
-    ``spacing`` mm (:func:`twin_images`), the deformation on a grid of ``field_spacing`` mm;
-    ``log(text)`` gets progress lines. Raises ``ValueError`` if the truth does not solve."""
+    ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
+    deformation on a grid of ``field_spacing`` mm; ``log(text)`` gets progress lines.
+    ``snr``: Rician noise (:func:`~footfe.inverse.rician_noise`, sigma = the image's
+    largest value / snr) added to the unloaded and to every loaded objective image, each
+    its own draw (``seed``, ``seed + 1``, ...), as separate scans are; the bone poses are
+    still registered from the (noise-free) label images. ``rigid_bones``: the loaded
+    images' spline also passes through points moving rigidly with every bone
+    (:func:`bone_controls`; False: through the nodes only, as before). Raises ``ValueError`` if the
+    truth does not solve."""
     import time
 
     from ..analysis import compile
@@ -125,7 +199,9 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     truth = truth_vector(space)
     mesh = default_mesh(element_size=element_size) if mesh is None else mesh
     say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells")
-    images = twin_images(spacing, fov_margin, smooth_mm)
+    if snr is not None and not snr > 0:
+        raise ValueError(f"phantom_twin: snr must be > 0, got {snr!r}")
+    images = twin_images(spacing, fov_margin, smooth_mm, kind)
     n = len(mesh.points)
     problem = compile(mri_experiment_model(mesh, loads_N))
     t0 = time.perf_counter()
@@ -135,14 +211,19 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         raise ValueError(f"the twin's truth does not solve: {sol.reason}")
     wall = time.perf_counter() - t0
     say(f"truth solved in {wall:.1f} s ({sum(sol.iterations)} Newton iterations)")
-    loaded = loaded_images(images, mesh, [u[:n] for u in sol.u], spacing=field_spacing, margin=6.0, smooth=True)
+    us = [u[:n] for u in sol.u]
+    ctrl, ctrl_u = bone_controls(mesh, us, labels=images["labels"]) if rigid_bones else (mesh.points, us)
+    loaded = loaded_images(images, ctrl, ctrl_u, spacing=field_spacing, margin=6.0, smooth=True)
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}))
     say("bone poses registered from the warped label images")
     forward = ForwardModel(compile(mri_experiment_model(mesh, loads_N, bone_poses=poses)), list(space.names),
                            options=options)
-    objective = IntensityObjective(objective_image(images), mesh.points, [objective_image(lv) for lv in loaded],
-                                   exclude=toe_node_mask(mesh))
+    scans = [objective_image(im, kind) for im in [images, *loaded]]
+    if snr is not None:
+        signal = float(np.max(scans[0].array))  # one scanner, one noise level for every scan
+        scans = [rician_noise(im, snr, seed=seed + i, signal=signal) for i, im in enumerate(scans)]
+    objective = IntensityObjective(scans[0], mesh.points, scans[1:], exclude=toe_node_mask(mesh))
     return Twin(forward, objective, space, truth, mesh, poses, wall)
 
 
