@@ -4,7 +4,7 @@ against a moment-controlled re-solve, on the small foot block (mm, N, N mm)."""
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
+from bone_balance import moment_on_subtree
 from small_foot import MATERIALS
 
 from footfe.analysis import FieldCollector, Job, WarmStart, compile
@@ -20,39 +20,6 @@ def _solve(model, plugins=()):
     return problem, rec.summary, rec.u
 
 
-def _nodal_forces_on_bones(problem):
-    """Force (N) that everything but the joint chain (tissue bodies, floor contact) exerts
-    on each node: minus the sum of their residuals, so the chain's own bookkeeping is not
-    used."""
-    n = problem.field[0].values.size
-    r = np.zeros(n)
-    loads = [id(item) for item in problem.loads.values()]
-    for item in problem.items:
-        if item is problem.chain or id(item) in loads:
-            continue
-        r += np.asarray(item.assemble.vector().toarray()).ravel()[:n]
-    return -r.reshape(-1, 3)
-
-
-def _moment_on_subtree(problem, summary, joint, subtree):
-    """Moment (N mm) about the current axis of ``joint`` of the forces on the nodes of the
-    bones in ``subtree``; the joint must apply its negative to hold the angle."""
-    u = problem.field[0].values
-    X = problem.mesh.points
-    joints = {j.name: j for j in problem.chain.joints}
-    t = u[problem.refpoint]
-    j = joints[joint]
-    pivot, axis = np.asarray(j.pivot) + t, np.asarray(j.axis)
-    if j.parent is not None:  # MTP: pivot and axis are carried by the metatarsal's rotation
-        tmt = joints[f"TMT{joint[-1]}"]
-        R = Rotation.from_rotvec(np.asarray(tmt.axis) * summary["joint_angle_rad"][tmt.name]).as_matrix()
-        pivot = np.asarray(tmt.pivot) + t + R @ (np.asarray(j.pivot) - tmt.pivot)
-        axis = R @ axis
-    f = _nodal_forces_on_bones(problem)
-    nodes = np.concatenate([problem.bone_nodes[b] for b in subtree])
-    return float(np.cross(X[nodes] + u[nodes] - pivot, f[nodes]).sum(axis=0) @ axis)
-
-
 @pytest.fixture(scope="module")
 def held():
     from small_foot import small_foot
@@ -64,8 +31,8 @@ def held():
 
 def test_reported_moments_balance_the_forces_on_each_bone(held):
     _, problem, s, _ = held
-    m_tmt = _moment_on_subtree(problem, s, "TMT2", ["MT2", "PH2"])
-    m_mtp = _moment_on_subtree(problem, s, "MTP2", ["PH2"])
+    m_tmt = moment_on_subtree(problem, s, "TMT2", ["MT2", "PH2"])
+    m_mtp = moment_on_subtree(problem, s, "MTP2", ["PH2"])
     assert s["joint_moment_Nmm"]["TMT2"] == pytest.approx(-m_tmt, rel=1e-6)
     assert s["joint_moment_Nmm"]["MTP2"] == pytest.approx(-m_mtp, rel=1e-6)
     # the floor pushes the plantarflexed metatarsal up (dorsiflexing, +): the joint holds

@@ -99,7 +99,7 @@ def check(model: Model) -> None:
         raise ValueError(f"no material given for tissue(s) {missing}; materials has {sorted(model.materials)}")
     bones = sorted(set(np.unique(mesh.bone).tolist()) - {""})
     joints = [j.name for j in _chain_joints(mesh, foot_nodes(mesh))] if model.bones == "joints" else []
-    for j in model.moment_controlled:
+    for j in () if model.moment_controlled == "all" else model.moment_controlled:
         if j not in joints:
             raise ValueError(f"moment-controlled joint {j!r} is not in the model; it has {joints}")
     plates = [c for c in model.contacts if isinstance(c, Plate)]
@@ -120,7 +120,7 @@ def check(model: Model) -> None:
                                      f"leave {name} out")
                 raise ValueError(f"step {s.name!r}: unknown joint {name!r}; the model has {joints}")
         for name in s.joint_moments:
-            if name not in model.moment_controlled:
+            if not model.moment_controls(name):
                 raise ValueError(f"step {s.name!r}: joint {name!r} is angle-controlled; list it in moment_controlled")
         for b in s.bone_poses:
             if model.bones != "poses" or b not in bones:
@@ -324,7 +324,7 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
     parts.items.append(parts.chain)
     for j in geo.joints:
         p = geo.points[f"joint:{j.name}"]
-        if j.name in model.moment_controlled:
+        if model.moment_controls(j.name):
             parts.loads[f"joint:{j.name}"] = fem.PointLoad(field_, [p])
             parts.items.append(parts.loads[f"joint:{j.name}"])
         else:
@@ -345,7 +345,7 @@ def _steps(model: Model, geo: _Geometry, parts: _Parts) -> list[RampStep]:
         if "midfoot" in parts.loads:
             ramp[parts.loads["midfoot"]] = (-s.grf_xyz(lateral_y(model.mesh))).tolist()
         for j in geo.joints:
-            if j.name in model.moment_controlled:
+            if model.moment_controls(j.name):
                 ramp[parts.loads[f"joint:{j.name}"]] = [float(s.joint_moments.get(j.name, 0.0)), 0.0, 0.0]
             else:
                 ramp[parts.boundaries[f"joint:{j.name}"]] = float(s.joint_angles.get(j.name, 0.0))

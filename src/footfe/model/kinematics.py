@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rigid_displacements", "rotation_matrix", "rotation_minus_identity", "skew"]
+__all__ = ["fit_rigid", "rigid_displacements", "rotation_matrix", "rotation_minus_identity", "skew"]
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -76,3 +76,30 @@ def rigid_displacements(points, rotation=None, centre=(0.0, 0.0, 0.0), translati
         else:
             raise ValueError(f"rotation must be a (3, 3) matrix or a (3,) rotation vector, got shape {r.shape}")
     return (X - c) @ A.T + t
+
+
+def fit_rigid(points, moved, centre=(0.0, 0.0, 0.0)):
+    """The rigid pose that maps ``points`` (n >= 3, not collinear, mm) closest to ``moved``
+    in the least-squares sense (Kabsch), as ``(rotation vector (rad), translation (mm))``
+    about ``centre``: ``moved ~ c + R (points - c) + t``.
+
+    >>> import numpy as np
+    >>> X = np.array([[0.0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3]])
+    >>> x = X + rigid_displacements(X, [0, 0, 0.1], centre=(1, 1, 0), translation=(0.5, 0, 0))
+    >>> r, t = fit_rigid(X, x, centre=(1, 1, 0))
+    >>> (np.round(r, 12) + 0.0).tolist(), (np.round(t, 12) + 0.0).tolist()
+    ([0.0, 0.0, 0.1], [0.5, 0.0, 0.0])
+    """
+    from scipy.spatial.transform import Rotation
+
+    X = np.asarray(points, dtype=float)
+    x = np.asarray(moved, dtype=float)
+    if X.ndim != 2 or X.shape[1] != 3 or X.shape != x.shape or len(X) < 3:
+        raise ValueError(f"fit_rigid needs two (n >= 3, 3) point arrays of the same shape, got {X.shape}, {x.shape}")
+    X0, x0 = X.mean(axis=0), x.mean(axis=0)
+    U, _, Vt = np.linalg.svd((X - X0).T @ (x - x0))
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    c = np.asarray(centre, dtype=float).reshape(3)
+    t = x0 + R @ (c - X0) - c  # the image of c, minus c
+    return Rotation.from_matrix(R).as_rotvec(), t

@@ -325,7 +325,10 @@ class Model:
     midfoot : "fixed" (proximal face clamped) or "free" (translates with the midfoot
         reference point, loaded by the GRF; its rotations are held)
     bones : "poses" or "joints"
-    moment_controlled : joints whose moment (not angle) is prescribed
+    moment_controlled : joints whose moment (not angle) is prescribed, or ``"all"``:
+        every joint of the chain (those a coarse mesh leaves out included), e.g. all
+        joints free at zero moment (:func:`footfe.studies.scenarios.mri_experiment_model`
+        with ``bones="free"``); test a joint with :meth:`moment_controls`
     bone_penalty : rigid-bone penalty factor times the mean nodal stiffness of the bone
         nodes with the compile-time materials (then fixed; bone rigidity it gives is
         measured in docs/model.md)
@@ -341,7 +344,7 @@ class Model:
     contacts: list = field(default_factory=list)
     midfoot: str = "fixed"
     bones: str = "poses"
-    moment_controlled: tuple = ()
+    moment_controlled: tuple | str = ()
     bone_penalty: float = 1e7
     steps: list = field(default_factory=list)
     solver: dict = field(default_factory=dict)
@@ -351,7 +354,9 @@ class Model:
             raise ValueError(f"Model.midfoot must be 'fixed' or 'free', got {self.midfoot!r}")
         if self.bones not in ("poses", "joints"):
             raise ValueError(f"Model.bones must be 'poses' or 'joints', got {self.bones!r}")
-        for j in self.moment_controlled:
+        if isinstance(self.moment_controlled, str) and self.moment_controlled != "all":
+            raise ValueError(f"Model.moment_controlled must be joint names or 'all', got {self.moment_controlled!r}")
+        for j in () if self.moment_controlled == "all" else self.moment_controlled:
             if not JOINT_NAME.match(str(j)):
                 raise ValueError(f"moment-controlled joint {j!r} is not a joint; joints are TMT1..TMT5 and MTP1..MTP5")
         if not (np.isfinite(self.bone_penalty) and self.bone_penalty > 0):
@@ -362,6 +367,14 @@ class Model:
         for c in self.contacts:
             if not isinstance(c, (Plate, Floor, Cast, FoamMat)):
                 raise ValueError(f"unknown contact {c!r}; expected Plate, Floor, Cast or FoamMat")
+
+    def moment_controls(self, joint: str) -> bool:
+        """True if the moment (not the angle) of ``joint`` is prescribed.
+
+        >>> Model(mesh=None, materials={}, bones="joints", moment_controlled="all").moment_controls("MTP3")
+        True
+        """
+        return self.moment_controlled == "all" or joint in self.moment_controlled
 
     def support(self):
         """The contact that carries the foot: its one :class:`Plate`, :class:`Floor` or

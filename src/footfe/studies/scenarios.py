@@ -66,8 +66,12 @@ def _mesh(mesh):
 
 def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Plate | None = None,
                          cast: Cast | None = None, materials=None, increments: int = 8, build_mesh: bool = True,
-                         later_increments: int = 1) -> Model:
+                         later_increments: int = 1, bones: str = "poses") -> Model:
     """The :class:`Model` of scenario A (see :func:`mri_experiment`)."""
+    if bones not in ("poses", "free"):
+        raise ValueError(f"bones must be 'poses' (prescribed) or 'free' (on the joint chain), got {bones!r}")
+    if bones == "free" and bone_poses is not None:
+        raise ValueError("bone_poses are prescribed poses; with bones='free' the bones find their own")
     try:
         loads = [float(f) for f in loads_N]
     except (TypeError, ValueError):
@@ -85,6 +89,11 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
         steps.append(LoadStep(f"{f:g}N", plate_force=f, bone_poses=poses,
                               increments=increments if i == 0 else later_increments, grow=True))
     contacts = [plate or Plate(), cast or Cast()]
+    if bones == "free":
+        # the gait instant's chain hung on the clamped midfoot point, every joint at zero
+        # moment: the bones turn until plate, cast and tissue balance (docs/model.md)
+        return Model(mesh=_mesh(mesh) if build_mesh else mesh, materials=materials or default_materials(),
+                     contacts=contacts, midfoot="fixed", bones="joints", moment_controlled="all", steps=steps)
     return Model(
         mesh=_mesh(mesh) if build_mesh else mesh,
         materials=materials or default_materials(),

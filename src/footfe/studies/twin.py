@@ -2,11 +2,14 @@
 
 Truth: the study's final material set (Table 4.1: skin 232.5 kPa / 21.64, fat 0.73 kPa /
 17.97, muscle 167.6 kPa / 25.65; the presets of :mod:`footfe.materials`). The MRI
-scenario is solved with the truth (bones at rest), the phantom's images are warped by
+scenario is solved with the truth, the bones at rest (``bones="poses"``, identity poses)
+or, with ``bones="free"``, on the joint chain at zero joint moments so that they turn as a
+real foot's would and the foot is pressed into the cast (``mri_experiment_model(...,
+bones="free")``; the truth's bone poses are then :func:`solved_poses`). The phantom's images are warped by
 those displacements to every load level (:func:`footfe.phantom.images.loaded_images`),
 the bone poses are registered from the warped label images as footfe would from real
-scans (:func:`footfe.inverse.scenario_poses`), and the scenario with those poses becomes
-the forward model of the identification. The objective reads the recoloured images;
+scans (:func:`footfe.inverse.scenario_poses`; never taken from the truth), and the
+scenario with those poses becomes the forward model of the identification. The objective reads the recoloured images;
 nodes only in toe cells are left out (as in the study).
 
 The images are made so that the truth is the objective's minimum up to interpolation
@@ -51,11 +54,14 @@ import numpy as np
 
 from ..inverse import (ForwardModel, IntensityObjective, ParameterSpace, objective_image, scenario_poses,
                        toe_node_mask)
+from ..inverse.registration import joint_centre
 from ..inverse.study_optimiser import STUDY_TISSUES
+from ..model.kinematics import fit_rigid
+from ..model.spec import BonePose
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
 __all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
-           "twin_images", "phantom_twin", "compression_curves"]
+           "twin_images", "phantom_twin", "solved_poses", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
@@ -86,6 +92,36 @@ class Twin:
     mesh: object
     poses: list
     truth_wall_s: float
+    truth_poses: list | None = None  # bones="free": the truth run's own poses (solved_poses), for checks only
+
+
+def solved_poses(mesh, bone_nodes: dict, displacements) -> list[dict[str, BonePose]]:
+    """The rigid pose of every bone in a solved run, one ``{bone: BonePose}`` per level,
+    each fitted (:func:`footfe.model.kinematics.fit_rigid`) to the displacements (mm) of
+    the bone's nodes and expressed about its joint centre, as the registration's poses are
+    (:func:`footfe.inverse.registration.joint_centre`).
+
+    Parameters
+    ----------
+    mesh : FootMesh of the run (points and landmarks)
+    bone_nodes : dict bone -> node indices (e.g. ``Problem.bone_nodes``); bones with fewer
+        than 3 nodes are left out
+    displacements : sequence of (n_points, 3) arrays, mm, one per level
+    """
+    X = np.asarray(mesh.points, dtype=float)
+    out = []
+    for u in displacements:
+        u = np.asarray(u, dtype=float)
+        level = {}
+        for b, nodes in bone_nodes.items():
+            nodes = np.asarray(nodes, dtype=np.int64)
+            if len(nodes) < 3:
+                continue
+            c = joint_centre(b, mesh.landmarks)
+            r, t = fit_rigid(X[nodes], X[nodes] + u[nodes], centre=c)
+            level[b] = BonePose(tuple(r.tolist()), tuple(t.tolist()), tuple(c.tolist()))
+        out.append(level)
+    return out
 
 
 def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM) -> dict:
@@ -110,11 +146,14 @@ def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_
 
 def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY_TISSUES, spacing: float = 1.0,
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
-                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0) -> Twin:
+                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, bones: str = "poses") -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`), the deformation on a grid of ``field_spacing`` mm;
-    ``log(text)`` gets progress lines. Raises ``ValueError`` if the truth does not solve."""
+    ``log(text)`` gets progress lines. ``bones``: the truth run's bones, ``"poses"`` (at
+    rest, the default) or ``"free"`` (on the joint chain, module docstring); either way the
+    forward model prescribes the poses registered from the images. Raises ``ValueError``
+    if the truth does not solve."""
     import time
 
     from ..analysis import compile
@@ -127,7 +166,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells")
     images = twin_images(spacing, fov_margin, smooth_mm)
     n = len(mesh.points)
-    problem = compile(mri_experiment_model(mesh, loads_N))
+    problem = compile(mri_experiment_model(mesh, loads_N, bones=bones))
     t0 = time.perf_counter()
     sol = ForwardModel(problem, list(space.names), sensitivities=False, warm_start=False,
                        options=options).solve(truth)
@@ -135,6 +174,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         raise ValueError(f"the twin's truth does not solve: {sol.reason}")
     wall = time.perf_counter() - t0
     say(f"truth solved in {wall:.1f} s ({sum(sol.iterations)} Newton iterations)")
+    truth_poses = solved_poses(mesh, problem.bone_nodes, [u[:n] for u in sol.u]) if bones == "free" else None
     loaded = loaded_images(images, mesh, [u[:n] for u in sol.u], spacing=field_spacing, margin=6.0, smooth=True)
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}))
@@ -143,7 +183,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
                            options=options)
     objective = IntensityObjective(objective_image(images), mesh.points, [objective_image(lv) for lv in loaded],
                                    exclude=toe_node_mask(mesh))
-    return Twin(forward, objective, space, truth, mesh, poses, wall)
+    return Twin(forward, objective, space, truth, mesh, poses, wall, truth_poses)
 
 
 def compression_curves(path, result, space: ParameterSpace, truth=None):
