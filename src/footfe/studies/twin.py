@@ -29,6 +29,12 @@ The images are made so that the truth is the objective's minimum up to interpola
   :class:`footfe.imaging.warp.MeshDeformation`, still leaves the trilinear sampling
   across the kink biased). A tissue's deformation has no kinks; the spline has the
   truth's nodal values and none.
+* with ``bones="free"`` the spline also passes through points inside every imaged bone
+  (a lattice of ``BONE_SAMPLE_MM``, clear of the tissue nodes by ``BONE_CLEARANCE_MM``)
+  moved by that bone's solved pose (:func:`rigid_bone_samples`): a bone is rigid in a
+  scan, and the spline through the nodes alone bends the imaged bone wherever the mesh's
+  bone (a few hexahedra at 8 mm) is not the imaged one, so registration would read a
+  bent bone (measured in docs/inverse.md).
 * the recoloured image is smoothed by a Gaussian of ``SMOOTH_MM`` before it is warped:
   Eq. 3.3 assumes each tissue point carries its intensity, and a sampled image can carry
   that only if the intensity is smooth on the voxel scale (an MRI is band-limited by its
@@ -61,13 +67,16 @@ from ..model.spec import BonePose
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
 __all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
-           "twin_images", "phantom_twin", "solved_poses", "compression_curves"]
+           "twin_images", "phantom_twin", "solved_poses", "rigid_bone_samples", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
 #: Air around the phantom in the twin's field of view (mm), and the Gaussian sigma (mm) of
 #: its objective image (module docstring).
 FOV_MARGIN_MM, SMOOTH_MM = 5.0, 1.0
+#: Lattice (mm) of the rigid points inside each imaged bone, and their least distance (mm)
+#: from a tissue node (module docstring).
+BONE_SAMPLE_MM, BONE_CLEARANCE_MM = 2.0, 1.5
 
 
 def twin_space(tissues=STUDY_TISSUES) -> ParameterSpace:
@@ -93,6 +102,7 @@ class Twin:
     poses: list
     truth_wall_s: float
     truth_poses: list | None = None  # bones="free": the truth run's own poses (solved_poses), for checks only
+    truth_u: list | None = None  # the truth run's nodal displacements (mm) per level, for checks only
 
 
 def solved_poses(mesh, bone_nodes: dict, displacements) -> list[dict[str, BonePose]]:
@@ -122,6 +132,46 @@ def solved_poses(mesh, bone_nodes: dict, displacements) -> list[dict[str, BonePo
             level[b] = BonePose(tuple(r.tolist()), tuple(t.tolist()), tuple(c.tolist()))
         out.append(level)
     return out
+
+
+def rigid_bone_samples(labels, mesh, displacements, poses, spacing: float = BONE_SAMPLE_MM,
+                       clearance: float = BONE_CLEARANCE_MM):
+    """Points (mm) for the twin's spline: the mesh's nodes and a lattice of ``spacing`` mm
+    inside every bone of ``poses`` in the unloaded ``labels`` (an Image), without the
+    lattice points closer than ``clearance`` mm to a node that is not a bone node; with
+    their displacements per level, the nodes' own and the bone's rigid pose at the lattice.
+
+    Returns ``(points (m, 3), [displacements (m, 3) per level])``.
+    """
+    from scipy.spatial import cKDTree
+
+    from ..analysis.geometry import foot_nodes
+    from ..anatomy import LabelTable
+    from ..model.kinematics import rigid_displacements
+
+    table = LabelTable.default()
+    X = np.asarray(mesh.points, dtype=float)
+    tissue = cKDTree(X[~foot_nodes(mesh).is_bone])
+    arr = np.asarray(labels.array)
+    step = np.maximum(1, np.round(float(spacing) / np.asarray(labels.spacing)).astype(int))
+    samples = {}
+    for b in sorted({b for level in poses for b in level}):
+        ijk = np.argwhere(arr == table.label_of_bone(b))
+        ijk = ijk[np.all(ijk % step == 0, axis=1)]
+        P = labels.index_to_physical(ijk) if len(ijk) else np.zeros((0, 3))
+        if len(P):
+            P = P[tissue.query(P)[0] >= clearance]
+        samples[b] = P
+    points = np.vstack([X, *samples.values()])
+    out = []
+    for u, level in zip(displacements, poses):
+        parts = [np.asarray(u, dtype=float)[: len(X)]]
+        for b, P in samples.items():
+            pose = level.get(b)
+            parts.append(np.zeros_like(P) if pose is None else
+                         rigid_displacements(P, pose.rotation, pose.centre, pose.translation))
+        out.append(np.vstack(parts))
+    return points, out
 
 
 def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM) -> dict:
@@ -174,8 +224,19 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         raise ValueError(f"the twin's truth does not solve: {sol.reason}")
     wall = time.perf_counter() - t0
     say(f"truth solved in {wall:.1f} s ({sum(sol.iterations)} Newton iterations)")
-    truth_poses = solved_poses(mesh, problem.bone_nodes, [u[:n] for u in sol.u]) if bones == "free" else None
-    loaded = loaded_images(images, mesh, [u[:n] for u in sol.u], spacing=field_spacing, margin=6.0, smooth=True)
+    truth_poses = None
+    if bones == "free":
+        from ..analysis.geometry import foot_nodes
+
+        # a bone with no node of its own at this mesh size moves with its neighbour: its
+        # mesh nodes give that pose (the posed forward model poses every mesh bone)
+        every = foot_nodes(mesh).bone_nodes
+        own = {b: problem.bone_nodes.get(b, ()) for b in every}
+        truth_poses = solved_poses(mesh, {b: nodes if len(nodes) >= 3 else every[b] for b, nodes in own.items()},
+                                   [u[:n] for u in sol.u])
+    us = [u[:n] for u in sol.u]
+    where, moved = (mesh, us) if truth_poses is None else rigid_bone_samples(images["labels"], mesh, us, truth_poses)
+    loaded = loaded_images(images, where, moved, spacing=field_spacing, margin=6.0, smooth=True)
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}))
     say("bone poses registered from the warped label images")
@@ -183,7 +244,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
                            options=options)
     objective = IntensityObjective(objective_image(images), mesh.points, [objective_image(lv) for lv in loaded],
                                    exclude=toe_node_mask(mesh))
-    return Twin(forward, objective, space, truth, mesh, poses, wall, truth_poses)
+    return Twin(forward, objective, space, truth, mesh, poses, wall, truth_poses, us)
 
 
 def compression_curves(path, result, space: ParameterSpace, truth=None):
