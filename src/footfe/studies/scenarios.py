@@ -3,7 +3,10 @@
 * :func:`mri_experiment` -- scenario A, the MRI loading experiment: the foot between
   the fixed dorsal cast and the force-controlled circular plate (114.3 mm), four load
   levels (75, 150, 225, 300 N), midfoot fixed, every bone's pose prescribed per level
-  (identity by default, e.g. poses registered from the loaded images otherwise).
+  (identity by default, e.g. poses registered from the loaded images otherwise), or with
+  ``bones="free"`` the bones on the gait instant's TMT / MTP joints hung on the clamped
+  midfoot point at zero joint moment, so they find their equilibrium and the plate presses
+  the foot into the cast (the twin experiment's truth run).
 * :func:`gait_instant` -- scenario B, one instant of gait: the midfoot reference point
   free to translate and loaded by the GRF (485 N vertical, 13 N antero-posterior, 11 N
   medio-lateral), metatarsals on TMT revolute joints and phalanx groups on MTP joints
@@ -114,7 +117,8 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
 
 def mri_experiment(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Plate | None = None,
                    cast: Cast | None = None, materials=None, increments: int = 8, out_dir=None,
-                   verbose: bool = False, later_increments: int = 1, **solver_kwargs) -> RunResult:
+                   verbose: bool = False, later_increments: int = 1, bones: str = "poses",
+                   **solver_kwargs) -> RunResult:
     """Scenario A: the foot between the fixed dorsal cast and the force-controlled plate.
 
     Parameters
@@ -129,9 +133,13 @@ def mri_experiment(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Pla
     later_increments : the same for the later levels; every level adapts its increments
         (cutback on failure, doubling after an increment of <= 8 Newton iterations)
     out_dir : folder for ``step_<i>_<load>.vtu`` and ``summary.json``
+    bones : "poses" (prescribed by ``bone_poses``, the study's way) or "free" (every TMT /
+        MTP joint at zero moment, the midfoot point clamped; no ``bone_poses``): the bones
+        turn until plate, cast and tissue balance; the summaries then carry the joint
+        angles (rad) and moments (N mm)
     """
     model = mri_experiment_model(mesh, loads_N, bone_poses, plate, cast, materials, increments,
-                                 later_increments=later_increments)
+                                 later_increments=later_increments, bones=bones)
     return run(model, out_dir=out_dir, prefix="mri", verbose=verbose, **solver_kwargs)
 
 
