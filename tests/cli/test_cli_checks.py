@@ -26,6 +26,7 @@ BAD = [
     (["mri-experiment", "--loads", "-75"], "--loads: -75 N is not a positive plate force"),
     (["mri-experiment", "--loads", "75,abc"], "--loads: 'abc' is not a number; expected plate forces in N"),
     (["mri-experiment", "--increments", "0"], "--increments must be a positive whole number, got 0"),
+    (["mri-experiment", "--bones", "loose"], "--bones must be rest or free, got 'loose'"),
     (["mri-experiment", "--mesh", "foot.stl"], "--mesh foot.stl: unsupported mesh file type '.stl'"),
     (["mri-experiment", "--mesh", "absent.inp"], "--mesh absent.inp: no such file"),
     (["mri-experiment", "--out", "README.md"], "--out README.md: is an existing file, not a folder"),

@@ -113,6 +113,7 @@ def mri_experiment_cmd(
     n_cells: int = typer.Option(26000, help="Approximate phantom element count."),
     element_size: float = typer.Option(None, help="Phantom element size in mm (overrides --n-cells)."),
     increments: int = typer.Option(8, help="1 / size of the first increment of the first level (later levels start as one increment; all adapt)."),
+    bones: str = typer.Option("rest", help="rest: bones kept at their unloaded pose (the study); free: bones turn on their TMT / MTP joints (zero moment) until plate, cast and tissue balance."),
 ) -> None:
     """Scenario A: the foot between the fixed dorsal cast and the force-controlled plate."""
     started = time.perf_counter()
@@ -121,13 +122,17 @@ def mri_experiment_cmd(
         for f in forces:
             if not f > 0:
                 raise ValueError(f"--loads: {f:g} N is not a positive plate force; give e.g. 75,150,225,300")
+        if bones not in ("rest", "free"):
+            raise ValueError(f"--bones must be rest or free, got {bones!r}")
         _check_common(mesh, n_cells, element_size, increments, out)
     except ValueError as exc:
         fail("mri-experiment", exc)
     from ..studies import mri_experiment
 
     m = _load_mesh("mri-experiment", mesh, n_cells, element_size)
-    res = _solve("mri-experiment", lambda: mri_experiment(m, loads_N=forces, increments=increments, out_dir=out), out)
+    kind = "free" if bones == "free" else "poses"
+    res = _solve("mri-experiment", lambda: mri_experiment(m, loads_N=forces, increments=increments, out_dir=out,
+                                                          bones=kind), out)
     _report(res, out, started)
 
 
