@@ -28,6 +28,8 @@ def main(argv=None) -> int:
     p.add_argument("--truth-only", action="store_true", help="only set up and report E at the truth")
     p.add_argument("--smooth-mm", type=float, default=None, help="Gaussian sigma of the objective image (mm)")
     p.add_argument("--fov-margin", type=float, default=None, help="air around the phantom in the images (mm)")
+    p.add_argument("--bones", choices=("rest", "free"), default="rest",
+                   help="the truth run's bones: at rest, or free on the joint chain (poses registered either way)")
     args = p.parse_args(argv)
     if args.quick:
         args.element_size, args.levels, args.tissues = 8.0, "75,150", "fat"
@@ -40,10 +42,10 @@ def main(argv=None) -> int:
     smooth = SMOOTH_MM if args.smooth_mm is None else args.smooth_mm
     margin = FOV_MARGIN_MM if args.fov_margin is None else args.fov_margin
     tw = phantom_twin(args.element_size, [float(f) for f in args.levels.split(",")], args.tissues.split(","),
-                      fov_margin=margin, smooth_mm=smooth)
+                      fov_margin=margin, smooth_mm=smooth, bones="free" if args.bones == "free" else "poses")
     out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": args.element_size,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
-           "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin, "setup_s": round(time.perf_counter() - t0, 1),
+           "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin, "bones": args.bones, "setup_s": round(time.perf_counter() - t0, 1),
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
     # E of the identification model at the truth (registered poses): the floor an unbiased
     # objective would reach; an E below it means the objective's minimum lies elsewhere
