@@ -1,8 +1,9 @@
 """The twin with the bones free (issue 10): the truth run turns the bones on the joint
 chain, and footfe's own registration of the warped label images must find those poses
 within 0.1 mm (largest bone-node displacement error) and 0.2 deg (issue 10's test).
-Measured at 8 mm, 1 mm images: 0.16-0.57 mm, 0.1-1.4 deg (docs/inverse.md), so a strict
-xfail until the registration (or the images it reads) is good enough."""
+Measured at 8 mm, 1 mm images: 0.16-0.57 mm, 0.1-1.4 deg; 0.5 mm images: 0.085-0.30 mm,
+0.07-1.3 deg (docs/inverse.md), so a strict xfail until the registration (or the images
+it reads) is good enough."""
 
 import numpy as np
 import pytest
