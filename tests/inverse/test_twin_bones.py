@@ -14,7 +14,7 @@ from footfe.model.kinematics import rigid_displacements
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="registration on the twin's 1 mm warped labels: 0.16-0.57 mm, 0.1-1.4 deg "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="registration on the twin's 1 mm warped labels: 0.16-0.57 mm, 0.1-1.4 deg "
                    "at 8 mm, 75 / 150 N (docs/inverse.md)")
 def test_registration_recovers_the_free_bones_of_the_truth_run():
     from footfe.studies.twin import phantom_twin
