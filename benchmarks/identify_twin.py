@@ -39,6 +39,8 @@ def main(argv=None) -> int:
     p.add_argument("--images", choices=("recoloured", "raw"), default="recoloured", help="objective image")
     p.add_argument("--spacing", type=float, default=1.0, help="image voxel size (mm)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    p.add_argument("--bones", choices=("rest", "free"), default="rest",
+                   help="the truth run's bones: at rest, or free on the joint chain (poses registered either way)")
     args = p.parse_args(argv)
     if args.noise is not None and not args.noise > 0:
         p.error("--noise: the SNR must be > 0")
@@ -57,11 +59,11 @@ def main(argv=None) -> int:
     kind = "t1" if args.images == "raw" else "recoloured"
     tw = phantom_twin(args.element_size, [float(f) for f in args.levels.split(",")], args.tissues.split(","),
                       spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind, snr=args.noise,
-                      seed=args.seed)
+                      seed=args.seed, bones="free" if args.bones == "free" else "poses")
     out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": args.element_size,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
            "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin,
-           "images": args.images, "snr": args.noise, "spacing_mm": args.spacing,
+           "images": args.images, "snr": args.noise, "spacing_mm": args.spacing, "bones": args.bones,
            "setup_s": round(time.perf_counter() - t0, 1),
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
     # E of the identification model at the truth (registered poses): the floor an unbiased

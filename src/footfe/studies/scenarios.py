@@ -3,7 +3,10 @@
 * :func:`mri_experiment` -- scenario A, the MRI loading experiment: the foot between
   the fixed dorsal cast and the force-controlled circular plate (114.3 mm), four load
   levels (75, 150, 225, 300 N), midfoot fixed, every bone's pose prescribed per level
-  (identity by default, e.g. poses registered from the loaded images otherwise).
+  (identity by default, e.g. poses registered from the loaded images otherwise), or with
+  ``bones="free"`` the bones on the gait instant's TMT / MTP joints hung on the clamped
+  midfoot point at zero joint moment, so they find their equilibrium and the plate presses
+  the foot into the cast (the twin experiment's truth run).
 * :func:`gait_instant` -- scenario B, one instant of gait: the midfoot reference point
   free to translate and loaded by the GRF (485 N vertical, 13 N antero-posterior, 11 N
   medio-lateral), metatarsals on TMT revolute joints and phalanx groups on MTP joints
@@ -66,8 +69,12 @@ def _mesh(mesh):
 
 def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Plate | None = None,
                          cast: Cast | None = None, materials=None, increments: int = 8, build_mesh: bool = True,
-                         later_increments: int = 1) -> Model:
+                         later_increments: int = 1, bones: str = "poses") -> Model:
     """The :class:`Model` of scenario A (see :func:`mri_experiment`)."""
+    if bones not in ("poses", "free"):
+        raise ValueError(f"bones must be 'poses' (prescribed) or 'free' (on the joint chain), got {bones!r}")
+    if bones == "free" and bone_poses is not None:
+        raise ValueError("bone_poses are prescribed poses; with bones='free' the bones find their own")
     try:
         loads = [float(f) for f in loads_N]
     except (TypeError, ValueError):
@@ -85,6 +92,15 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
         steps.append(LoadStep(f"{f:g}N", plate_force=f, bone_poses=poses,
                               increments=increments if i == 0 else later_increments, grow=True))
     contacts = [plate or Plate(), cast or Cast()]
+    if bones == "free":
+        # the gait instant's chain hung on the clamped midfoot point, every joint at zero
+        # moment: the bones turn until plate, cast and tissue balance (docs/model.md). A free
+        # joint angle's stiffness is the tissue's, left over from the bone penalty's: at the
+        # default 1e7 Newton stalls (small foot) or crawls (phantom), 1e4 keeps bones rigid
+        # to ~1e-6 of their strain and the angles equal to 1e5's to 2e-7 rad.
+        return Model(mesh=_mesh(mesh) if build_mesh else mesh, materials=materials or default_materials(),
+                     contacts=contacts, midfoot="fixed", bones="joints", moment_controlled="all", steps=steps,
+                     bone_penalty=1e4)
     return Model(
         mesh=_mesh(mesh) if build_mesh else mesh,
         materials=materials or default_materials(),
@@ -101,7 +117,8 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
 
 def mri_experiment(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Plate | None = None,
                    cast: Cast | None = None, materials=None, increments: int = 8, out_dir=None,
-                   verbose: bool = False, later_increments: int = 1, **solver_kwargs) -> RunResult:
+                   verbose: bool = False, later_increments: int = 1, bones: str = "poses",
+                   **solver_kwargs) -> RunResult:
     """Scenario A: the foot between the fixed dorsal cast and the force-controlled plate.
 
     Parameters
@@ -116,9 +133,13 @@ def mri_experiment(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plate: Pla
     later_increments : the same for the later levels; every level adapts its increments
         (cutback on failure, doubling after an increment of <= 8 Newton iterations)
     out_dir : folder for ``step_<i>_<load>.vtu`` and ``summary.json``
+    bones : "poses" (prescribed by ``bone_poses``, the study's way) or "free" (every TMT /
+        MTP joint at zero moment, the midfoot point clamped; no ``bone_poses``): the bones
+        turn until plate, cast and tissue balance; the summaries then carry the joint
+        angles (rad) and moments (N mm)
     """
     model = mri_experiment_model(mesh, loads_N, bone_poses, plate, cast, materials, increments,
-                                 later_increments=later_increments)
+                                 later_increments=later_increments, bones=bones)
     return run(model, out_dir=out_dir, prefix="mri", verbose=verbose, **solver_kwargs)
 
 

@@ -2,11 +2,14 @@
 
 Truth: the study's final material set (Table 4.1: skin 232.5 kPa / 21.64, fat 0.73 kPa /
 17.97, muscle 167.6 kPa / 25.65; the presets of :mod:`footfe.materials`). The MRI
-scenario is solved with the truth (bones at rest), the phantom's images are warped by
+scenario is solved with the truth, the bones at rest (``bones="poses"``, identity poses)
+or, with ``bones="free"``, on the joint chain at zero joint moments so that they turn as a
+real foot's would and the foot is pressed into the cast (``mri_experiment_model(...,
+bones="free")``; the truth's bone poses are then :func:`solved_poses`). The phantom's images are warped by
 those displacements to every load level (:func:`footfe.phantom.images.loaded_images`),
 the bone poses are registered from the warped label images as footfe would from real
-scans (:func:`footfe.inverse.scenario_poses`), and the scenario with those poses becomes
-the forward model of the identification. The objective reads the recoloured images;
+scans (:func:`footfe.inverse.scenario_poses`; never taken from the truth), and the
+scenario with those poses becomes the forward model of the identification. The objective reads the recoloured images;
 nodes only in toe cells are left out (as in the study).
 
 The images are made so that the truth is the objective's minimum up to interpolation
@@ -33,6 +36,8 @@ The images are made so that the truth is the objective's minimum up to interpola
   the warped bone masks are then not a rigid motion of the unloaded ones and their
   registration returns poses 0.6-0.8 mm off at 225 / 300 N, a residual the truth
   cannot remove (docs/inverse.md).
+* with ``bones="free"`` the truth run's bones move on the joint chain (the foot pressed by
+  the plate into the cast); the same rigid control points carry each bone's solved motion.
 * the recoloured image is smoothed by a Gaussian of ``SMOOTH_MM`` before it is warped:
   Eq. 3.3 assumes each tissue point carries its intensity, and a sampled image can carry
   that only if the intensity is smooth on the voxel scale (an MRI is band-limited by its
@@ -59,11 +64,14 @@ import numpy as np
 from ..inverse import (ForwardModel, IntensityObjective, ParameterSpace, objective_image, scenario_poses,
                        toe_node_mask)
 from ..inverse.preprocess import SMOOTH_MM, rician_noise, smoothed
+from ..inverse.registration import joint_centre
 from ..inverse.study_optimiser import STUDY_TISSUES
+from ..model.kinematics import fit_rigid, rigid_displacements
+from ..model.spec import BonePose
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
 __all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
-           "twin_images", "bone_controls", "phantom_twin", "compression_curves"]
+           "twin_images", "bone_controls", "phantom_twin", "solved_poses", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
@@ -94,6 +102,37 @@ class Twin:
     mesh: object
     poses: list
     truth_wall_s: float
+    truth_poses: list | None = None  # bones="free": the truth run's own poses (solved_poses), for checks only
+    truth_u: list | None = None  # the truth run's nodal displacements (mm) per level, for checks only
+
+
+def solved_poses(mesh, bone_nodes: dict, displacements) -> list[dict[str, BonePose]]:
+    """The rigid pose of every bone in a solved run, one ``{bone: BonePose}`` per level,
+    each fitted (:func:`footfe.model.kinematics.fit_rigid`) to the displacements (mm) of
+    the bone's nodes and expressed about its joint centre, as the registration's poses are
+    (:func:`footfe.inverse.registration.joint_centre`).
+
+    Parameters
+    ----------
+    mesh : FootMesh of the run (points and landmarks)
+    bone_nodes : dict bone -> node indices (e.g. ``Problem.bone_nodes``); bones with fewer
+        than 3 nodes are left out
+    displacements : sequence of (n_points, 3) arrays, mm, one per level
+    """
+    X = np.asarray(mesh.points, dtype=float)
+    out = []
+    for u in displacements:
+        u = np.asarray(u, dtype=float)
+        level = {}
+        for b, nodes in bone_nodes.items():
+            nodes = np.asarray(nodes, dtype=np.int64)
+            if len(nodes) < 3:
+                continue
+            c = joint_centre(b, mesh.landmarks)
+            r, t = fit_rigid(X[nodes], X[nodes] + u[nodes], centre=c)
+            level[b] = BonePose(tuple(r.tolist()), tuple(t.tolist()), tuple(c.tolist()))
+        out.append(level)
+    return out
 
 
 def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM,
@@ -114,14 +153,6 @@ def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_
     box = foot.bounds() + np.array([[-1.0], [1.0]]) * float(fov_margin)
     images = phantom_images(foot, spacing=(spacing,) * 3, subvoxel=min(0.5, spacing), bounds=box, noise=0.0)
     return {"labels": images["labels"], kind: smoothed(images[kind], smooth_mm)}
-
-
-def _rigid_fit(X, Y):
-    """Rotation ``R`` and centres ``(cx, cy)`` of the least-squares rigid map ``X -> Y`` (Kabsch)."""
-    cx, cy = X.mean(axis=0), Y.mean(axis=0)
-    U, _, Vt = np.linalg.svd((X - cx).T @ (Y - cy))
-    d = np.sign(np.linalg.det(Vt.T @ U.T))
-    return Vt.T @ np.diag([1.0, 1.0, d]) @ U.T, cx, cy
 
 
 def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: float = 3.0):
@@ -167,9 +198,8 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
         parts = [u]
         for b in names:
             nodes = np.unique(cells[bone == b])
-            R, cx, cy = _rigid_fit(X[nodes], X[nodes] + u[nodes])
-            Q = inner[b]
-            parts.append((Q - cx) @ R.T + cy - Q)
+            r, t = fit_rigid(X[nodes], X[nodes] + u[nodes])
+            parts.append(rigid_displacements(inner[b], r, translation=t))
         out.append(np.concatenate(parts))
     return P, out
 
@@ -177,7 +207,8 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
 def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY_TISSUES, spacing: float = 1.0,
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
                  smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
-                 snr: float | None = None, seed: int = 0, rigid_bones: bool = True) -> Twin:
+                 snr: float | None = None, seed: int = 0, rigid_bones: bool = True,
+                 bones: str = "poses") -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
@@ -187,8 +218,10 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     its own draw (``seed``, ``seed + 1``, ...), as separate scans are; the bone poses are
     still registered from the (noise-free) label images. ``rigid_bones``: the loaded
     images' spline also passes through points moving rigidly with every bone
-    (:func:`bone_controls`; False: through the nodes only, as before). Raises ``ValueError`` if the
-    truth does not solve."""
+    (:func:`bone_controls`; False: through the nodes only, as before). ``bones``: the truth
+    run's bones, ``"poses"`` (at rest, the default) or ``"free"`` (on the joint chain, module
+    docstring); either way the forward model prescribes the poses registered from the
+    images. Raises ``ValueError`` if the truth does not solve."""
     import time
 
     from ..analysis import compile
@@ -203,7 +236,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         raise ValueError(f"phantom_twin: snr must be > 0, got {snr!r}")
     images = twin_images(spacing, fov_margin, smooth_mm, kind)
     n = len(mesh.points)
-    problem = compile(mri_experiment_model(mesh, loads_N))
+    problem = compile(mri_experiment_model(mesh, loads_N, bones=bones))
     t0 = time.perf_counter()
     sol = ForwardModel(problem, list(space.names), sensitivities=False, warm_start=False,
                        options=options).solve(truth)
@@ -211,6 +244,16 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         raise ValueError(f"the twin's truth does not solve: {sol.reason}")
     wall = time.perf_counter() - t0
     say(f"truth solved in {wall:.1f} s ({sum(sol.iterations)} Newton iterations)")
+    truth_poses = None
+    if bones == "free":
+        from ..analysis.geometry import foot_nodes
+
+        # a bone with no node of its own at this mesh size moves with its neighbour: its
+        # mesh nodes give that pose (the posed forward model poses every mesh bone)
+        every = foot_nodes(mesh).bone_nodes
+        own = {b: problem.bone_nodes.get(b, ()) for b in every}
+        truth_poses = solved_poses(mesh, {b: nodes if len(nodes) >= 3 else every[b] for b, nodes in own.items()},
+                                   [u[:n] for u in sol.u])
     us = [u[:n] for u in sol.u]
     ctrl, ctrl_u = bone_controls(mesh, us, labels=images["labels"]) if rigid_bones else (mesh.points, us)
     loaded = loaded_images(images, ctrl, ctrl_u, spacing=field_spacing, margin=6.0, smooth=True)
@@ -224,7 +267,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         signal = float(np.max(scans[0].array))  # one scanner, one noise level for every scan
         scans = [rician_noise(im, snr, seed=seed + i, signal=signal) for i, im in enumerate(scans)]
     objective = IntensityObjective(scans[0], mesh.points, scans[1:], exclude=toe_node_mask(mesh))
-    return Twin(forward, objective, space, truth, mesh, poses, wall)
+    return Twin(forward, objective, space, truth, mesh, poses, wall, truth_poses, us)
 
 
 def compression_curves(path, result, space: ParameterSpace, truth=None):
