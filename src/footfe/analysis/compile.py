@@ -10,11 +10,14 @@ The stages, in order, each a short function:
 3. tissue bodies -- :class:`footfe.solve.TissueBodies` with the resolved materials.
 4. penalties -- absolute stiffnesses (N/mm per node) from the reference materials: a
    contact's factor times the mean diagonal tissue stiffness at its nodes, the bone
-   factor times that of the bone nodes. Decided once; :meth:`Problem.with_materials`
+   factor times that of the bone nodes (penalty bones only). Decided once;
+   :meth:`Problem.with_materials`
    keeps them.
 5. contacts -- plate, floor, dorsal cast, foam mat, with their boundaries and loads.
 6. bones and joints -- exact Dirichlet poses, or the :class:`~footfe.solve.items.RigidChain`
-   with angle- or moment-controlled joints.
+   with angle- or moment-controlled joints, its bones eliminated
+   (:class:`~footfe.solve.reduction.RigidElimination`, ``Model.rigid_bones="eliminate"``)
+   or held by a penalty (``"penalty"``).
 7. steps -- one :class:`~footfe.solve.RampStep` per :class:`~footfe.model.LoadStep`.
 
 Example
@@ -38,6 +41,7 @@ from ..model.spec import Cast, Floor, FoamMat, Model, Plate, lateral_y
 from ..solve.bodies import TissueBodies
 from ..solve.items import NodeToSurfaceContact, RigidChain, RigidDiskContact, RigidPlaneContact, RigidSurfaceContact
 from ..solve.approach import TravelApproach
+from ..solve.reduction import RigidElimination
 from ..solve.stepping import RampStep
 from .geometry import cast_contact_geometry, chain_bones, foot_nodes
 from .mat_shapes import mat_mesh_with, plug_material
@@ -72,6 +76,7 @@ class _Parts:
     loads: dict = field(default_factory=dict)
     bone_bcs: dict = field(default_factory=dict)
     chain: RigidChain | None = None
+    reduction: RigidElimination | None = None
     approaches: dict = field(default_factory=dict)  # contact name -> TravelApproach of its first step
     symmetric: bool = True
     notes: list = field(default_factory=list)
@@ -234,7 +239,7 @@ def _penalties(model: Model, geo: _Geometry, bodies: TissueBodies, cast_nodes: d
         nodes = cast_nodes[c.name] if isinstance(c, Cast) else geo.plantar
         contacts[c.name] = c.penalty * _mean_stiffness(diag, nodes, c.name)
     bones = None
-    if model.bones == "joints":
+    if model.bones == "joints" and model.rigid_bones == "penalty":
         bones = model.bone_penalty * _mean_stiffness(diag, np.concatenate(list(rigid.values())), "bones")
     return Penalties(contacts, bones)
 
@@ -320,7 +325,15 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
         parts.loads["midfoot"] = fem.PointLoad(field_, [ref])
         parts.items.append(parts.loads["midfoot"])
     jp = [geo.points[f"joint:{j.name}"] for j in geo.joints]
-    parts.chain = RigidChain(field_, rigid, geo.joints, ref, jp, multiplier=penalties.bones)
+    if model.rigid_bones == "penalty":
+        if penalties.bones is None:
+            raise ValueError("rigid_bones='penalty' needs a bone penalty; the given penalties have none "
+                             "(they come from a model with eliminated bones)")
+        parts.chain = RigidChain(field_, rigid, geo.joints, ref, jp, multiplier=penalties.bones)
+    else:
+        # exact rigid bones: the bones' nodes leave the system (master-slave elimination)
+        parts.chain = RigidChain(field_, rigid, geo.joints, ref, jp, multiplier=None)
+        parts.reduction = RigidElimination(parts.chain)
     parts.items.append(parts.chain)
     for j in geo.joints:
         p = geo.points[f"joint:{j.name}"]
@@ -393,7 +406,8 @@ def compile(model: Model, penalties: Penalties | None = None) -> Problem:  # noq
     problem = Problem(
         model=model, mesh=geo.mesh, bodies=bodies, materials=materials, items=parts.items,
         boundaries=parts.boundaries, steps=steps, contacts=parts.contacts, facets=parts.facets, loads=parts.loads,
-        chain=parts.chain, points=geo.points, bone_nodes=geo.bone_nodes, n_foot_points=geo.n_foot,
+        chain=parts.chain, reduction=parts.reduction, points=geo.points, bone_nodes=geo.bone_nodes,
+        n_foot_points=geo.n_foot,
         penalties=penalties, symmetric=parts.symmetric, notes=notes + list(bodies.notes),
     )
     problem.capture_initial()

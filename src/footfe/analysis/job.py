@@ -127,7 +127,7 @@ class Job:
             linear = self.problem.linear_solver(linear, symmetric, precision)
         p = self.problem
         return Solver(p.field, p.items, p.boundaries, linear_solver=linear, symmetric=symmetric,
-                      verbose=self.verbose, **opts)
+                      verbose=self.verbose, reduction=p.reduction, **opts)
 
     def converged_step(self, index: int, sr) -> StepRecord:
         """Record the converged step ``index`` (a :class:`~footfe.solve.StepResult`) and

@@ -81,6 +81,9 @@ class Problem:
         over which its nodal pressure is spread.
     loads : dict name -> felupe.PointLoad (force-controlled plate, midfoot, joint moments).
     chain : RigidChain or None
+    reduction : RigidElimination or None
+        The elimination of the chain's bones (``Model.rigid_bones="eliminate"``), given to
+        the :class:`~footfe.solve.Solver`; None for penalty bones and posed bones.
     points : dict name -> index of the extra points (``"plate"``, ``"midfoot"``,
         ``"joint:TMT2"``, ...).
     bone_nodes : dict bone -> node indices it moves.
@@ -115,6 +118,7 @@ class Problem:
     notes: list = field(default_factory=list)
     initial: dict = field(default_factory=dict, repr=False)
     linear_solvers: dict = field(default_factory=dict, repr=False)
+    reduction: object = None
 
     def linear_solver(self, backend: str = "auto", symmetric: bool | None = None,
                       precision: str = "double") -> LinearSolver:

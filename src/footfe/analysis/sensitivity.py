@@ -75,7 +75,8 @@ class Sensitivity(Plugin):
         solver.linear.factorize(K[dof1][:, dof1])
         shape = job.problem.field[0].values.shape
         for name, (tissue, param, term) in zip(self.parameters, self.parsed):
-            dR = residual_derivative(solver, job.problem.bodies, tissue, param, term)
+            dR = solver.reduce_vector(residual_derivative(solver, job.problem.bodies, tissue, param, term))
             du = np.zeros(solver.ndof)
             du[dof1] = -solver.linear.solve(dR[dof1])
+            du = solver.expand(du)  # eliminated rigid bones follow their joints
             record.sensitivity[name] = du.reshape(shape)

@@ -326,9 +326,13 @@ class Model:
         reference point, loaded by the GRF; its rotations are held)
     bones : "poses" or "joints"
     moment_controlled : joints whose moment (not angle) is prescribed
+    rigid_bones : "eliminate" or "penalty" (``bones="joints"``): how the bones' nodes
+        follow the joint chain -- exactly, by master-slave elimination
+        (:class:`footfe.solve.reduction.RigidElimination`; default), or by the penalty
+        ``bone_penalty`` (kept for comparison; docs/model.md)
     bone_penalty : rigid-bone penalty factor times the mean nodal stiffness of the bone
         nodes with the compile-time materials (then fixed; bone rigidity it gives is
-        measured in docs/model.md)
+        measured in docs/model.md); used with ``rigid_bones="penalty"`` only
     steps : list of LoadStep
     solver : dict
         Solver options of this model (FEBio's ``<Control>``), passed to
@@ -345,12 +349,15 @@ class Model:
     bone_penalty: float = 1e7
     steps: list = field(default_factory=list)
     solver: dict = field(default_factory=dict)
+    rigid_bones: str = "eliminate"
 
     def __post_init__(self):
         if self.midfoot not in ("fixed", "free"):
             raise ValueError(f"Model.midfoot must be 'fixed' or 'free', got {self.midfoot!r}")
         if self.bones not in ("poses", "joints"):
             raise ValueError(f"Model.bones must be 'poses' or 'joints', got {self.bones!r}")
+        if self.rigid_bones not in ("eliminate", "penalty"):
+            raise ValueError(f"Model.rigid_bones must be 'eliminate' or 'penalty', got {self.rigid_bones!r}")
         for j in self.moment_controlled:
             if not JOINT_NAME.match(str(j)):
                 raise ValueError(f"moment-controlled joint {j!r} is not a joint; joints are TMT1..TMT5 and MTP1..MTP5")

@@ -109,7 +109,7 @@ class TravelApproach:
         target = float(target[self.axis])
         probe = {**boundaries, "approach": self.boundary}
         dof0, dof1 = solver.dof0, solver.dof1
-        solver.dof0, solver.dof1 = fem.dof.partition(solver.field, probe)
+        solver.dof0, solver.dof1 = solver.partition(probe)
         try:
             solver._apply(step, starts, 0.0)  # every ramped object at its start value
             x0 = solver.values()

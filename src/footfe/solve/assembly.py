@@ -70,6 +70,11 @@ class Assembler:
     release_buffers : bool
         Drop FElupe solid bodies' tangent buffers after each matrix assembly (lower peak
         memory; they are re-allocated at the next assembly).
+    reduction : footfe.solve.reduction.RigidElimination or None
+        Eliminated rigid bodies: their nodes are placed on the rigid motion whenever the
+        unknowns are set, the residual and tangent are the reduced ``T^T r`` and
+        ``T^T K T + geometric term`` (slave rows empty; :attr:`r_full` keeps the full
+        residual) and :meth:`partition` leaves the slave dofs out.
 
     Example
     -------
@@ -81,7 +86,7 @@ class Assembler:
     (0.0, (24, 24))
     """
 
-    def __init__(self, field, items, release_buffers: bool = True):
+    def __init__(self, field, items, release_buffers: bool = True, reduction=None):
         for i, item in enumerate(items):
             for attr in ("field", "assemble", "results"):
                 if not hasattr(item, attr):
@@ -91,7 +96,9 @@ class Assembler:
         self.ndof = int(np.sum(field.fieldsizes))
         self.release_buffers = release_buffers
         self.K = None  # last assembled full tangent (csr)
-        self.r = None  # last assembled full residual
+        self.r = None  # last assembled residual (reduced with a reduction)
+        self.r_full = None  # the same before the reduction
+        self.reduction = reduction
         self.timings = {"assemble_vector": 0.0, "assemble_matrix": 0.0, "n_vector": 0, "n_matrix": 0}
 
     def values(self) -> np.ndarray:
@@ -101,6 +108,32 @@ class Assembler:
         offsets = np.insert(self.field.offsets, 0, 0)
         for f, o in zip(self.field.fields, offsets):
             f.values[...] = x[o : o + f.values.size].reshape(f.values.shape)
+        if self.reduction is not None:
+            self.reduction.place(self.field)
+
+    def partition(self, boundaries):
+        """``(dof0, dof1)``: prescribed and free dofs of ``boundaries`` (FElupe's
+        partition), the free ones without the slaves of the reduction."""
+        import felupe as fem
+
+        dof0, dof1 = fem.dof.partition(self.field, boundaries)
+        if self.reduction is not None:
+            slaves = self.reduction.slaves()
+            if np.intersect1d(dof0, slaves).size:
+                raise ValueError("a boundary prescribes nodes of an eliminated rigid body; prescribe its joint "
+                                 "angles or reference point instead")
+            dof1 = np.setdiff1d(dof1, slaves)
+        return dof0, dof1
+
+    def reduce_vector(self, v) -> np.ndarray:
+        """A full-system vector (e.g. ``dR/dp``) in the solver's unknowns: ``T^T v`` with
+        a reduction, ``v`` without."""
+        return v if self.reduction is None else self.reduction.reduce_vector(v)
+
+    def expand(self, du) -> np.ndarray:
+        """A change of the solver's unknowns (e.g. ``du/dp`` on the free dofs) on every
+        dof: ``T du`` with a reduction (the rigid bodies' nodes follow), ``du`` without."""
+        return du if self.reduction is None else self.reduction.expand(du)
 
     def assemble_vector(self) -> np.ndarray:
         """Full residual vector r(x) at the current field values (N)."""
@@ -121,6 +154,9 @@ class Assembler:
         self.timings["n_vector"] += 1
         if not np.all(np.isfinite(r)):
             raise Diverged("non-finite residual")
+        self.r_full = r
+        if self.reduction is not None:
+            r = self.reduction.reduce_vector(r, record=True)
         self.r = r
         return r
 
@@ -156,6 +192,10 @@ class Assembler:
         self.timings["n_matrix"] += 1
         if not np.all(np.isfinite(K.data)):
             raise Diverged("non-finite tangent")
+        if self.reduction is not None:
+            t1 = time.perf_counter()
+            K = self.reduction.reduce_matrix(K, self.r_full)
+            self.timings["reduce_matrix"] = self.timings.get("reduce_matrix", 0.0) + time.perf_counter() - t1
         self.K = K
         return K
 

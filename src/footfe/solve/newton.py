@@ -256,7 +256,7 @@ class NewtonSolver(Assembler):
         cell: entries that are exactly zero in the first tangent, e.g. on a regular
         undeformed mesh, become non-zero later) and the items' ``sparsity()`` patterns
         (the couplings an item may add later, contact candidates): csr, full system, all
-        analysed up front."""
+        analysed up front; with a reduction, the pattern of the reduced system."""
         P = structural_pattern(self.items, self.ndof, *self.field[0].values.shape)
         for item in self.items:
             f = getattr(item, "sparsity", None)
@@ -265,6 +265,8 @@ class NewtonSolver(Assembler):
             item.field.link(self.field)
             Pi = abs(as_matrix(f(), self.ndof))
             P = Pi if P is None else P + Pi
+        if P is not None and self.reduction is not None:
+            P = self.reduction.reduce_pattern(P)
         return P
 
     def _factorize(self, K11) -> None:

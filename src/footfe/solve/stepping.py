@@ -244,6 +244,8 @@ class Solver(NewtonSolver):
         (reason) triggers a cutback (e.g. an inverted-element test).
     verbose : bool
         Print one line per increment.
+    reduction : footfe.solve.reduction.RigidElimination or None
+        Rigid bodies eliminated from the system (see :class:`~footfe.solve.assembly.Assembler`).
     """
 
     def __init__(
@@ -274,6 +276,7 @@ class Solver(NewtonSolver):
         post=None,
         check=None,
         verbose: bool = False,
+        reduction=None,
     ):
         if method not in ("newton", "modified", "bfgs"):
             raise ValueError(f"method must be 'newton', 'modified' or 'bfgs', got {method!r}")
@@ -281,7 +284,7 @@ class Solver(NewtonSolver):
             raise ValueError(f"cutback_factor must be in (0, 1), got {cutback_factor}")
         if max_cutbacks < 0 or max_iter < 1:
             raise ValueError("max_cutbacks must be >= 0 and max_iter >= 1")
-        super().__init__(field, items, release_buffers)
+        super().__init__(field, items, release_buffers, reduction)
         self.boundaries = dict(boundaries or {})
         if precision not in ("auto", "double", "single"):
             raise ValueError(f"precision must be 'auto', 'double' or 'single', got {precision!r}")
@@ -391,7 +394,7 @@ class Solver(NewtonSolver):
                 raise ValueError(f"steps must be footfe.solve.RampStep objects, got {type(step).__name__}")
             boundaries = self.boundaries if step.boundaries is None else dict(step.boundaries)
             self.boundaries = boundaries
-            self.dof0, self.dof1 = fem.dof.partition(self.field, boundaries)
+            self.dof0, self.dof1 = self.partition(boundaries)
             starts = self._starts(step)
             if index < first:
                 self._apply(step, starts, 1.0)

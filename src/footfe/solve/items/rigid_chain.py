@@ -88,9 +88,12 @@ class RigidChain:
         Mesh point whose three displacement components are the reference translation.
     jointpoints : sequence of int
         One mesh point per joint; component 0 is the joint angle in rad.
-    multiplier : float
+    multiplier : float or None
         Penalty stiffness k (N/mm per node). Constraint violations are ``|f| / k``; pick
         it some 1e5-1e7 times the tissue's nodal stiffness (see :meth:`suggest_multiplier`).
+        None: the chain is *eliminated* -- the item assembles nothing and a
+        :class:`footfe.solve.reduction.RigidElimination` of it (given to the solver)
+        makes the nodes follow the rigid motion exactly.
 
     Attributes
     ----------
@@ -118,9 +121,9 @@ class RigidChain:
             raise ValueError(
                 f"RigidChain: {len(self.joints)} joints need as many jointpoints, got {len(self.jointpoints)}"
             )
-        if not multiplier > 0:
-            raise ValueError(f"RigidChain: multiplier must be > 0, got {multiplier!r}")
-        self.multiplier = float(multiplier)
+        if multiplier is not None and not multiplier > 0:
+            raise ValueError(f"RigidChain: multiplier must be > 0 or None, got {multiplier!r}")
+        self.multiplier = None if multiplier is None else float(multiplier)
         self.bodies = {}
         seen = np.zeros(npts, dtype=bool)
         extra = {self.refpoint, *self.jointpoints}
@@ -175,7 +178,12 @@ class RigidChain:
         self._axis = np.array([j.axis for j in self.joints]).reshape(-1, 3)
 
     # ------------------------------------------------------------------ kinematics
-    def _kinematics(self):
+    def kinematics(self):
+        """``(t, q, w, v, per_body)`` at the current field values: reference translation,
+        joint angles, current joint axes and pivot displacements (one row per joint), and
+        per body ``(nodes, gap, y, jac)`` -- the nodes, their distance ``u - u_rigid`` from
+        the rigid motion (mm), their rigid positions ``y`` and per joint of the body's
+        chain ``(joint index, dy/dq (n, 3), y - current pivot)``."""
         u = self.field[0].values
         t = u[self.refpoint].astype(float)
         q = np.array([u[p, 0] for p in self.jointpoints], dtype=float)
@@ -219,27 +227,28 @@ class RigidChain:
     def _vector(self, field=None, parallel=False):
         if field is not None:
             self.field = field
+        size = self.mesh.npoints * self.mesh.dim
+        t, q, w, v, per_body = self.kinematics()
+        self.results.joint_angle = {j.name: float(q[i]) for i, j in enumerate(self.joints)}
+        self.results.violation = max((float(np.abs(gap).max()) for _, gap, _, _ in per_body.values()), default=0.0)
+        if self.multiplier is None:
+            # eliminated: the bodies' nodes are placed on their rigid motion by
+            # RigidElimination, which also records the joint moments (record())
+            self.results.force = coo_matrix((size, 1)).tocsr()
+            return self.results.force
         k = self.multiplier
         dof = self._dof()
         u = self.field[0].values
-        t, q, w, v, per_body = self._kinematics()
-        rows, vals = [], []
-        rt = np.zeros(3)
+        rows, vals, forces = [], [], {}
         rq = np.zeros(len(self.joints))
-        jm_vec = {j.name: np.zeros(3) for j in self.joints}
-        body_force, body_moment, viol = {}, {}, 0.0
-        ref_now = self.mesh.points[self.refpoint] + t
+        rt = np.zeros(3)
         for name, (nodes, gap, y, jac) in per_body.items():
             f = k * gap  # residual at the nodes; the body pushes the nodes with -f
             rows.append(dof[nodes].ravel())
             vals.append(f.ravel())
             rt -= f.sum(axis=0)
-            for ji, J, r in jac:
-                rq[ji] -= np.einsum("ai,ai->", f, J)
-                jm_vec[self.joints[ji].name] += np.cross(r, -f).sum(axis=0)
-            body_force[name] = -f.sum(axis=0)
-            body_moment[name] = np.cross(y - ref_now, -f).sum(axis=0)
-            viol = max(viol, float(np.abs(gap).max()))
+            forces[name] = -f
+        rq = self._record(t, per_body, forces)
         rows.append(dof[self.refpoint])
         vals.append(rt)
         for ji, p in enumerate(self.jointpoints):
@@ -247,22 +256,48 @@ class RigidChain:
             vals.append(np.array([rq[ji], k * u[p, 1], k * u[p, 2]]))
         rows = np.concatenate(rows)
         vals = np.concatenate(vals)
-        self.results.joint_moment = {j.name: float(rq[i]) for i, j in enumerate(self.joints)}
-        self.results.joint_moment_vector = jm_vec
-        self.results.joint_angle = {j.name: float(q[i]) for i, j in enumerate(self.joints)}
-        self.results.body_force = body_force
-        self.results.body_moment = body_moment
-        self.results.violation = viol
-        size = self.mesh.npoints * self.mesh.dim
         self.results.force = coo_matrix((vals, (rows, np.zeros_like(rows))), shape=(size, 1)).tocsr()
         return self.results.force
+
+    def _record(self, t, per_body, forces) -> np.ndarray:
+        """Joint moments, body forces and moments from ``forces[name]`` (n, 3) N, the
+        force each body exerts on its nodes; returns the axial joint moments."""
+        rq = np.zeros(len(self.joints))
+        jm_vec = {j.name: np.zeros(3) for j in self.joints}
+        body_force, body_moment = {}, {}
+        ref_now = self.mesh.points[self.refpoint] + t
+        for name, (nodes, gap, y, jac) in per_body.items():
+            F = forces[name]
+            for ji, J, r in jac:
+                rq[ji] += np.einsum("ai,ai->", F, J)
+                jm_vec[self.joints[ji].name] += np.cross(r, F).sum(axis=0)
+            body_force[name] = F.sum(axis=0)
+            body_moment[name] = np.cross(y - ref_now, F).sum(axis=0)
+        self.results.joint_moment = {j.name: float(rq[i]) for i, j in enumerate(self.joints)}
+        self.results.joint_moment_vector = jm_vec
+        self.results.body_force = body_force
+        self.results.body_moment = body_moment
+        return rq
+
+    def record(self, residual) -> None:
+        """Joint moments, body forces and moments (the ``results``) of an eliminated chain
+        from the full residual ``residual`` (ndof, N) of the other items: at a bone's
+        nodes it is the force the bone exerts on them (the tissue's reaction)."""
+        t, _, _, _, per_body = self.kinematics()
+        dof = self._dof()
+        r = np.asarray(residual)
+        self._record(t, per_body, {name: r[dof[nodes]] for name, (nodes, _, _, _) in per_body.items()})
 
     def _matrix(self, field=None, parallel=False):
         if field is not None:
             self.field = field
+        size = self.mesh.npoints * self.mesh.dim
+        if self.multiplier is None:  # eliminated: nothing to assemble
+            self.results.stiffness = coo_matrix((size, size)).tocsr()
+            return self.results.stiffness
         k = self.multiplier
         dof = self._dof()
-        t, q, w, v, per_body = self._kinematics()
+        t, q, w, v, per_body = self.kinematics()
         nj = len(self.joints)
         R, C, V = [], [], []
         eye = np.eye(3)
@@ -285,17 +320,14 @@ class RigidChain:
             R += [rr.ravel(), cc.ravel()]
             C += [cc.ravel(), rr.ravel()]
             V += [blk.ravel(), blk.ravel()]
-            for a, (ja, Ja, ra) in enumerate(jac):
+            for ja, Ja, _ in jac:
                 # u-q and q-u: -k dy/dq
                 R += [d.ravel(), np.full(3 * n, qdof[ja])]
                 C += [np.full(3 * n, qdof[ja]), d.ravel()]
                 V += [(-k * Ja).ravel(), (-k * Ja).ravel()]
                 Ktq[:, ja] += k * Ja.sum(axis=0)
-                for b, (jb, Jb, rb) in enumerate(jac):
-                    # second derivative: w_anc x (w_desc x (y - p_desc))
-                    anc, desc, rd = (ja, jb, rb) if a <= b else (jb, ja, ra)
-                    H = np.cross(w[anc], np.cross(w[desc], rd))
-                    Kqq[ja, jb] += k * (np.einsum("ai,ai->", Ja, Jb) - np.einsum("ai,ai->", gap, H))
+            for ja, jb, Ja, Jb, H in self.second_derivatives(w, jac):
+                Kqq[ja, jb] += k * (np.einsum("ai,ai->", Ja, Jb) - np.einsum("ai,ai->", gap, H))
         R.append(np.repeat(tdof, 3))
         C.append(np.tile(tdof, 3))
         V.append((k * ntot * eye).ravel())
@@ -314,6 +346,17 @@ class RigidChain:
         R, C, V = np.concatenate(R), np.concatenate(C), np.concatenate(V)
         self.results.stiffness = coo_matrix((V, (R, C)), shape=(size, size)).tocsr()
         return self.results.stiffness
+
+    @staticmethod
+    def second_derivatives(w, jac):
+        """``(ja, jb, dy/dq_a, dy/dq_b, d2y/dq_a dq_b)`` for every pair of joints of one
+        body's chain (``w``, ``jac`` from :meth:`kinematics`): the second derivative of a
+        node's exact rigid position is ``w_anc x (w_desc x (y - p_desc))`` (the
+        descendant's axis and lever both turn with the ancestor joint)."""
+        for a, (ja, Ja, ra) in enumerate(jac):
+            for b, (jb, Jb, rb) in enumerate(jac):
+                anc, desc, rd = (ja, jb, rb) if a <= b else (jb, ja, ra)
+                yield ja, jb, Ja, Jb, np.cross(w[anc], np.cross(w[desc], rd))
 
     # ------------------------------------------------------------------ helpers
     def checkpoint(self):
@@ -340,5 +383,5 @@ class RigidChain:
 
     def poses(self):
         """Current rigid displacement (mm) of every body's nodes, ``{name: (n, 3)}``."""
-        _, _, _, _, per_body = self._kinematics()
+        _, _, _, _, per_body = self.kinematics()
         return {name: y - self.mesh.points[nodes] for name, (nodes, _, y, _) in per_body.items()}

@@ -1,0 +1,213 @@
+"""Rigid bones by elimination: the master-slave reduction of a joint chain (mm, N, rad).
+
+:class:`RigidElimination` makes the nodes of every body of an eliminated
+:class:`~footfe.solve.items.RigidChain` (``multiplier=None``) follow its rigid motion
+exactly, as Abaqus' and FEBio's rigid bodies do::
+
+    x_n = x_J(q) + R(q) (X_n - X_J)
+
+with the *reduced* (master) unknowns ``m``: the three translations ``t`` of the reference
+point and one angle ``q`` per joint. The bodies' nodes (and the unused components of the
+joint points) are *slaves*: they leave the system of equations and are placed on their
+rigid motion whenever the unknowns are set (:meth:`place`). With ``T = du/dm`` (identity
+on the other dofs; ``I`` and ``dy/dq = w x (y - p)`` on a slave node), Newton solves
+
+    reduced residual   T^T r
+    reduced tangent    T^T K T + sum_n r_n . d2y_n/dm2
+
+where ``r_n`` is the residual at slave node ``n`` (the force its bone exerts on it) and the
+second term is the geometric stiffness of the finite rotations (exact; only joint-angle
+pairs have second derivatives). A prescribed angle stays a Dirichlet boundary on its
+joint point (its reduced reaction is the joint moment); a moment is a point load there.
+
+The solver (:class:`~footfe.solve.assembly.Assembler` with ``reduction=``) calls
+:meth:`place` in ``set_values``, :meth:`reduce_vector` / :meth:`reduce_matrix` after
+assembling, :meth:`slaves` when it partitions the dofs and :meth:`reduce_pattern` for the
+sparsity pattern it analyses; :meth:`expand` maps a reduced increment (e.g. ``du/dp``)
+back to every dof.
+
+Example
+-------
+A rigid bar hanging from a z-hinge at the origin, 2 N down at its 10 mm tip, turned by the
+moment of a 20 degree deflection (``M = f L sin 20``): the angle and the tip are exact.
+
+>>> import numpy as np, felupe as fem
+>>> from footfe.model.joints import RevoluteJoint
+>>> from footfe.solve import Solver, RampStep
+>>> from footfe.solve.items import RigidChain
+>>> from footfe.solve.reduction import RigidElimination
+>>> cube = fem.Cube(n=2)
+>>> pts = np.vstack([cube.points + 50, [[0, -10, 0], [0, -10, 1], [0, 0, 0], [0, 0, 0]]])
+>>> mesh = fem.Mesh(pts, cube.cells, "hexahedron")
+>>> field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
+>>> solid = fem.SolidBody(fem.NeoHooke(mu=1, bulk=10), field)
+>>> chain = RigidChain(field, {"bar": [8, 9]}, [RevoluteJoint("j", "bar", axis=(0, 0, 1))],
+...                    refpoint=10, jointpoints=[11], multiplier=None)
+>>> load, moment = fem.PointLoad(field, [8], values=[0, -2.0, 0]), fem.PointLoad(field, [11])
+>>> i = np.arange(mesh.npoints)
+>>> bc = {"cube": fem.Boundary(field[0], mask=i < 8), "t": fem.Boundary(field[0], mask=i == 10)}
+>>> solver = Solver(field, [solid, chain, load, moment], bc, linear_solver="scipy",
+...                 reduction=RigidElimination(chain))
+>>> _ = solver.solve([RampStep("turn", {moment: [20 * np.sin(np.radians(20)), 0, 0]}, increments=2)])
+>>> round(float(np.degrees(field[0].values[11, 0])), 9)
+20.0
+>>> np.round(mesh.points[8] + field[0].values[8], 9).tolist()
+[3.420201433, -9.396926208, 0.0]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["RigidElimination"]
+
+
+class RigidElimination:
+    """Master-slave elimination of the bodies of an eliminated ``RigidChain`` (see the
+    module docstring).
+
+    Parameters
+    ----------
+    chain : footfe.solve.items.RigidChain
+        Built with ``multiplier=None`` (it then assembles nothing itself).
+
+    Attributes
+    ----------
+    masters : (3 + n_joints,) int
+        The reduced dofs: the reference point's three, then each joint point's angle.
+    """
+
+    def __init__(self, chain):
+        if chain.multiplier is not None:
+            raise ValueError("RigidElimination needs a RigidChain built with multiplier=None (a penalty chain "
+                             "already couples its bodies)")
+        self.chain = chain
+        dof = chain.field[0].indices.dof
+        self.ndof = int(dof.size)
+        self._tdof = dof[chain.refpoint].astype(np.int64)
+        self._qdof = np.array([dof[p][0] for p in chain.jointpoints], dtype=np.int64)
+        self.masters = np.concatenate([self._tdof, self._qdof])
+        nodes = np.concatenate([np.zeros(0, np.int64), *chain.bodies.values()])
+        unused = dof[np.asarray(chain.jointpoints, dtype=np.int64)][:, 1:].ravel()
+        self._slaves = np.union1d(dof[nodes].ravel(), unused).astype(np.int64)
+        keep = np.ones(self.ndof, dtype=bool)
+        keep[self._slaves] = False
+        self._keep = keep
+        self._unused = unused
+
+    # ---------------------------------------------------------------- kinematics
+    def slaves(self) -> np.ndarray:
+        """Dofs removed from the system (sorted): every body node's three, and the unused
+        components 1, 2 of the joint points."""
+        return self._slaves
+
+    def place(self, field) -> None:
+        """Put the slave dofs of ``field`` (the solver's FieldContainer) on the rigid motion
+        of the current reference translation and joint angles (exact)."""
+        ch = self.chain
+        ch.field.link(field)
+        u = ch.field[0].values
+        _, _, _, _, per_body = ch.kinematics()
+        for nodes, _, y, _ in per_body.values():
+            u[nodes] = y - ch.mesh.points[nodes]
+        u.reshape(-1)[self._unused] = 0.0
+
+    def _tc(self, per_body) -> sp.csr_matrix:
+        """``du/dm`` of the slave dofs, ``(ndof, n_masters)`` (zero rows elsewhere)."""
+        dof = self.chain.field[0].indices.dof
+        nm = len(self.masters)
+        R, C, V = [], [], []
+        for nodes, _, _, jac in per_body.values():
+            d = dof[nodes]
+            for i in range(3):
+                R.append(d[:, i])
+                C.append(np.full(len(nodes), i))
+                V.append(np.ones(len(nodes)))
+            for ji, J, _ in jac:
+                R.append(d.ravel())
+                C.append(np.full(d.size, 3 + ji))
+                V.append(J.ravel())
+        R, C, V = (np.concatenate(a) if a else np.zeros(0) for a in (R, C, V))
+        return sp.csr_matrix((V, (R.astype(np.int64), C.astype(np.int64))), shape=(self.ndof, nm))
+
+    def _spread(self, B) -> sp.csr_matrix:
+        """``(ndof, n_masters)`` -> ``(ndof, ndof)`` with the columns at the master dofs."""
+        B = sp.csr_matrix(B)
+        return sp.csr_matrix((B.data, self.masters[B.indices], B.indptr), shape=(B.shape[0], self.ndof))
+
+    def _masked(self, A) -> sp.csr_matrix:
+        """``A`` with the slave rows and columns dropped (set to structural zeros)."""
+        A = sp.csr_matrix(A)
+        D = sp.diags(self._keep.astype(float))
+        return (D @ A @ D).tocsr()
+
+    # ---------------------------------------------------------------- reduction
+    def reduce_vector(self, r, record: bool = False) -> np.ndarray:
+        """``T^T r`` (slave entries 0). ``record``: also let the chain record its joint
+        moments and body forces from ``r`` (the solver's full residual)."""
+        r = np.asarray(r, dtype=float)
+        ch = self.chain
+        _, _, _, _, per_body = ch.kinematics()
+        out = r.copy()
+        out[self.masters] += self._tc(per_body).T @ r
+        out[self._slaves] = 0.0
+        if record:
+            ch.record(r)
+        return out
+
+    def reduce_matrix(self, K, r) -> sp.csr_matrix:
+        """``T^T K T + sum_n r_n . d2y_n/dm2`` (csr, slave rows and columns empty) at the
+        current state, with ``r`` the full residual there."""
+        ch = self.chain
+        _, _, w, _, per_body = ch.kinematics()
+        K = sp.csr_matrix(K)
+        Tc = self._tc(per_body)
+        B = (K @ Tc).tocsr()  # (ndof, nm)
+        C = (Tc.T @ B).toarray()  # (nm, nm)
+        nj = len(ch.joints)
+        r = np.asarray(r, dtype=float)
+        dof = ch.field[0].indices.dof
+        G = np.zeros((nj, nj))
+        for nodes, _, _, jac in per_body.values():
+            rn = r[dof[nodes]]
+            for ja, jb, _, _, H in ch.second_derivatives(w, jac):
+                G[ja, jb] += np.einsum("ai,ai->", rn, H)
+        C[3:, 3:] += G
+        # K T and T^T K separately: a frictional tangent is not symmetric
+        right = self._masked(self._spread(B))
+        left = self._masked(self._spread(sp.csr_matrix((Tc.T @ K).T)).T)
+        m = self.masters
+        Cm = sp.csr_matrix((C.ravel(), (np.repeat(m, len(m)), np.tile(m, len(m)))), shape=K.shape)
+        return (self._masked(K) + right + left + Cm).tocsr()
+
+    def reduce_pattern(self, P) -> sp.csr_matrix:
+        """Pattern (abs values) of ``T^T P T`` with every slave coupled to all its masters,
+        so a reduced tangent never leaves the analysed pattern when an entry of ``dy/dq``
+        happens to vanish."""
+        ch = self.chain
+        dof = ch.field[0].indices.dof
+        R, C = [], []
+        for nodes, _, _, jac in ch.kinematics()[4].values():
+            d = dof[nodes].ravel()
+            for c in [0, 1, 2] + [3 + ji for ji, _, _ in jac]:
+                R.append(d)
+                C.append(np.full(d.size, c))
+        nm = len(self.masters)
+        R, C = (np.concatenate(a) if a else np.zeros(0, np.int64) for a in (R, C))
+        Tc = sp.csr_matrix((np.ones(len(R)), (R, C)), shape=(self.ndof, nm))
+        P = abs(sp.csr_matrix(P))
+        P = P + P.T
+        B = self._masked(self._spread(P @ Tc))
+        m = self.masters
+        Cm = sp.csr_matrix((np.ones(nm * nm), (np.repeat(m, nm), np.tile(m, nm))), shape=P.shape)
+        return (self._masked(P) + B + B.T + Cm).tocsr()
+
+    def expand(self, du) -> np.ndarray:
+        """``T du``: a reduced increment (slave entries ignored) on every dof, e.g. the
+        sensitivity ``du/dp`` of the bone nodes."""
+        du = np.asarray(du, dtype=float).copy()
+        _, _, _, _, per_body = self.chain.kinematics()
+        du[self._slaves] = 0.0
+        du += self._tc(per_body) @ du[self.masters]
+        return du
