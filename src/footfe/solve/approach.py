@@ -99,8 +99,6 @@ class TravelApproach:
         solver's; none if every probe failed, the state is then the start) and the load
         (N, component ``axis``) the body carries at the end. Failed probes are appended
         to ``history``. The solver's dof partition is back to ``boundaries`` afterwards."""
-        import felupe as fem
-
         key = id(self.load)
         if key not in starts:
             raise ValueError(f"step {step.name!r}: the approach's load is not ramped by the step")

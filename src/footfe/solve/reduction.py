@@ -137,10 +137,13 @@ class RigidElimination:
         return sp.csr_matrix((B.data, self.masters[B.indices], B.indptr), shape=(B.shape[0], self.ndof))
 
     def _masked(self, A) -> sp.csr_matrix:
-        """``A`` with the slave rows and columns dropped (set to structural zeros)."""
+        """``A`` (csr) without its entries in slave rows and columns."""
         A = sp.csr_matrix(A)
-        D = sp.diags(self._keep.astype(float))
-        return (D @ A @ D).tocsr()
+        rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+        ok = self._keep[rows] & self._keep[A.indices]
+        counts = np.bincount(rows[ok], minlength=A.shape[0])
+        indptr = np.concatenate([[0], np.cumsum(counts)])
+        return sp.csr_matrix((A.data[ok], A.indices[ok], indptr), shape=A.shape)
 
     # ---------------------------------------------------------------- reduction
     def reduce_vector(self, r, record: bool = False) -> np.ndarray:
@@ -163,8 +166,10 @@ class RigidElimination:
         _, _, w, _, per_body = ch.kinematics()
         K = sp.csr_matrix(K)
         Tc = self._tc(per_body)
-        B = (K @ Tc).tocsr()  # (ndof, nm)
-        C = (Tc.T @ B).toarray()  # (nm, nm)
+        right = (K @ Tc).tocoo()  # K T on the master columns, (ndof, nm)
+        left = (Tc.T @ K).tocoo()  # T^T K on the master rows (a frictional K is unsymmetric)
+        C = Tc.T @ right.tocsr()  # T^T K T of the masters, (nm, nm)
+        C = C.toarray()
         nj = len(ch.joints)
         r = np.asarray(r, dtype=float)
         dof = ch.field[0].indices.dof
@@ -174,12 +179,13 @@ class RigidElimination:
             for ja, jb, _, _, H in ch.second_derivatives(w, jac):
                 G[ja, jb] += np.einsum("ai,ai->", rn, H)
         C[3:, 3:] += G
-        # K T and T^T K separately: a frictional tangent is not symmetric
-        right = self._masked(self._spread(B))
-        left = self._masked(self._spread(sp.csr_matrix((Tc.T @ K).T)).T)
-        m = self.masters
-        Cm = sp.csr_matrix((C.ravel(), (np.repeat(m, len(m)), np.tile(m, len(m)))), shape=K.shape)
-        return (self._masked(K) + right + left + Cm).tocsr()
+        m, keep, nm = self.masters, self._keep, len(self.masters)
+        kr, kl = keep[right.row], keep[left.col]
+        rows = np.concatenate([right.row[kr], m[left.row[kl]], np.repeat(m, nm)])
+        cols = np.concatenate([m[right.col[kr]], left.col[kl], np.tile(m, nm)])
+        vals = np.concatenate([right.data[kr], left.data[kl], C.ravel()])
+        extra = sp.csr_matrix((vals, (rows, cols)), shape=K.shape)
+        return self._masked(K) + extra
 
     def reduce_pattern(self, P) -> sp.csr_matrix:
         """Pattern (abs values) of ``T^T P T`` with every slave coupled to all its masters,

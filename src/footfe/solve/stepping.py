@@ -384,8 +384,6 @@ class Solver(NewtonSolver):
             ``step(solver, index, step, result)`` after each converged step (the
             :class:`StepResult`).
         """
-        import felupe as fem
-
         t_start = time.perf_counter()
         results, history = [], []
         hook = lambda name: getattr(observer, name, None) if observer is not None else None  # noqa: E731

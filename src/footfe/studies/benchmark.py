@@ -21,11 +21,11 @@ def baseline_tangent_seconds(problem) -> float:
     a Newton iteration)."""
     from footfe.solve import Solver
 
-    solver = Solver(problem.field, problem.items, problem.boundaries, symmetric=problem.symmetric)
-    import felupe as fem
+    solver = Solver(problem.field, problem.items, problem.boundaries, symmetric=problem.symmetric,
+                    reduction=problem.reduction)
 
     t0 = time.perf_counter()
-    dof0, dof1 = fem.dof.partition(problem.field, problem.boundaries)
+    dof0, dof1 = solver.partition(problem.boundaries)
     solver.assemble_vector()
     K = solver.assemble_matrix()
     solver.linear.factorize(K[dof1][:, dof1])

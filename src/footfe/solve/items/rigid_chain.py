@@ -14,6 +14,14 @@ finite rotation of the body, a product of Rodrigues rotations of its joints), ``
 pivot of its own joint and ``v`` the displacement of that pivot. Nothing is linearised
 in the angles: the rotation of a node is exact for any joint angle.
 
+Two ways to hold the bodies on their rigid motion ``y_i(t, q)``:
+
+* elimination (``multiplier=None``, what :func:`footfe.analysis.compile` uses by
+  default): the item assembles nothing; a :class:`footfe.solve.reduction.RigidElimination`
+  given to the solver places the nodes on ``y_i`` exactly and solves for ``(t, q)``
+  (master-slave reduction, as Abaqus' and FEBio's rigid bodies);
+* a penalty (``multiplier=k``), described next.
+
 The coupling is a penalty ``Pi = k/2 sum_i |x_i - y_i(t, q)|^2`` between the nodes
 ``x_i`` and their rigid positions ``y_i``; its residual and its consistent tangent
 (including the second derivatives of ``y`` in the joint angles, which carry the
