@@ -38,16 +38,21 @@ def _block_chain(moment=False):
     return field, solid, chain, ref, jp
 
 
-def test_reduced_tangent_matches_central_differences_of_the_reduced_residual():
+def _deformed(seed, t, q):
+    """The block chain at random tissue displacements, reference translation ``t`` (mm) and
+    joint angles ``q`` (rad), bones placed: ``(chain, elimination, assembler, state)``."""
     field, solid, chain, ref, jp = _block_chain()
     elim = RigidElimination(chain)
     asm = Assembler(field, [solid, chain], reduction=elim)
-    rng = np.random.default_rng(1)
-    x0 = 0.05 * rng.normal(size=asm.ndof)
-    x0[3 * ref : 3 * ref + 3] = [0.1, -0.2, 0.15]
-    x0[3 * jp[0]], x0[3 * jp[1]] = 0.3, -0.4  # finite joint angles (rad)
+    x0 = 0.05 * np.random.default_rng(seed).normal(size=asm.ndof)
+    x0[3 * ref : 3 * ref + 3] = t
+    x0[3 * jp[0]], x0[3 * jp[1]] = q
     asm.set_values(x0)
-    x0 = asm.values()
+    return chain, elim, asm, asm.values()
+
+
+def test_reduced_tangent_matches_central_differences_of_the_reduced_residual():
+    chain, elim, asm, x0 = _deformed(1, [0.1, -0.2, 0.15], [0.3, -0.4])
     asm.assemble_vector()
     K = asm.assemble_matrix().toarray()
     K_no_geometric = elim.reduce_matrix(_full_tangent(asm), np.zeros(asm.ndof))
@@ -89,15 +94,8 @@ def _full_tangent(asm):
 
 def test_expand_is_the_derivative_of_place():
     """``expand`` (``T du``) is the directional derivative of the rigid placement."""
-    field, solid, chain, ref, jp = _block_chain()
-    elim = RigidElimination(chain)
-    asm = Assembler(field, [solid, chain], reduction=elim)
-    rng = np.random.default_rng(2)
-    x0 = 0.05 * rng.normal(size=asm.ndof)
-    x0[3 * jp[0]], x0[3 * jp[1]] = 0.5, 0.2
-    asm.set_values(x0)
-    x0 = asm.values()
-    d = rng.normal(size=asm.ndof)
+    chain, elim, asm, x0 = _deformed(2, [0.0, 0.0, 0.0], [0.5, 0.2])
+    d = np.random.default_rng(3).normal(size=asm.ndof)
     h = 1e-6
     asm.set_values(x0 + h * d)
     xp = asm.values()
@@ -212,3 +210,32 @@ def test_sensitivity_through_the_elimination_matches_finite_differences():
     central = (obs[0] - obs[1]) / (2 * h)
     assert np.all(np.abs(forward) > 0)
     assert np.allclose(central, forward, rtol=1e-5, atol=0), (central, forward)
+
+
+def test_checkpoint_resume_of_eliminated_bones_matches_an_uninterrupted_run(tmp_path):
+    """Stopped after its first load step and resumed from the checkpoint, a gait instant with
+    eliminated bones ends where an uninterrupted run does, its bones still rigid."""
+    from footfe.analysis import Plugin, run
+    from footfe.analysis.summary import bone_rigidity
+    from footfe.studies.scenarios import gait_instant_model
+
+    class Stop(Plugin):
+        def step(self, job, index, record):
+            if index == 0:
+                raise RuntimeError("stopped")
+
+    model = gait_instant_model(small_foot(), (0.0, 0.0, 20.0), joint_angles={"TMT2": np.radians(-2.0)},
+                               joint_moments={"MTP2": -30.0}, materials=MATERIALS, increments=2)
+    full = model.steps[0]
+    model = dataclasses.replace(model, steps=[dataclasses.replace(full, name="half", grf=(0.0, 0.0, 10.0),
+                                                                  joint_moments={"MTP2": -15.0}), full])
+    with pytest.raises(RuntimeError, match="stopped"):
+        run(model, checkpoint=tmp_path, plugins=[Stop()])
+    resumed = run(model, checkpoint=tmp_path)
+    plain = run(model)
+    assert resumed.resumed_from == 1
+    u_r, u_p = resumed.steps[-1].u, plain.steps[-1].u
+    assert np.abs(u_r - u_p).max() < 1e-8 * np.abs(u_p).max()
+    pts = model.mesh.points
+    ph = np.unique(model.mesh.cells[model.mesh.bone == "PH2"])
+    assert bone_rigidity(pts, u_r[: len(pts)], ph) < 1e-12

@@ -28,31 +28,31 @@ back to every dof.
 
 Example
 -------
-A rigid bar hanging from a z-hinge at the origin, 2 N down at its 10 mm tip, turned by the
-moment of a 20 degree deflection (``M = f L sin 20``): the angle and the tip are exact.
+A soft 1 mm cube, its base held, its top face a rigid lid on a y-hinge along its left top
+edge, opened by a prescribed 10 degrees: the lid stays rigid to round-off.
 
 >>> import numpy as np, felupe as fem
 >>> from footfe.model.joints import RevoluteJoint
 >>> from footfe.solve import Solver, RampStep
 >>> from footfe.solve.items import RigidChain
 >>> from footfe.solve.reduction import RigidElimination
->>> cube = fem.Cube(n=2)
->>> pts = np.vstack([cube.points + 50, [[0, -10, 0], [0, -10, 1], [0, 0, 0], [0, 0, 0]]])
->>> mesh = fem.Mesh(pts, cube.cells, "hexahedron")
+>>> X = fem.Cube(n=3).points
+>>> mesh = fem.Mesh(np.vstack([X, [[0, 0, 1], [0, 0, 1]]]), fem.Cube(n=3).cells, "hexahedron")
 >>> field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
->>> solid = fem.SolidBody(fem.NeoHooke(mu=1, bulk=10), field)
->>> chain = RigidChain(field, {"bar": [8, 9]}, [RevoluteJoint("j", "bar", axis=(0, 0, 1))],
-...                    refpoint=10, jointpoints=[11], multiplier=None)
->>> load, moment = fem.PointLoad(field, [8], values=[0, -2.0, 0]), fem.PointLoad(field, [11])
+>>> lid, base = np.flatnonzero(X[:, 2] == 1), np.flatnonzero(X[:, 2] == 0)
+>>> hinge = RevoluteJoint("hinge", "lid", pivot=(0, 0, 1), axis=(0, -1, 0))
+>>> chain = RigidChain(field, {"lid": lid}, [hinge], refpoint=27, jointpoints=[28], multiplier=None)
 >>> i = np.arange(mesh.npoints)
->>> bc = {"cube": fem.Boundary(field[0], mask=i < 8), "t": fem.Boundary(field[0], mask=i == 10)}
->>> solver = Solver(field, [solid, chain, load, moment], bc, linear_solver="scipy",
-...                 reduction=RigidElimination(chain))
->>> _ = solver.solve([RampStep("turn", {moment: [20 * np.sin(np.radians(20)), 0, 0]}, increments=2)])
->>> round(float(np.degrees(field[0].values[11, 0])), 9)
-20.0
->>> np.round(mesh.points[8] + field[0].values[8], 9).tolist()
-[3.420201433, -9.396926208, 0.0]
+>>> q = fem.Boundary(field[0], mask=i == 28, skip=(0, 1, 1))
+>>> bc = {"base": fem.Boundary(field[0], mask=np.isin(i, base)), "t": fem.Boundary(field[0], mask=i == 27), "q": q}
+>>> solver = Solver(field, [fem.SolidBody(fem.NeoHooke(mu=1, bulk=10), field), chain], bc,
+...                 linear_solver="scipy", reduction=RigidElimination(chain))
+>>> _ = solver.solve([RampStep("open", {q: np.radians(10)}, increments=2)])
+>>> x = X[lid] + field[0].values[lid]
+>>> d0, d1 = (np.linalg.norm(p[:, None] - p[None], axis=2) for p in (X[lid], x))
+>>> far = X[lid, 0] == 1   # the free edge: at (cos 10, y, 1 + sin 10)
+>>> bool(np.abs(d1 - d0).max() < 1e-13), np.unique(np.round(x[far][:, [0, 2]], 9), axis=0).tolist()
+(True, [[0.984807753, 1.173648178]])
 """
 
 from __future__ import annotations
