@@ -193,7 +193,7 @@ def test_sensitivity_through_the_elimination_matches_finite_differences():
     tol = dict(rtol_force=1e-12, atol_force=1e-13)
     model = gait_instant_model(small_foot(), (0.0, 0.0, 20.0), joint_angles={"TMT2": np.radians(-2.0)},
                                joint_moments={"MTP2": -30.0}, materials=MATERIALS, increments=3)
-    base = compile(model)
+    base = compile(dataclasses.replace(model, rigid_bones="eliminate"))
     res = Job(base, [Sensitivity(["fat.mu"])], options=tol).run()
     du = res.steps[-1].sensitivity["fat.mu"]
     node = base.bone_nodes["PH2"][0]
@@ -227,8 +227,9 @@ def test_checkpoint_resume_of_eliminated_bones_matches_an_uninterrupted_run(tmp_
     model = gait_instant_model(small_foot(), (0.0, 0.0, 20.0), joint_angles={"TMT2": np.radians(-2.0)},
                                joint_moments={"MTP2": -30.0}, materials=MATERIALS, increments=2)
     full = model.steps[0]
-    model = dataclasses.replace(model, steps=[dataclasses.replace(full, name="half", grf=(0.0, 0.0, 10.0),
-                                                                  joint_moments={"MTP2": -15.0}), full])
+    model = dataclasses.replace(model, rigid_bones="eliminate",
+                                steps=[dataclasses.replace(full, name="half", grf=(0.0, 0.0, 10.0),
+                                                           joint_moments={"MTP2": -15.0}), full])
     with pytest.raises(RuntimeError, match="stopped"):
         run(model, checkpoint=tmp_path, plugins=[Stop()])
     resumed = run(model, checkpoint=tmp_path)

@@ -16,8 +16,8 @@ in the angles: the rotation of a node is exact for any joint angle.
 
 Two ways to hold the bodies on their rigid motion ``y_i(t, q)``:
 
-* elimination (``multiplier=None``, what :func:`footfe.analysis.compile` uses by
-  default): the item assembles nothing; a :class:`footfe.solve.reduction.RigidElimination`
+* elimination (``multiplier=None``, what :func:`footfe.analysis.compile` uses for
+  ``Model.rigid_bones="eliminate"``): the item assembles nothing; a :class:`footfe.solve.reduction.RigidElimination`
   given to the solver places the nodes on ``y_i`` exactly and solves for ``(t, q)``
   (master-slave reduction, as Abaqus' and FEBio's rigid bodies);
 * a penalty (``multiplier=k``), described next.
