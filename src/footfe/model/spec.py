@@ -329,9 +329,14 @@ class Model:
         every joint of the chain (those a coarse mesh leaves out included), e.g. all
         joints free at zero moment (:func:`footfe.studies.scenarios.mri_experiment_model`
         with ``bones="free"``); test a joint with :meth:`moment_controls`
+    rigid_bones : "penalty" or "eliminate" (``bones="joints"``): how the bones' nodes
+        follow the joint chain -- by the penalty ``bone_penalty`` (default for now), or
+        exactly, by master-slave elimination
+        (:class:`footfe.solve.reduction.RigidElimination`; verified, but the
+        bone-configuration twin search is not yet repeatable with it: docs/model.md)
     bone_penalty : rigid-bone penalty factor times the mean nodal stiffness of the bone
         nodes with the compile-time materials (then fixed; bone rigidity it gives is
-        measured in docs/model.md)
+        measured in docs/model.md); used with ``rigid_bones="penalty"`` only
     steps : list of LoadStep
     solver : dict
         Solver options of this model (FEBio's ``<Control>``), passed to
@@ -348,12 +353,15 @@ class Model:
     bone_penalty: float = 1e7
     steps: list = field(default_factory=list)
     solver: dict = field(default_factory=dict)
+    rigid_bones: str = "penalty"
 
     def __post_init__(self):
         if self.midfoot not in ("fixed", "free"):
             raise ValueError(f"Model.midfoot must be 'fixed' or 'free', got {self.midfoot!r}")
         if self.bones not in ("poses", "joints"):
             raise ValueError(f"Model.bones must be 'poses' or 'joints', got {self.bones!r}")
+        if self.rigid_bones not in ("eliminate", "penalty"):
+            raise ValueError(f"Model.rigid_bones must be 'eliminate' or 'penalty', got {self.rigid_bones!r}")
         if isinstance(self.moment_controlled, str) and self.moment_controlled != "all":
             raise ValueError(f"Model.moment_controlled must be joint names or 'all', got {self.moment_controlled!r}")
         for j in () if self.moment_controlled == "all" else self.moment_controlled:
