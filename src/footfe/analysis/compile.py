@@ -17,7 +17,7 @@ The stages, in order, each a short function:
 6. bones and joints -- exact Dirichlet poses, or the :class:`~footfe.solve.items.RigidChain`
    with angle- or moment-controlled joints, its bones eliminated
    (:class:`~footfe.solve.reduction.RigidElimination`, ``Model.rigid_bones="eliminate"``)
-   or held by a penalty (``"penalty"``, the default for now).
+   (the default) or held by a penalty (``"penalty"``, kept for comparison).
 7. steps -- one :class:`~footfe.solve.RampStep` per :class:`~footfe.model.LoadStep`.
 
 Example
@@ -324,6 +324,14 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
     if model.midfoot == "free":
         parts.loads["midfoot"] = fem.PointLoad(field_, [ref])
         parts.items.append(parts.loads["midfoot"])
+        if _sliding_unresisted(model):
+            # on a frictionless flat floor with no horizontal load nothing resists the foot's
+            # sideways translation: a zero-stiffness mode, exactly singular once the bones are
+            # eliminated (Newton then lets the foot drift). Holding it changes nothing in the
+            # equilibrium: the floor's forces are vertical, so the hold's reaction is zero.
+            parts.boundaries["midfoot:horizontal"] = fem.Boundary(u0, mask=idx == ref, skip=(0, 0, 1))
+            parts.notes.append("midfoot: horizontal translation held (frictionless floor, no horizontal GRF: "
+                               "nothing else resists it; its reaction is zero at equilibrium)")
     jp = [geo.points[f"joint:{j.name}"] for j in geo.joints]
     if model.rigid_bones == "penalty":
         if penalties.bones is None:
@@ -342,6 +350,15 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
             parts.items.append(parts.loads[f"joint:{j.name}"])
         else:
             parts.boundaries[f"joint:{j.name}"] = fem.Boundary(u0, mask=idx == p, skip=(0, 1, 1))
+
+
+def _sliding_unresisted(model: Model) -> bool:
+    """True if the foot stands on frictionless rigid floors only and no step has a horizontal
+    GRF: then its horizontal translation has neither stiffness nor load."""
+    supports = [c for c in model.contacts if not isinstance(c, Cast)]
+    if not supports or not all(isinstance(c, Floor) and c.friction == 0 for c in supports):
+        return False
+    return all(s.grf is None or not np.any(s.grf_xyz()[:2]) for s in model.steps)
 
 
 def _steps(model: Model, geo: _Geometry, parts: _Parts) -> list[RampStep]:
