@@ -5,7 +5,8 @@ one ``report.html``.
 or file, exit 2), then runs the stages (:mod:`footfe.studies.pipeline`; cached ones are
 read back), shows a live progress display (``--quiet``: none) and writes
 ``DIR/study.log``, the stage folders, ``DIR/report.html`` and ``DIR/provenance.json``.
-``footfe demo`` runs the built-in default study on the phantom at a coarse size; when
+``footfe demo`` runs the built-in default study on the phantom at a coarse size with every
+section on at a demo scale (:mod:`footfe.studies.demo`); when
 the gait-lab example files sit beside the checkout (``../shared/data``) it uses a C3D
 trial and the MUN104 footprint from there. Every command prints its total time.
 """
@@ -50,7 +51,9 @@ def _input_files(config: dict) -> dict:
 
 def run_study(command: str, config: dict, out: Path, study_file: Path | None, quiet: bool) -> None:
     """Run a checked study into ``out`` and write the report (exit 1 with one line if a
-    stage fails; no ``report.html`` is left then)."""
+    stage fails; no ``report.html`` is left then). An optional stage that fails leaves its
+    section marked failed with the reason, the other sections are written, the report says
+    at its top that it is incomplete, and the command exits 1."""
     import json
 
     from footfe.gait import GaitDataError
@@ -86,10 +89,15 @@ def run_study(command: str, config: dict, out: Path, study_file: Path | None, qu
     report = build_report(out, [st.key for st in STAGES], prov, title=config["study"]["name"])
     n_cached = sum(1 for r in res.records.values() if r.get("cached"))
     n_done = sum(1 for r in res.records.values() if r.get("status") == "done")
-    progress.message(f"report written: {report}")
+    failed = res.failed
+    progress.message(f"report written: {report}" + (" (incomplete)" if failed else ""))
     progress.close()
-    typer.echo(f"footfe {command}: {n_done} stage(s) computed, {n_cached} cached; report {report}; "
+    summary = (f"{n_done} stage(s) computed, {n_cached} cached; report {report}; "
                f"total {time.perf_counter() - t0:.1f} s")
+    if failed:
+        what = "; ".join(f"{k}: {why}" for k, why in failed.items())
+        fail(command, f"{len(failed)} stage(s) failed ({what}); {summary} (incomplete; log: {out / 'study.log'})", 1)
+    typer.echo(f"footfe {command}: {summary}")
 
 
 def _load(command: str, path: Path) -> dict:
@@ -147,8 +155,9 @@ def demo(
     loads: str = typer.Option("75,150,225,300", help="MRI experiment plate forces (N), comma separated."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
 ) -> None:
-    """The phantom study at a coarse size, end to end, into OUT/report.html (a few minutes)."""
-    from footfe.studies.studyfile import StudyFileError, default_text, load_study
+    """The phantom study at a coarse size and demo scale, every section, into OUT/report.html (a few minutes)."""
+    from footfe.studies.demo import demo_text
+    from footfe.studies.studyfile import StudyFileError, load_study
 
     try:
         positive(element_size, "--element-size", "mm")
@@ -159,14 +168,13 @@ def demo(
         output_folder(out, "--out")
     except ValueError as exc:
         fail("demo", exc)
-    over = {"study": {"name": "footfe demo: the phantom study (coarse)"}, "mesh": {"element_size": element_size},
-            "mri_experiment": {"loads": forces}}
     data = _demo_data()
+    gait = None
     if data is not None:
-        over["gait"] = {"source": "files", "c3d": [str(data / DEMO_C3D)], "footprint": str(data / DEMO_FOOTPRINT)}
+        gait = {"source": "files", "c3d": [str(data / DEMO_C3D)], "footprint": str(data / DEMO_FOOTPRINT)}
     out.mkdir(parents=True, exist_ok=True)
     study_file = out / "study.toml"
-    study_file.write_text(default_text(over))
+    study_file.write_text(demo_text(element_size, forces, gait))
     try:
         config = load_study(study_file)
     except StudyFileError as exc:

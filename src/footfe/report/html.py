@@ -4,7 +4,8 @@
 given (see :mod:`footfe.studies.pipeline`: a title, a status and blocks of text, notes,
 PNG figures and CSV tables, paths relative to the output folder), embeds every figure as
 base64 PNG and every table from its CSV, links the PNG and CSV files beside it, appends
-the provenance block and writes ``report.html`` atomically. Nothing is fetched: no
+the provenance block and writes ``report.html`` atomically. A report with a failed
+section says so at its top. Nothing is fetched: no
 scripts, fonts or style sheets from elsewhere.
 
 Example
@@ -41,6 +42,7 @@ table{border-collapse:collapse;margin:.8em 0;font-size:.9em}td,th{border:1px sol
 th{background:#eef2f8}td:first-child,th:first-child{text-align:left}
 .note{background:#fff8e1;border-left:4px solid #f0b400;padding:.5em .9em}
 .na{background:#f3f3f3;border-left:4px solid #999;padding:.6em .9em;color:#444}
+.failed{background:#fdecea;border-left:4px solid #c62828;padding:.6em .9em;font-weight:bold}
 .status{font-size:.8em;color:#777;font-weight:normal}.files{font-size:.8em;color:#666}
 """
 
@@ -87,7 +89,8 @@ def section_html(out, section: dict, number: int) -> str:
         elif kind == "table":
             parts.append(_table(out, b["path"], b.get("caption", "")))
         elif kind == "note":
-            parts.append(f"<p class={'na' if status in ('not available', 'disabled') else 'note'}>"
+            cls = {"not available": "na", "disabled": "na", "failed": "failed"}.get(status, "note")
+            parts.append(f"<p class={cls}>"
                          f"{html.escape(b['text'])}</p>")
         else:
             parts.append(f"<p>{html.escape(b.get('text', ''))}</p>")
@@ -120,16 +123,20 @@ def build_report(out, keys, provenance: dict, title: str = "footfe study") -> Pa
     """Write ``<out>/report.html`` from the sections of the stages ``keys`` (in order) and
     the ``provenance`` dict (one row per entry; dict values as sub-tables)."""
     out = Path(out)
-    sections, toc = [], []
+    sections, toc, failed = [], [], []
     for n, key in enumerate(keys, start=1):
         sec = json.loads((out / "stages" / key / "section.json").read_text())
         sections.append(section_html(out, sec, n))
+        if sec.get("status") == "failed":
+            failed.append(f"{n}. {sec['title']}")
         toc.append(f"<li><a href=\"#{html.escape(key)}\">{html.escape(sec['title'])}</a></li>")
     n = len(keys) + 1
     toc.append("<li><a href=\"#provenance\">Provenance</a></li>")
     doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
            f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"><title>{html.escape(title)}</title>"
            f"<style>{_CSS}</style></head><body><h1>{html.escape(title)}</h1>"
+           + (f"<p class=failed>This report is incomplete: {len(failed)} section(s) failed ("
+              f"{html.escape('; '.join(failed))}); each says why, the log is study.log.</p>" if failed else "") +
            "<p>footfe study report. Units: mm, N, MPa, s (pressures in kPa where so labelled). "
            "Figures and tables are also in the output folder as PNG and CSV; the fields as VTU for ParaView.</p>"
            f"<nav><ol>{''.join(toc)}</ol></nav>" + "\n".join(sections) +

@@ -46,8 +46,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Registry", "STAGES", "Stage", "StageContext", "PipelineResult", "file_hash", "register_stage",
-           "run_pipeline"]
+__all__ = ["Registry", "STAGES", "Stage", "StageContext", "PipelineResult", "file_hash", "planned_solves",
+           "register_stage", "run_pipeline"]
 
 
 @dataclass
@@ -58,7 +58,13 @@ class Stage:
     fn : ``fn(ctx) -> dict`` or None; tables : study-file tables it reads;
     needs : keys of the stages whose outputs it reads; available : False for an
     analysis footfe does not have yet; version : bump to invalidate old caches;
-    enabled : ``enabled(config) -> bool`` (default: the table's ``enabled`` key, or True).
+    enabled : ``enabled(config) -> bool`` (default: the table's ``enabled`` key, or True);
+    uses : keys of earlier stages whose outputs it reads when they ran (their hash, or
+    their status when they did not, is part of its own: switching one on or editing it
+    recomputes this stage); optional : an error of this stage does not end the study (its
+    section says "failed" and why, the stages after it run, the command exits non-zero);
+    plan : ``plan(config) -> int | None``, the solves the stage makes (an upper bound
+    where it stops early; None: unknown), for the time-left estimate.
     """
 
     key: str
@@ -70,6 +76,13 @@ class Stage:
     version: int = 1
     enabled: object = None
     note: str = ""
+    uses: tuple = ()
+    optional: bool = False
+    plan: object = None
+
+    def planned_solves(self, config: dict) -> int | None:
+        """The solves this stage plans for ``config`` (None: unknown)."""
+        return None if self.plan is None else self.plan(config)
 
     def is_enabled(self, config: dict) -> bool:
         """Whether this study runs the stage."""
@@ -87,13 +100,15 @@ class Registry:
         self.stages: dict[str, Stage] = {}
 
     def register(self, key: str, title: str, *, tables=(), needs=(), available: bool = True, version: int = 1,
-                 enabled=None, note: str = "", before: str | None = None):
+                 enabled=None, note: str = "", before: str | None = None, uses=(), optional: bool = False,
+                 plan=None):
         """Register ``fn`` under ``key`` (replacing a stage of that key in place, e.g. a
         "not available" placeholder, keeps its place in the order); ``before`` puts a new
         key before an existing one."""
 
         def deco(fn):
-            st = Stage(key, title, fn, tuple(tables), tuple(needs), available, version, enabled, note)
+            st = Stage(key, title, fn, tuple(tables), tuple(needs), available, version, enabled, note, tuple(uses),
+                       bool(optional), plan)
             if key in self.stages or before is None:
                 self.stages[key] = st
             else:
@@ -216,11 +231,16 @@ class StageContext:
 @dataclass
 class PipelineResult:
     """``outputs`` per stage key, ``records`` (per stage: status, cached, wall_s, hash,
-    section file), ``wall_s`` of the whole run."""
+    section file; ``error`` of a failed optional stage), ``wall_s`` of the whole run."""
 
     outputs: dict = field(default_factory=dict)
     records: dict = field(default_factory=dict)
     wall_s: float = 0.0
+
+    @property
+    def failed(self) -> dict:
+        """``{key: reason}`` of the (optional) stages that failed; empty when all went through."""
+        return {k: r.get("error", "") for k, r in self.records.items() if r.get("status") == "failed"}
 
 
 def _input_hash(stage: Stage, config: dict, upstream: dict) -> str:
@@ -235,11 +255,59 @@ def _input_hash(stage: Stage, config: dict, upstream: dict) -> str:
                     h.update(file_hash(p).encode())
     for k in stage.needs:
         h.update(f"{k}:{upstream.get(k, '')}".encode())
+    for k in stage.uses:
+        h.update(f"uses {k}:{upstream.get(k, 'did not run')}".encode())
     return h.hexdigest()[:16]
 
 
 def _section(stage: Stage, status: str, blocks: list, extra: dict | None = None) -> dict:
     return {"key": stage.key, "title": stage.title, "status": status, "blocks": blocks, **(extra or {})}
+
+
+def _reason(exc: Exception) -> str:
+    """An error in the user's words: the message, with the exception's name only where the
+    message alone would not say what went wrong."""
+    text = str(exc).strip()
+    return text if text and isinstance(exc, (ValueError, OSError, ArithmeticError)) else \
+        f"{type(exc).__name__}: {text}".rstrip(": ")
+
+
+def _fail(stage: Stage, folder: Path, reason: str, res: "PipelineResult", progress, blocks: list) -> None:
+    """Record an optional stage that failed: its section says so and why (no ``done.json``,
+    so the next run tries it again)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "done.json").unlink(missing_ok=True)
+    _atomic_json(folder / "section.json", _section(stage, "failed", blocks + [
+        {"kind": "note", "text": f"{stage.title} failed: {reason}. The other sections are complete; this one "
+                                 "is not (see study.log)."}]))
+    res.records[stage.key] = {"status": "failed", "cached": False, "wall_s": 0.0, "error": reason}
+    if progress is not None:
+        progress.stage_done(stage.key, "failed", 0.0)
+
+
+def _cached_hash(folder: Path) -> str | None:
+    try:
+        return json.loads((folder / "done.json").read_text()).get("hash")
+    except (OSError, ValueError):
+        return None
+
+
+def planned_solves(stages, config: dict, out) -> dict:
+    """``{key: solves}`` each stage will make in a run of ``config`` into ``out``: 0 for a
+    stage that is off or whose cache is valid, else its ``plan`` (None: unknown). The
+    hashes are those the run computes (switched-off stages count as such)."""
+    out = Path(out)
+    hashes: dict = {}
+    plan: dict = {}
+    for st in stages:
+        if not st.available or st.fn is None or not st.is_enabled(config):
+            hashes[st.key] = "disabled" if st.available and st.fn is not None else "not available"
+            plan[st.key] = 0
+            continue
+        h = _input_hash(st, config, hashes)
+        hashes[st.key] = h
+        plan[st.key] = 0 if _cached_hash(out / "stages" / st.key) == h else st.planned_solves(config)
+    return plan
 
 
 def run_pipeline(config: dict, out, *, registry: Registry | None = None, progress=None) -> PipelineResult:
@@ -249,7 +317,9 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
     Each stage leaves ``stages/<key>/section.json`` (its report section: ``title``,
     ``status`` "done" / "cached" / "not available" / "disabled", ``blocks``) and, once
     complete, ``done.json``. An error in a stage is re-raised after its section is
-    written with status "failed" (no ``done.json``)."""
+    written with status "failed" (no ``done.json``); an error in an ``optional`` stage is
+    recorded instead (:attr:`PipelineResult.failed`) and the stages after it run (those
+    that need it are failed too, those that ``use`` it run without it)."""
     reg = registry or STAGES
     out = Path(out)
     (out / "stages").mkdir(parents=True, exist_ok=True)
@@ -257,6 +327,8 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
     hashes: dict[str, str] = {}
     t_all = time.perf_counter()
     stages = list(reg)
+    if progress is not None and hasattr(progress, "plan"):
+        progress.plan(planned_solves(stages, config, out))
     for i, st in enumerate(stages):
         folder = out / "stages" / st.key
         if progress is not None:
@@ -273,8 +345,15 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
                 progress.stage_done(st.key, status, 0.0)
             continue
         missing = [k for k in st.needs if k not in res.outputs]
+        failed = [k for k in missing if res.records.get(k, {}).get("status") == "failed"]
+        if failed and st.optional:
+            _fail(st, folder, f"it needs the {', '.join(failed)} stage, which failed", res, progress, [])
+            continue
         if missing:
             raise ValueError(f"stage {st.key} needs {', '.join(missing)}, which did not run (switched off?)")
+        for k in st.uses:  # a used stage that failed (or was off) enters the hash as such
+            if k not in hashes and k in res.records:
+                hashes.setdefault(k, res.records[k]["status"])
         h = _input_hash(st, config, hashes)
         done = folder / "done.json"
         t0 = time.perf_counter()
@@ -283,6 +362,7 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
                 marker = json.loads(done.read_text())
             except ValueError:
                 marker = {}
+            marker = marker if isinstance(marker, dict) else {}
             if marker.get("hash") == h:
                 res.outputs[st.key] = marker.get("outputs", {})
                 hashes[st.key] = h
@@ -308,9 +388,23 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
         _atomic_json(attempt, {"hash": h})
         if same and progress is not None:
             progress.message(f"{st.key}: continuing an interrupted run of the same inputs")
-        ctx = StageContext(st, config, out, {k: res.outputs[k] for k in st.needs}, progress)
+        inputs = {k: res.outputs[k] for k in st.needs + st.uses if k in res.outputs}
+        ctx = StageContext(st, config, out, inputs, progress)
+        if progress is not None and hasattr(progress, "plan_stage"):
+            progress.plan_stage(st.key, st.planned_solves(config))
         try:
             outputs = st.fn(ctx) or {}
+        except Exception as exc:
+            if not st.optional:
+                _atomic_json(folder / "section.json", _section(st, "failed", ctx.blocks + [
+                    {"kind": "note", "text": f"{st.title} failed: {exc}"}]))
+                raise
+            import traceback
+
+            if progress is not None and hasattr(progress, "log_only"):
+                progress.log_only(traceback.format_exc())
+            _fail(st, folder, _reason(exc), res, progress, ctx.blocks)
+            continue
         except BaseException as exc:
             _atomic_json(folder / "section.json", _section(st, "failed", ctx.blocks + [
                 {"kind": "note", "text": f"{st.title} failed: {exc}"}]))

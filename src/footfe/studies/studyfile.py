@@ -124,6 +124,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "tissues": Key("str", "fat", "comma-separated tissues whose Ogden mu and alpha are identified "
                        "(of skin, fat, muscle)"),
         "max_evaluations": Key("int", 30, "objective evaluations per start at most", positive=True),
+        "element_size": Key("float", None, "hexahedron edge of the twin's own phantom mesh (a coarser one makes each "
+                            "evaluation cheaper); default: the subject's mesh", unit="mm", positive=True),
+        "loads": Key("floats", None, "plate forces of the load levels the twin fits (each one of [mri_experiment] "
+                     "loads); default: all of them", unit="N", positive=True),
     },
     "bone_configuration": {
         "enabled": Key("bool", False, "search the TMT / MTP angles that match measured mask peaks (Table 4.2); "
@@ -278,6 +282,10 @@ def _check_consistency(s: dict, file: str) -> None:
         raise StudyFileError(f"{_where(file, 'identification', 'tissues')}: a comma-separated selection of skin, fat, "
                              f"muscle, got {ident['tissues']!r}")
     ident["tissues"] = ts
+    if ident["loads"] is not None and any(f not in mri["loads"] for f in ident["loads"]):
+        raise StudyFileError(f"{_where(file, 'identification', 'loads')}: each must be one of the [mri_experiment] "
+                             f"loads ({', '.join(f'{f:g}' for f in mri['loads'])} N), got "
+                             f"{', '.join(f'{f:g}' for f in ident['loads'])}")
     if ident["enabled"] and (sub["source"] != "phantom" or not s["mri_experiment"]["enabled"]):
         raise StudyFileError(f"{_where(file, 'identification', 'enabled')}: needs the phantom subject and the MRI "
                              f"experiment (loaded images of a subject cannot be given in this version)")
@@ -346,20 +354,27 @@ def _toml(v) -> str:
     return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def default_text(overrides: dict | None = None) -> str:
+def default_text(overrides: dict | None = None, notes: dict | None = None, header: str = "") -> str:
     """The default study file with a comment per key (``footfe study init``);
     ``overrides`` ``{table: {key: value}}`` replace defaults (keys left None are written
-    commented out)."""
+    commented out); ``notes`` ``{table: {key: text}}`` add a comment line above a key
+    (e.g. why a demo runs at a smaller scale than the study); ``header`` is a comment
+    paragraph after the file's first lines."""
     over = overrides or {}
+    notes = notes or {}
     lines = ["# footfe study file (TOML). Units: mm, N, MPa, s. A number is in the key's unit;",
              '# a string such as "5 mm" must name that unit. Paths are relative to this file.',
              "# Run it with:  footfe study run THIS_FILE --out DIR", ""]
+    if header:
+        lines[-1:] = [f"# {line}".rstrip() for line in header.splitlines()] + [""]
     for table, keys in SCHEMA.items():
         lines.append(f"[{table}]")
         for key, spec in keys.items():
             v = over.get(table, {}).get(key, spec.default)
             unit = f" ({spec.unit})" if spec.unit else ""
             lines.append(f"# {spec.doc}{unit}")
+            if key in notes.get(table, {}):
+                lines.append(f"# >> {notes[table][key]}")
             lines.append(f"# {key} = \"...\"" if v is None else f"{key} = {_toml(v)}")
         lines.append("")
     return "\n".join(lines)

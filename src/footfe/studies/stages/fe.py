@@ -106,9 +106,13 @@ def gait_instant_stage(ctx) -> dict:
     """Scenario B barefoot: internal stress maps and per-tissue peaks."""
     from ..scenarios import gait_instant_model
 
+    from .bone_config import searched_angles
+
     cfg = ctx.config["gait_instant"]
     mesh = load_mesh(ctx.out, ctx.inputs["subject"])
-    model = gait_instant_model(mesh, grf_N=tuple(cfg["grf"]), increments=cfg["increments"])
+    angles, pose = searched_angles(ctx)
+    ctx.text(pose)
+    model = gait_instant_model(mesh, grf_N=tuple(cfg["grf"]), joint_angles=angles, increments=cfg["increments"])
     problem, res = _run(ctx, model)
     s = res.steps[-1]
     pts, cells = res.mesh["points"], res.mesh["cells"]
@@ -155,4 +159,5 @@ def gait_instant_stage(ctx) -> dict:
     _surface_renders(ctx, ctx.folder / f"{ctx.stage.key}_{len(res.steps)}_{s.name}.vtu",
                      [("von_mises", "von Mises stress (MPa, nodal average)", "viridis"),
                       ("contact_pressure", "contact pressure (MPa)", "plasma")])
-    return {"peaks": peaks, "peak_pressure_kPa": 1000.0 * float(cf.pressure.max())}
+    return {"peaks": peaks, "peak_pressure_kPa": 1000.0 * float(cf.pressure.max()),
+            "joint_angles_deg": {j: float(np.degrees(a)) for j, a in angles.items()}}

@@ -1,7 +1,8 @@
 """The identification stage: Ogden parameters of the soft tissues from the MRI under load.
 
 On the phantom it runs the twin experiment (:func:`footfe.studies.twin.phantom_twin`) on
-the subject's mesh and the MRI experiment's load levels: truth = the study's final set,
+the subject's mesh (or on its own phantom mesh of ``[identification] element_size``) and
+the MRI experiment's load levels (or the ``[identification] loads`` among them): truth = the study's final set,
 loaded images made with it, bone poses registered from them, then
 :func:`footfe.inverse.identify` from the chosen start(s). Every FE solve goes to
 ``identify.sqlite`` in the stage folder, so a killed run (the pipeline reruns an
@@ -17,7 +18,35 @@ from __future__ import annotations
 
 from .subject import load_mesh
 
-__all__ = ["identification_stage"]
+__all__ = ["identification_stage", "planned_solves", "settings_text"]
+
+#: The study's identification (section 3): all three soft tissues, every start, 40k cells.
+STUDY_SETTINGS = "skin, fat and muscle (6 parameters), the mean, stiff and soft starts, the 40k-element mesh"
+
+
+def _n_starts(cfg: dict) -> int:
+    return 3 if cfg["start"] == "all" else 1
+
+
+def planned_solves(config: dict) -> int:
+    """Load-step solves the stage makes at most: the truth, then every evaluation of every
+    start, each over the fitted levels."""
+    cfg = config["identification"]
+    levels = len(cfg["loads"] or config["mri_experiment"]["loads"])
+    return levels * (1 + _n_starts(cfg) * int(cfg["max_evaluations"]))
+
+
+def settings_text(config: dict, n_cells: int) -> str:
+    """The section's statement of its scale against the study's."""
+    cfg = config["identification"]
+    loads = cfg["loads"] or config["mri_experiment"]["loads"]
+    mesh = (f"its own phantom mesh at {cfg['element_size']:g} mm ({n_cells} cells)" if cfg["element_size"] is not None
+            else f"the subject's mesh ({n_cells} cells)")
+    return (f"Settings of this run: tissues {', '.join(cfg['tissues'])}; start {cfg['start']}; method "
+            f"{cfg['method']}; at most {cfg['max_evaluations']} evaluations per start; load levels "
+            f"{', '.join(f'{f:g}' for f in loads)} N; {mesh}. The study identified {STUDY_SETTINGS}: where these "
+            f"settings are smaller, the numbers below show the method working on a reduced problem, not the "
+            f"study's result.")
 
 
 def identification_stage(ctx) -> dict:
@@ -26,12 +55,22 @@ def identification_stage(ctx) -> dict:
     from ...inverse.identify import identify
     from ..twin import compression_curves, phantom_twin
 
+    from ..scenarios import default_mesh
+
     cfg = ctx.config["identification"]
-    loads = ctx.config["mri_experiment"]["loads"]
+    loads = list(cfg["loads"] or ctx.config["mri_experiment"]["loads"])
     tissues = tuple(cfg["tissues"])
-    mesh = load_mesh(ctx.out, ctx.inputs["subject"])
+    h = cfg["element_size"]
+    if h is None:
+        mesh = load_mesh(ctx.out, ctx.inputs["subject"])
+    else:
+        ctx.log(f"meshing the phantom at {h:g} mm for the twin")
+        mesh = default_mesh(element_size=h, spacing=min(1.0, h / 4))  # the 0.5 mm default raster costs a minute
+    ctx.text(settings_text(ctx.config, len(mesh.cells)), "note")
     ctx.log(f"building the twin experiment ({len(mesh.points)} nodes, {len(loads)} load levels)")
     tw = phantom_twin(loads_N=loads, tissues=tissues, mesh=mesh, log=ctx.log)
+    if ctx.progress is not None:
+        ctx.progress.solved(len(loads))  # the truth's solve
     key = fingerprint({"stage": "identification", "nodes": len(mesh.points), "cells": len(mesh.cells),
                        "loads": list(loads), "tissues": list(tissues), "method": cfg["method"]})
     count = [0]
@@ -40,6 +79,8 @@ def identification_stage(ctx) -> dict:
         count[0] += 1
         e = f"E = {pt.energy:.4g}" if pt.ok else "failed solve"
         ctx.log(f"start {label}, evaluation {count[0]}: {e} ({'cached' if pt.cached else f'{pt.seconds:.1f} s'})")
+        if ctx.progress is not None:
+            ctx.progress.solved(len(loads))
 
     with EvaluationStore(ctx.path("identify.sqlite"), key, list(tw.space.names)) as store:
         result = identify(tw.forward, tw.objective, tw.space, method=cfg["method"], start=cfg["start"], store=store,

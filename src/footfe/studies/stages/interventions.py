@@ -11,6 +11,8 @@ moment-controlled at the barefoot moments) are solved on the subject's mesh with
 
 from __future__ import annotations
 
+import numpy as np
+
 __all__ = ["interventions_stage"]
 
 
@@ -19,13 +21,18 @@ def interventions_stage(ctx) -> dict:
     from ...model import FoamMat
     from ..cases import compare_cases
     from ..interventions import intervention_cases
+    from .bone_config import searched_angles
     from .subject import load_mesh
 
     cfg = ctx.config["interventions"]
     gi = ctx.config["gait_instant"]
     mesh = load_mesh(ctx.out, ctx.inputs["subject"])
     names = list(cfg["cases"])
-    every = intervention_cases(mesh, grf_N=tuple(gi["grf"]), increments=gi["increments"],
+    angles, pose = searched_angles(ctx)
+    ctx.text(f"Settings of this run: cases {', '.join(names)} (the study's Table 4.5: flat mat, metatarsal pad, "
+             f"soft plug, total contact) on the subject's mesh ({mesh.n_cells} cells; the study's: 40k). {pose}",
+             "note")
+    every = intervention_cases(mesh, grf_N=tuple(gi["grf"]), joint_angles=angles, increments=gi["increments"],
                                mat=FoamMat(material=cfg["mat"]),
                                plug=cfg["plug_under"] if "soft_plug" in names else None)
     ex = ctx.executor_options()
@@ -45,5 +52,5 @@ def interventions_stage(ctx) -> dict:
     ctx.figure(comp.plot(ctx.path("interventions.png")), "Change of each variable against barefoot, per case.")
     ctx.provenance = {"executor": comp.executor, "workers": comp.workers, "solves": len(comp.cases),
                       "wall_s": comp.wall_s, "mat": cfg["mat"]}
-    return {"cases": comp.names,
+    return {"cases": comp.names, "joint_angles_deg": {j: float(np.degrees(a)) for j, a in angles.items()},
             "peak_pressure_change_pct": {n: comp.change(n, "peak plantar pressure") for n in comp.names[1:]}}

@@ -20,15 +20,21 @@ def sensitivity_stage(ctx) -> dict:
     from ..progress import ProgressPlugin
     from ..scenarios import gait_instant_model, mri_experiment_model
     from ..sensitivity import sensitivity
+    from .bone_config import searched_angles
     from .subject import load_mesh
 
     cfg = ctx.config["sensitivity"]
     mesh = load_mesh(ctx.out, ctx.inputs["subject"])
     sc = ctx.config[cfg["scenario"]]
+    angles = {}
     if cfg["scenario"] == "gait_instant":
-        model = gait_instant_model(mesh, grf_N=tuple(sc["grf"]), increments=sc["increments"])
+        angles, pose = searched_angles(ctx)
+        model = gait_instant_model(mesh, grf_N=tuple(sc["grf"]), joint_angles=angles, increments=sc["increments"])
     else:
+        pose = "The MRI experiment's bones are posed by its scenario (the bone configuration search is for the gait instant)."
         model = mri_experiment_model(mesh, loads_N=sc["loads"], increments=sc["increments"])
+    ctx.text(f"Settings of this run: +{cfg['increase']:g} % of mu and alpha of skin, fat, muscle and all three (the "
+             f"study's four cases) on the subject's mesh ({mesh.n_cells} cells; the study's: 40k). {pose}", "note")
     scenario = cfg["scenario"].replace("_", " ")
     ex = ctx.executor_options()
     ctx.log(f"base case and 4 cases (executor: {ex['kind']})")
@@ -69,4 +75,5 @@ def sensitivity_stage(ctx) -> dict:
     ctx.provenance = {"executor": study.executor, "workers": study.workers, "solves": study.solves,
                       "wall_s": study.wall_s}
     return {"cases": names, "solves": study.solves,
+            "joint_angles_deg": {j: math.degrees(a) for j, a in angles.items()},
             "peak_pressure_change_pct": {n: study.change(n, "peak plantar pressure") for n in names[1:]}}
