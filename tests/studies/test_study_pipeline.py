@@ -51,7 +51,9 @@ def tiny_study(shared, tmp: Path, loads=(75.0, 150.0)) -> Path:
     return f
 
 
-def check_report(out: Path) -> str:
+def check_report(out: Path, opt_in_on: bool = False) -> str:
+    """The report has every section in order; the opt-in stages are switched off (the
+    default file) or, ``opt_in_on``, computed with a figure and a table each."""
     html = (out / "report.html").read_text()
     pos = [html.find(f". {h}</h2>".replace("&", "&amp;")) for h in HEADINGS]
     assert all(p > 0 for p in pos), [h for h, p in zip(HEADINGS, pos) if p < 0]
@@ -61,9 +63,14 @@ def check_report(out: Path) -> str:
         assert sec["status"] == "not available" and "not available in this version" in sec["blocks"][0]["text"]
     for key in OPT_IN:
         sec = json.loads((out / "stages" / key / "section.json").read_text())
-        assert sec["status"] == "disabled" and "switched off in the study file" in sec["blocks"][0]["text"]
+        if opt_in_on:
+            assert sec["status"] in ("done", "cached"), (key, sec["blocks"][-1])
+        else:
+            assert sec["status"] == "disabled" and "switched off in the study file" in sec["blocks"][0]["text"]
+    if opt_in_on:
+        assert "switched off" not in html and "incomplete" not in html and "FAILED" not in html
     # every figure embedded, and also on disk as PNG; every table also as CSV
-    for key in ("subject", "gait", "mri_experiment", "gait_instant", "mesh_study"):
+    for key in ("subject", "gait", "mri_experiment", "gait_instant", "mesh_study") + (tuple(OPT_IN) * opt_in_on):
         sec = json.loads((out / "stages" / key / "section.json").read_text())
         kinds = [b["kind"] for b in sec["blocks"]]
         assert "figure" in kinds and "table" in kinds, key
@@ -306,11 +313,51 @@ def test_report_opens_in_headless_chromium(tiny_run, tmp_path):
 
 @pytest.mark.slow
 def test_demo_at_the_coarse_size(tmp_path):
+    """The demo: every section computed (none switched off, none failed), each demo-scale
+    choice stated in its section and in the written study file, the search's angles used
+    downstream, and a re-run entirely from the cache."""
     out = tmp_path / "demo"
     r = footfe("demo", "--out", out, "--quiet")
     assert r.returncode == 0, r.stderr
-    check_report(out)
-    load_study(out / "study.toml")
+    html = check_report(out, opt_in_on=True)
+    cfg = load_study(out / "study.toml")
+    text = (out / "study.toml").read_text()
+    assert text.count("# >> demo scale") >= 6 and "DEMO SCALE" in text
+    for key in OPT_IN:
+        sec = json.loads((out / "stages" / key / "section.json").read_text())
+        assert any(b["kind"] == "note" and b["text"].startswith("Settings of this run") for b in sec["blocks"]), key
+    angles = json.loads((out / "stages" / "bone_configuration" / "done.json").read_text())["outputs"]
+    for key in ("gait_instant", "interventions", "sensitivity"):
+        got = json.loads((out / "stages" / key / "done.json").read_text())["outputs"]["joint_angles_deg"]
+        assert got == dict(zip(angles["joints"], angles["angles_deg"])), key
+    assert "optimised angles (Table 4.2): TMT2" in html
+    # the twin search recovers the known angles it was given to within a degree
+    for a, b in zip(angles["angles_deg"], cfg["bone_configuration"]["twin_angles"]):
+        assert abs(a - b) < 1.0, angles
+    again = footfe("demo", "--out", out, "--quiet")
+    assert again.returncode == 0 and "0 stage(s) computed, 9 cached" in again.stdout, again.stdout + again.stderr
+
+
+def test_a_failed_optional_stage_is_reported_and_the_command_fails(tmp_path):
+    """A bone configuration over a joint the 9 mm phantom does not have (its PH1 lies on
+    MT1, so there is no MTP1): the section says failed and why, the gait instant is still
+    solved (at the mesh's pose, saying so), the report is written and says it is
+    incomplete, and the command exits 1 with one line."""
+    f = tmp_path / "s.toml"
+    f.write_text(default_text({"subject": {"spacing": [3.0, 3.0, 3.0]}, "mesh": {"element_size": 9.0},
+                               "mri_experiment": {"enabled": False}, "mesh_study": {"enabled": False},
+                               "bone_configuration": {"enabled": True, "joints": "MTP1", "twin_angles": [-4.0]}}))
+    out = tmp_path / "out"
+    r = footfe("study", "run", f, "--out", out, "--quiet")
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "1 stage(s) failed (bone_configuration: the mesh has no bones for joint(s) MTP1" in r.stderr
+    sec = json.loads((out / "stages" / "bone_configuration" / "section.json").read_text())
+    assert sec["status"] == "failed" and "no bones for joint(s) MTP1" in sec["blocks"][-1]["text"]
+    gi = json.loads((out / "stages" / "gait_instant" / "section.json").read_text())
+    assert gi["status"] == "done"
+    assert any("the mesh's pose" in b.get("text", "") and "search failed" in b.get("text", "") for b in gi["blocks"])
+    html = (out / "report.html").read_text()
+    assert "This report is incomplete: 1 section(s) failed" in html and "Bone configuration search" in html
 
 
 def test_a_failing_stage_ends_in_one_line_and_leaves_no_report(tmp_path):

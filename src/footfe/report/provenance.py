@@ -39,7 +39,11 @@ def provenance(config: dict, file_hashes: dict, records: dict, wall_s: float, st
         if "linear_solver" in p:
             opts = ", ".join(f"{k}={v}" for k, v in sorted(p.get("options", {}).items()))
             solver[key] = f"{p.get('method')} / {p.get('linear_solver')}; {opts}"
-    timings = {k: f"{r.get('wall_s', 0.0):.1f} ({'from the cache, computed before' if r.get('cached') else 'computed'})"
+    def cpu(r):
+        return "" if r.get("cpu_s") is None else f", CPU {r['cpu_s']:.1f}"
+
+    timings = {k: f"{r.get('wall_s', 0.0):.1f}{cpu(r)} "
+                  f"({'from the cache, computed before' if r.get('cached') else 'computed'})"
                if r.get("status") in ("done", "cached") else r.get("status", "") for k, r in records.items()}
     timings["whole command"] = f"{wall_s:.1f}"
     settings = {f"[{t}] {k}": (str(Path(v)) if isinstance(v, Path) else v) for t, keys in config.items()

@@ -46,7 +46,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Registry", "STAGES", "Stage", "StageContext", "PipelineResult", "file_hash", "planned_solves",
+__all__ = ["Registry", "STAGES", "Stage", "StageContext", "PipelineResult", "cpu_seconds", "file_hash",
+           "planned_solves",
            "register_stage", "run_pipeline"]
 
 
@@ -264,6 +265,13 @@ def _section(stage: Stage, status: str, blocks: list, extra: dict | None = None)
     return {"key": stage.key, "title": stage.title, "status": status, "blocks": blocks, **(extra or {})}
 
 
+def cpu_seconds() -> float:
+    """CPU time (user + system) of this process and its finished children, s: on a shared
+    machine the measure of a stage's work that the other users' load does not inflate."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def _reason(exc: Exception) -> str:
     """An error in the user's words: the message, with the exception's name only where the
     message alone would not say what went wrong."""
@@ -357,6 +365,7 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
         h = _input_hash(st, config, hashes)
         done = folder / "done.json"
         t0 = time.perf_counter()
+        c0 = cpu_seconds()
         if done.is_file():
             try:
                 marker = json.loads(done.read_text())
@@ -367,7 +376,8 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
                 res.outputs[st.key] = marker.get("outputs", {})
                 hashes[st.key] = h
                 res.records[st.key] = {"status": "cached", "cached": True, "wall_s": marker.get("wall_s", 0.0),
-                                       "hash": h, "provenance": marker.get("provenance", {})}
+                                       "cpu_s": marker.get("cpu_s"), "hash": h,
+                                       "provenance": marker.get("provenance", {})}
                 if progress is not None:
                     progress.stage_done(st.key, "cached", marker.get("wall_s", 0.0))
                 continue
@@ -409,13 +419,15 @@ def run_pipeline(config: dict, out, *, registry: Registry | None = None, progres
             _atomic_json(folder / "section.json", _section(st, "failed", ctx.blocks + [
                 {"kind": "note", "text": f"{st.title} failed: {exc}"}]))
             raise
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
         _atomic_json(folder / "section.json", _section(st, "done", ctx.blocks))
-        _atomic_json(done, {"hash": h, "outputs": outputs, "wall_s": wall, "provenance": ctx.provenance})
+        _atomic_json(done, {"hash": h, "outputs": outputs, "wall_s": wall, "cpu_s": cpu, "provenance": ctx.provenance})
         res.outputs[st.key] = outputs
         hashes[st.key] = h
-        res.records[st.key] = {"status": "done", "cached": False, "wall_s": wall, "hash": h,
+        res.records[st.key] = {"status": "done", "cached": False, "wall_s": wall, "cpu_s": cpu, "hash": h,
                                "provenance": ctx.provenance}
+        if progress is not None:
+            progress.message(f"{st.key}: CPU {cpu:.1f} s (this process and its children)")
         if progress is not None:
             progress.stage_done(st.key, "done", wall)
     res.wall_s = time.perf_counter() - t_all

@@ -31,7 +31,8 @@ def sensitivity_stage(ctx) -> dict:
         angles, pose = searched_angles(ctx)
         model = gait_instant_model(mesh, grf_N=tuple(sc["grf"]), joint_angles=angles, increments=sc["increments"])
     else:
-        pose = "The MRI experiment's bones are posed by its scenario (the bone configuration search is for the gait instant)."
+        pose = ("The MRI experiment's bones are posed by its scenario (the bone configuration search is for the "
+                "gait instant).")
         model = mri_experiment_model(mesh, loads_N=sc["loads"], increments=sc["increments"])
     ctx.text(f"Settings of this run: +{cfg['increase']:g} % of mu and alpha of skin, fat, muscle and all three (the "
              f"study's four cases) on the subject's mesh ({mesh.n_cells} cells; the study's: 40k). {pose}", "note")
