@@ -104,7 +104,10 @@ def test_time_left_from_planned_solves_and_measured_time_per_solve():
     # no solve of this stage yet: its plan at the run's rate, less the time spent in it
     assert est.estimate(60.0) == pytest.approx(8 * 7.5)
     assert est.estimate(70.0) == pytest.approx(8 * 7.5 - 10.0)
-    assert est.estimate(110.0) is None  # past its estimate with solves to go: unknown
+    assert est.estimate(100.0) == pytest.approx(8 * 7.5 - 40.0) and not est.overrun
+    # past its estimate with solves to go: the solves after the running one, a lower bound
+    assert est.estimate(110.0) == pytest.approx(5 * 7.5 + 2 * 7.5) and est.overrun
+    assert est.describe(110.0).startswith("more than ~52 s")
     est.solved(110.0, 2)  # 2 solves in 50 s: 25 s each here
     assert est.estimate(110.0) == pytest.approx(4 * 25.0 + 2 * (80.0 / 6))
     assert "s per solve so far" in est.describe(110.0) and "2 of <= 6" in est.describe(110.0)

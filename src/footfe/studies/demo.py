@@ -33,7 +33,7 @@ DEMO_NOTES = {
                    "evaluation cap (the study: skin, fat, muscle, three starts, four levels, 40k cells)",
         "element_size": "demo scale: the twin on its own 8 mm phantom mesh (each evaluation a few seconds)",
         "loads": "demo scale: the two highest load levels only",
-        "max_evaluations": "demo scale: 4 evaluations (the study's optimiser runs until it converges)",
+        "max_evaluations": "demo scale: 10 evaluations (the study's optimiser runs until it converges)",
     },
     "bone_configuration": {
         "enabled": "demo scale: on, the twin case (known angles) with two joints and 3 trial steps "
@@ -60,7 +60,7 @@ def demo_overrides(element_size: float, loads) -> dict:
         "mesh": {"element_size": float(element_size)},
         "mri_experiment": {"loads": loads},
         "identification": {"enabled": True, "element_size": 8.0, "tissues": "fat", "start": "mean",
-                           "max_evaluations": 4, "loads": sorted(loads)[-2:]},
+                           "max_evaluations": 10, "loads": sorted(loads)[-2:]},
         "bone_configuration": {"enabled": True, "joints": "TMT2,MTP1", "twin_angles": [3.0, -4.0],
                                "max_iterations": 3},
         "interventions": {"enabled": True, "cases": "flat_mat"},

@@ -47,9 +47,10 @@ class TimeLeft:
     still planned times its own measured time per solve, less the time since its last
     solve; before it has timed a solve, its planned solves times the run's mean time per
     solve so far, less the time spent in it. A later stage's part is its planned solves
-    times the run's mean. :meth:`estimate` says None (unknown) rather than a number while
-    no solve has been timed, while a stage left has an unknown plan, and once the current
-    stage has run past its estimate. The time between solves (meshing, figures) is not
+    times the run's mean; once the running solve has taken longer than that, the solves
+    after it only (a lower bound, :attr:`overrun`). :meth:`estimate` says None (unknown)
+    rather than a number while no solve has been timed and while a stage left has an
+    unknown plan. The time between solves (meshing, figures) is not
     counted, so the estimate is a lower bound when the stages spend much time besides
     solving; planned solves of an iterative search are its cap, an upper bound.
     """
@@ -62,6 +63,7 @@ class TimeLeft:
         self.spent: dict = {}       # stage -> seconds from its start to its last solve
         self._t_start = 0.0
         self._t_last = 0.0
+        self.overrun = False
 
     def start(self, key: str, now: float) -> None:
         """Stage ``key`` starts at time ``now`` (s, any clock)."""
@@ -97,7 +99,10 @@ class TimeLeft:
         return sum(self.spent.values()) / n if n else None
 
     def estimate(self, now: float) -> float | None:
-        """Seconds left, or None when unknown (see the class docstring)."""
+        """Seconds left, or None when unknown (see the class docstring); :attr:`overrun`
+        says whether the current solve has run longer than those timed (the number is
+        then a lower bound)."""
+        self.overrun = False
         mean = self.rate()
         if mean is None:
             return None
@@ -108,12 +113,10 @@ class TimeLeft:
             if n is None:
                 return None
             k = self.solves.get(cur, 0)
-            if k:
-                part = max(n - k, 0) * self.spent[cur] / k - (float(now) - self._t_last)
-            else:
-                part = n * mean - (float(now) - self._t_start)
-            if part < 0 and n > k:  # a solve runs longer than measured so far: no honest number
-                return None
+            per = self.spent[cur] / k if k else mean
+            part = max(n - k, 0) * per - (float(now) - (self._t_last if k else self._t_start))
+            if part < 0 and n > k:  # the running solve takes longer than those timed: count the rest only
+                part, self.overrun = max(n - k - 1, 0) * per, True
             left += max(part, 0.0)
         for key, n in self.plan.items():
             if key == cur or key in self.done:
@@ -129,12 +132,13 @@ class TimeLeft:
         if left is None:
             if self.rate() is None:
                 return "unknown (no solve timed yet)"
-            return "unknown (a solve runs longer than those timed, or a stage's solves are not known)"
+            return "unknown (a stage's solves are not known)"
         cur = self.current
         here = ""
         if cur is not None and self.plan.get(cur):
             here = f", {self.solves.get(cur, 0)} of <= {self.plan[cur]} solves of this stage"
-        return f"~{left:.0f} s ({self.rate():.1f} s per solve so far{here})"
+        more = "more than " if self.overrun else ""
+        return f"{more}~{left:.0f} s ({self.rate():.1f} s per solve so far{here})"
 
 
 class Progress:

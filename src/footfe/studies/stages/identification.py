@@ -79,7 +79,7 @@ def identification_stage(ctx) -> dict:
         count[0] += 1
         e = f"E = {pt.energy:.4g}" if pt.ok else "failed solve"
         ctx.log(f"start {label}, evaluation {count[0]}: {e} ({'cached' if pt.cached else f'{pt.seconds:.1f} s'})")
-        if ctx.progress is not None:
+        if ctx.progress is not None and not pt.cached:  # a store hit costs no solve
             ctx.progress.solved(len(loads))
 
     with EvaluationStore(ctx.path("identify.sqlite"), key, list(tw.space.names)) as store:
