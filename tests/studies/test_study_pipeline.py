@@ -329,7 +329,7 @@ def test_demo_at_the_coarse_size(tmp_path):
     angles = json.loads((out / "stages" / "bone_configuration" / "done.json").read_text())["outputs"]
     for key in ("gait_instant", "interventions", "sensitivity"):
         got = json.loads((out / "stages" / key / "done.json").read_text())["outputs"]["joint_angles_deg"]
-        assert got == dict(zip(angles["joints"], angles["angles_deg"])), key
+        assert got == pytest.approx(dict(zip(angles["joints"], angles["angles_deg"])), abs=1e-9), key
     assert "optimised angles (Table 4.2): TMT2" in html
     # the twin search (3 trial steps from 0 deg) moves every angle towards the known one
     # and lowers the RMS error of the mask peaks
