@@ -228,6 +228,8 @@ def test_editing_one_section_recomputes_only_that_stage(tiny_run, tmp_path):
     ("[bone_configuration]\njoints = \"TMT2\"\n", "[bone_configuration] twin_angles: 2 angles for 1 joints"),
     ("[identification]\ntissues = \"fat,bone\"\n", "[identification] tissues: a comma-separated selection"),
     ("[identification]\nmethod = \"newton\"\n", "[identification] method: 'newton' is not one of"),
+    ("[identification]\nloads = [100.0]\n", "[identification] loads: each must be one of the [mri_experiment] loads"),
+    ("[identification]\nelement_size = \"8 cm\"\n", "[identification] element_size: unit 'cm' where mm"),
     ("[identification]\nenabled = true\n[mri_experiment]\nenabled = false\n",
      "[identification] enabled: needs the phantom subject and the MRI experiment"),
 ])
