@@ -18,6 +18,7 @@ __all__ = ["interventions_stage"]
 
 def interventions_stage(ctx) -> dict:
     """Solve barefoot and the chosen cases; Table 4.5 and the figure."""
+    from ...analysis.executor import TaskFailed
     from ...model import FoamMat
     from ..cases import compare_cases
     from ..interventions import intervention_cases
@@ -37,9 +38,14 @@ def interventions_stage(ctx) -> dict:
                                plug=cfg["plug_under"] if "soft_plug" in names else None)
     ex = ctx.executor_options()
     ctx.log(f"barefoot and {len(names)} cases: {', '.join(names)} (executor: {ex['kind']})")
-    comp = compare_cases({n: every[n] for n in ["barefoot"] + names}, base="barefoot", executor=ex["kind"],
-                         workers=ex["workers"], scheduler=ex["scheduler"],
-                         moment_controlled=tuple(names) if cfg["moments"] else (), log=ctx.log)
+    order = ["barefoot"] + names
+    try:
+        comp = compare_cases({n: every[n] for n in order}, base="barefoot", executor=ex["kind"],
+                             workers=ex["workers"], scheduler=ex["scheduler"],
+                             moment_controlled=tuple(names) if cfg["moments"] else (), log=ctx.log)
+    except TaskFailed as exc:  # name the case in the section, not the task number
+        case = order[exc.index] if exc.index < len(order) else f"case {exc.index + 1}"
+        raise ValueError(f"the {case} case did not solve: {exc.error}") from exc
     (ctx.folder / "interventions.json").write_text(comp.to_json())
     head, rows = comp.rows()
     ctx.table("interventions", head, rows,
