@@ -11,28 +11,41 @@ moment-controlled at the barefoot moments) are solved on the subject's mesh with
 
 from __future__ import annotations
 
+import numpy as np
+
 __all__ = ["interventions_stage"]
 
 
 def interventions_stage(ctx) -> dict:
     """Solve barefoot and the chosen cases; Table 4.5 and the figure."""
+    from ...analysis.executor import TaskFailed
     from ...model import FoamMat
     from ..cases import compare_cases
     from ..interventions import intervention_cases
+    from .bone_config import searched_angles
     from .subject import load_mesh
 
     cfg = ctx.config["interventions"]
     gi = ctx.config["gait_instant"]
     mesh = load_mesh(ctx.out, ctx.inputs["subject"])
     names = list(cfg["cases"])
-    every = intervention_cases(mesh, grf_N=tuple(gi["grf"]), increments=gi["increments"],
+    angles, pose = searched_angles(ctx)
+    ctx.text(f"Settings of this run: cases {', '.join(names)} (the study's Table 4.5: flat mat, metatarsal pad, "
+             f"soft plug, total contact) on the subject's mesh ({mesh.n_cells} cells; the study's: 40k). {pose}",
+             "note")
+    every = intervention_cases(mesh, grf_N=tuple(gi["grf"]), joint_angles=angles, increments=gi["increments"],
                                mat=FoamMat(material=cfg["mat"]),
                                plug=cfg["plug_under"] if "soft_plug" in names else None)
     ex = ctx.executor_options()
     ctx.log(f"barefoot and {len(names)} cases: {', '.join(names)} (executor: {ex['kind']})")
-    comp = compare_cases({n: every[n] for n in ["barefoot"] + names}, base="barefoot", executor=ex["kind"],
-                         workers=ex["workers"], scheduler=ex["scheduler"],
-                         moment_controlled=tuple(names) if cfg["moments"] else (), log=ctx.log)
+    order = ["barefoot"] + names
+    try:
+        comp = compare_cases({n: every[n] for n in order}, base="barefoot", executor=ex["kind"],
+                             workers=ex["workers"], scheduler=ex["scheduler"],
+                             moment_controlled=tuple(names) if cfg["moments"] else (), log=ctx.log)
+    except TaskFailed as exc:  # name the case in the section, not the task number
+        case = order[exc.index] if exc.index < len(order) else f"case {exc.index + 1}"
+        raise ValueError(f"the {case} case did not solve: {exc.error}") from exc
     (ctx.folder / "interventions.json").write_text(comp.to_json())
     head, rows = comp.rows()
     ctx.table("interventions", head, rows,
@@ -45,5 +58,5 @@ def interventions_stage(ctx) -> dict:
     ctx.figure(comp.plot(ctx.path("interventions.png")), "Change of each variable against barefoot, per case.")
     ctx.provenance = {"executor": comp.executor, "workers": comp.workers, "solves": len(comp.cases),
                       "wall_s": comp.wall_s, "mat": cfg["mat"]}
-    return {"cases": comp.names,
+    return {"cases": comp.names, "joint_angles_deg": {j: float(np.degrees(a)) for j, a in angles.items()},
             "peak_pressure_change_pct": {n: comp.change(n, "peak plantar pressure") for n in comp.names[1:]}}
