@@ -48,6 +48,21 @@ def test_twin_recovers_the_angles(twin):
     assert all(np.isfinite(res.moments_Nmm[j]) and res.moments_Nmm[j] != 0.0 for j in setup.joints)
 
 
+def test_serial_and_processes_searches_are_identical(twin):
+    """The same search on 2 worker processes: every angle, peak and count equal to the bit
+    (the probes are single-threaded and start from the base state, whichever worker runs them)."""
+    from footfe.analysis.executor import make_executor
+
+    setup, _, t, serial = twin
+    with make_executor("processes", workers=2) as ex:
+        par = fit_bone_config(setup, t.peaks_kpa, executor=ex)
+    assert np.array_equal(par.angles_deg, serial.angles_deg), (par.angles_deg, serial.angles_deg)
+    for k in ("initial", "optimised", "final"):
+        assert np.array_equal(getattr(par, k), getattr(serial, k)), k
+    assert (par.solves, par.newton_iterations) == (serial.solves, serial.newton_iterations)
+    assert par.moments_Nmm == serial.moments_Nmm
+
+
 def test_masks_are_fixed_and_separate(phantom):
     setup = make_setup(phantom, joints=("TMT2",))
     stack = np.array([setup.masks[m] for m in MASKS])

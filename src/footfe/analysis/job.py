@@ -86,8 +86,10 @@ class Job:
     problem : Problem
     plugins : sequence of plugin objects
     options : dict
-        Solver options (:class:`footfe.solve.Solver` keywords, plus ``linear_solver``
-        and ``precision``) over :data:`DEFAULT_OPTIONS` (and :data:`FOAM_MAT_OPTIONS` on a mat) and the model's ``solver`` dict.
+        Solver options (:class:`footfe.solve.Solver` keywords, plus ``linear_solver``,
+        ``precision`` and ``threads``: the BLAS / MKL threads of the solve, PARDISO's
+        included, None leaves them as they are; PARDISO's threaded factorisation adds in a
+        run-dependent order, so only ``threads=1`` repeats a solve to the last bit) over :data:`DEFAULT_OPTIONS` (and :data:`FOAM_MAT_OPTIONS` on a mat) and the model's ``solver`` dict.
     verbose : bool
         One line per increment on stdout.
 
@@ -123,6 +125,7 @@ class Job:
         linear = opts.pop("linear_solver", "auto")
         symmetric = opts.pop("symmetric", self.problem.symmetric)
         precision = opts.pop("precision", "double")
+        opts.pop("threads", None)
         if isinstance(linear, str):
             linear = self.problem.linear_solver(linear, symmetric, precision)
         p = self.problem
@@ -161,7 +164,8 @@ class Job:
                     solver.set_state(state)
                     self.records = list(records)
                     break
-            res = solver.solve(p.steps, first=first, observer=_SolverHooks(self))
+            with _thread_limit(self.options.get("threads")):
+                res = solver.solve(p.steps, first=first, observer=_SolverHooks(self))
         except BaseException as exc:  # any stop (a failed solve, an interrupt): plugins mark it
             self.call_plugins("fail", exc)
             raise
@@ -179,6 +183,19 @@ class Job:
         self.call_plugins("finish", result)
         result.wall_s = time.perf_counter() - t0
         return result
+
+
+def _thread_limit(threads):
+    """Context limiting the BLAS / MKL thread pools to ``threads`` (None: unchanged)."""
+    if threads is None:
+        import contextlib
+
+        return contextlib.nullcontext()
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ValueError(f"solver option threads must be a positive whole number or None, got {threads!r}")
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(threads, user_api="blas")
 
 
 class _SolverHooks:

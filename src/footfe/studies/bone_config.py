@@ -19,8 +19,10 @@ toe2-5) matches the measured peaks:
 * the search is a trust-region Gauss-Newton least-squares (``scipy.optimize.least_squares``,
   ``trf`` with angle bounds) on the residuals ``model - measured`` (kPa); the Jacobian is
   formed by forward-difference probes, one solve per angle, mapped over a
-  :mod:`footfe.analysis.executor` (serial, processes or dask: identical results), each
-  probe warm-started from the displacements of the last converged base solve.
+  :mod:`footfe.analysis.executor` (serial, processes or dask: identical results, to the
+  bit), each probe warm-started from the displacements of the last converged base solve
+  and solved single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
+  inputs only, not on the worker that ran it or on what that worker ran before.
 
 The joint moments that hold the optimised angles are the joint chain's reactions of the
 final solve (``joint_moment_Nmm`` of the step summary).
@@ -61,9 +63,12 @@ FINAL_FRICTION = 0.5
 
 #: Solver options of the search: with the Job's default force tolerance (1e-6) the
 #: frictionless, free-midfoot solve leaves ~0.005 mm of play in its soft modes, so two runs
-#: at the same angles differ by a few kPa (and differ between executors); 1e-9 makes them
-#: repeat exactly and brings a warm-started solve within 0.02 mm of a cold one.
-SEARCH_OPTIONS = {"rtol_force": 1e-9}
+#: at the same angles differ by a few kPa; 1e-9 brings a warm-started solve within 0.02 mm
+#: of a cold one. One BLAS / PARDISO thread: a threaded factorisation adds in a run-dependent
+#: order, and the soft modes amplify that last-bit noise to 1e-5..1e-4 mm between two solves
+#: of the same task; single-threaded, a task gives the same bits in any process, so the
+#: search is identical serially and on any executor.
+SEARCH_OPTIONS = {"rtol_force": 1e-9, "threads": 1}
 
 
 def rms_kpa(model, measured) -> float:
