@@ -13,7 +13,7 @@ import pytest
 from footfe.gait.masks import foot_masks
 from footfe.gait.pressure import PressureRecording
 from footfe.gait.pressure_io import read_mun104
-from footfe.studies.bone_config import (MASKS, fit_bone_config, make_setup, measured_peaks, rms_kpa,
+from footfe.studies.bone_config import (MASKS, fit_bone_config, make_setup, measured_peaks, read_angles, rms_kpa,
                                         scale_to_phantom, solve_angles)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -82,6 +82,9 @@ def test_result_table_json_plot(twin, tmp_path):
     d = json.loads(res.to_json())
     assert d["masks"] == list(MASKS) and len(d["final_kPa"]) == 10
     assert d["rms_kPa"]["optimised"] == pytest.approx(rms_kpa(d["optimised_kPa"], d["measured_kPa"]))
+    (tmp_path / "bone_config.json").write_text(res.to_json())
+    back = read_angles(tmp_path / "bone_config.json")  # what --angles of interventions / sensitivity reads
+    assert list(back) == list(res.joints) and np.allclose(list(back.values()), np.radians(res.angles_deg))
     png = res.plot(tmp_path / "maps.png")
     assert png.read_bytes()[:4] == b"\x89PNG"
 

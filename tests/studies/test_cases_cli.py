@@ -58,3 +58,36 @@ def test_the_study_stage_compares_barefoot_and_the_mat(tmp_path):
     assert max(doc["load_balance_rel"].values()) < 1e-4
     out = r.outputs["interventions"]["peak_pressure_change_pct"]["flat_mat"]
     assert out == pytest.approx(doc["change_pct"]["flat_mat"]["peak plantar pressure"])
+
+
+@pytest.mark.parametrize("command", ["interventions", "sensitivity"])
+def test_angles_file_is_checked_before_any_work(command, tmp_path):
+    _load_commands()
+    (tmp_path / "text.json").write_text("not json")
+    (tmp_path / "other.json").write_text(json.dumps({"joints": ["TMT2"], "angles": [1.0]}))
+    (tmp_path / "bad.json").write_text(json.dumps({"joints": ["TMT9"], "angles_deg": [1.0]}))
+    for name, msg in [("missing.json", "no such file"), ("text.json", "is not a JSON file"),
+                      ("other.json", "has no joints and angles_deg"), ("bad.json", "unknown joint(s) TMT9")]:
+        res = CliRunner().invoke(app, [command, "--angles", str(tmp_path / name), "--out", str(tmp_path / "o")])
+        assert res.exit_code == 2, res.output
+        assert res.stderr.strip().count("\n") == 0 and "Traceback" not in res.stderr
+        assert res.stderr.startswith(f"footfe {command}: --angles: ") and msg in res.stderr, res.stderr
+        assert not (tmp_path / "o").exists()
+
+
+def test_angles_of_bones_the_mesh_lacks_end_the_command(tmp_path):
+    """Angles of a joint whose bones a coarse mesh lost: one line after meshing, no files."""
+    from footfe.model.joints import study_joints
+    from footfe.studies.scenarios import default_mesh
+
+    present = {j.name for j in study_joints(default_mesh(element_size=9.0, spacing=3.0))}
+    lost = sorted({f"{k}{i}" for k in ("TMT", "MTP") for i in range(1, 6)} - present)
+    assert lost, "the 9 mm phantom keeps every bone; pick a coarser one"
+    f = tmp_path / "bone_config.json"
+    f.write_text(json.dumps({"joints": [lost[0]], "angles_deg": [2.0]}))
+    _load_commands()
+    res = CliRunner().invoke(app, ["interventions", "--angles", str(f), "--element-size", "9", "--spacing", "3",
+                                   "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    assert f"--angles: the mesh has no bones for joint(s) {lost[0]}" in res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "o").exists()

@@ -155,6 +155,33 @@ def phantom_mesh(command: str, element_size: float | None = None, n_cells: int =
     return m
 
 
+def angles_option(path) -> dict | None:
+    """The joint angles (rad) of ``--angles FILE`` (a ``footfe bone-config`` result), read and
+    checked before any heavy work (``ValueError`` naming ``--angles``); None without it."""
+    if path is None:
+        return None
+    from ..studies.bone_config import read_angles
+
+    try:
+        return read_angles(path)
+    except ValueError as exc:
+        raise ValueError(f"--angles: {exc}") from None
+
+
+def angles_in_mesh(command: str, angles: dict | None, mesh) -> None:
+    """End ``footfe <command>`` with one line (exit 2) when ``--angles`` names a joint whose
+    bones the ``mesh`` lacks (a coarser mesh loses phalanges)."""
+    if not angles:
+        return
+    from ..model.joints import study_joints
+
+    present = {j.name for j in study_joints(mesh)}
+    missing = [j for j in angles if j not in present]
+    if missing:
+        fail(command, f"--angles: the mesh has no bones for joint(s) {', '.join(missing)} (it has "
+                      f"{', '.join(sorted(present))}); mesh at the element size of the bone-config run")
+
+
 def executor_option(executor: str, workers, scheduler) -> None:
     """``ValueError`` naming ``--executor`` unless :func:`footfe.analysis.executor.check_executor`
     accepts the executor options (cheap: before any heavy work)."""

@@ -2,6 +2,7 @@
 
 Solves the gait instant barefoot on the rigid floor and on the 12.7 mm mat with each of
 ``--cases`` (flat_mat, metatarsal_pad, soft_plug, total_contact;
+at the joint angles of ``--angles bone_config.json``, a ``footfe bone-config`` result;
 :func:`footfe.studies.cases.compare_cases`; ``--moments``: each also with the joints
 moment-controlled at the barefoot moments), on ``--executor serial | processes | dask``.
 Prints Table 4.5; with ``--out DIR`` also writes ``table_4_5.md``, ``interventions.png``
@@ -17,8 +18,8 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import (executor_option, fail, numbers, output_folder, phantom_mesh, positive, solve_errors, timed,
-                     write_files)
+from .checks import (angles_in_mesh, angles_option, executor_option, fail, numbers, output_folder, phantom_mesh,
+                     positive, solve_errors, timed, write_files)
 
 
 @app.command("interventions")
@@ -33,6 +34,8 @@ def interventions_cmd(
     plug_under: str = typer.Option("MTH2", help="The metatarsal head over the soft plug (MTH1..MTH5)."),
     moments: bool = typer.Option(False, "--moments/--no-moments", help="Also solve each case with the joints "
                                  "moment-controlled at the barefoot moments (the foot adapts its posture)."),
+    angles: Path = typer.Option(None, "--angles", help="Joint angles: the bone_config.json of footfe bone-config "
+                                "(default: the mesh's pose)."),
     executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
     workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
     scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
@@ -58,6 +61,7 @@ def interventions_cmd(
         if plug_under not in MTH_NAMES:
             raise ValueError(f"--plug-under must be one of {', '.join(MTH_NAMES)}, got {plug_under!r}")
         executor_option(executor, workers, scheduler)
+        joint_angles = angles_option(angles)
         if out is not None:
             output_folder(out, "--out")
     except ValueError as exc:
@@ -71,7 +75,8 @@ def interventions_cmd(
 
     t0 = time.perf_counter()
     mesh = phantom_mesh(cmd, element_size, spacing=spacing, announce=True)
-    every = intervention_cases(mesh, grf_N=tuple(force), mat=FoamMat(material=mat),
+    angles_in_mesh(cmd, joint_angles, mesh)
+    every = intervention_cases(mesh, grf_N=tuple(force), joint_angles=joint_angles, mat=FoamMat(material=mat),
                                plug=plug_under if "soft_plug" in names else None)
 
     def say(message: str) -> None:

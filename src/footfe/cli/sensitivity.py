@@ -2,7 +2,8 @@
 
 Solves the gait instant (or the MRI experiment) with the study's tissue parameters and
 with ``mu`` and ``alpha`` of skin, fat, muscle and all three raised by ``--increase`` %
-(:func:`footfe.studies.sensitivity.sensitivity`); the cases run on ``--executor serial |
+(:func:`footfe.studies.sensitivity.sensitivity`; the gait instant at the joint angles of
+``--angles bone_config.json``, a ``footfe bone-config`` result); the cases run on ``--executor serial |
 processes | dask`` (``--workers N``, ``--scheduler ADDR`` for a running dask cluster).
 Prints Table 4.3 and the elasticity table; with ``--out DIR`` also writes
 ``sensitivity.json``, ``table_4_3.md`` and ``sensitivity.png``, only once every case has
@@ -18,7 +19,8 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import executor_option, fail, numbers, output_folder, phantom_mesh, positive, solve_errors, write_files
+from .checks import (angles_in_mesh, angles_option, executor_option, fail, numbers, output_folder, phantom_mesh,
+                     positive, solve_errors, write_files)
 
 SCENARIOS = ("gait-instant", "mri-experiment")
 
@@ -42,6 +44,8 @@ def sensitivity_cmd(
     element_size: float = typer.Option(6.0, help="Phantom element size (mm): 6 is ~1.3k cells, 4 ~4k, 2 ~26k."),
     spacing: float = typer.Option(0.5, help="Voxel size (mm) of the phantom's labels before meshing."),
     loads: str = typer.Option("75,150,225,300", help="MRI experiment plate forces (N), comma separated."),
+    angles: Path = typer.Option(None, "--angles", help="Gait instant's joint angles: the bone_config.json of footfe "
+                                "bone-config (default: the mesh's pose)."),
     executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
     workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
     scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
@@ -60,6 +64,9 @@ def sensitivity_cmd(
         if any(not f > 0 for f in forces):
             raise ValueError(f"--loads: plate forces must be positive, got {loads!r}")
         executor_option(executor, workers, scheduler)
+        joint_angles = angles_option(angles)
+        if joint_angles is not None and scenario != "gait-instant":
+            raise ValueError("--angles is for --scenario gait-instant (the MRI experiment holds the bones in the cast)")
         if out is not None:
             output_folder(out, "--out")
     except ValueError as exc:
@@ -72,7 +79,9 @@ def sensitivity_cmd(
 
     t0 = time.perf_counter()
     mesh = phantom_mesh(cmd, element_size, spacing=spacing, announce=True)
-    model = (gait_instant_model(mesh) if scenario == "gait-instant" else mri_experiment_model(mesh, loads_N=forces))
+    angles_in_mesh(cmd, joint_angles, mesh)
+    model = (gait_instant_model(mesh, joint_angles=joint_angles) if scenario == "gait-instant"
+             else mri_experiment_model(mesh, loads_N=forces))
     typer.echo(f"footfe {cmd}: {mesh.n_cells} cells; solving the base case and 4 cases ({executor})", err=True)
     def say(message: str) -> None:
         typer.echo(f"footfe {cmd}: {message}", err=True)

@@ -52,7 +52,7 @@ from ..gait.masks import MTH_REGIONS, TOE_REGIONS
 from ..model.spec import STUDY_GRF_N, Floor
 
 __all__ = ["MASKS", "SEARCH_OPTIONS", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config",
-           "make_setup",
+           "make_setup", "read_angles",
            "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
 
 #: The 10 masks of Table 4.2, in its order.
@@ -331,6 +331,45 @@ class BoneConfigResult:
         fig.savefig(path, dpi=110)
         plt.close(fig)
         return path
+
+
+def read_angles(path) -> dict:
+    """The optimised joint angles of a ``bone_config.json`` (:meth:`BoneConfigResult.to_json`,
+    ``footfe bone-config --out``) as ``{joint: rad}`` for
+    :func:`footfe.studies.gait_instant_model`. Raises ValueError in the user's words for a
+    file that is missing, not JSON or not a bone-configuration result.
+
+    >>> import json, tempfile, os
+    >>> f = os.path.join(tempfile.mkdtemp(), "bone_config.json")
+    >>> _ = open(f, "w").write(json.dumps({"joints": ["TMT2", "MTP1"], "angles_deg": [-1.5, 0.5]}))
+    >>> {k: round(v, 5) for k, v in read_angles(f).items()}
+    {'TMT2': -0.02618, 'MTP1': 0.00873}
+    """
+    from pathlib import Path
+
+    from ..model.joints import JOINT_NAME
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{p}: no such file (give the bone_config.json of footfe bone-config --out)")
+    try:
+        doc = json.loads(p.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise ValueError(f"{p} is not a JSON file (give the bone_config.json of footfe bone-config --out)") from None
+    joints = doc.get("joints") if isinstance(doc, dict) else None
+    angles = doc.get("angles_deg") if isinstance(doc, dict) else None
+    if not isinstance(joints, list) or not isinstance(angles, list) or len(joints) != len(angles) or not joints:
+        raise ValueError(f"{p} has no joints and angles_deg of the same length (is it a footfe bone-config result?)")
+    bad = [str(j) for j in joints if not isinstance(j, str) or not JOINT_NAME.match(j)]
+    if bad:
+        raise ValueError(f"{p}: unknown joint(s) {', '.join(bad)}; joints are TMT1..TMT5 and MTP1..MTP5")
+    try:
+        deg = np.array(angles, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{p}: angles_deg must be numbers") from None
+    if not np.all(np.isfinite(deg)) or np.any(np.abs(deg) > 90):
+        raise ValueError(f"{p}: angles_deg must be finite and within +/-90 deg")
+    return dict(zip(joints, np.radians(deg).tolist()))
 
 
 def _map_tasks(executor, setup, xs, warm_u, final=False):
