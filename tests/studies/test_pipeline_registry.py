@@ -140,3 +140,35 @@ def test_other_inputs_drop_the_old_attempts_checkpoints(tmp_path):
     kill.clear()
     run_pipeline({"fe": {"x": 2}}, tmp_path, registry=reg)  # the same inputs again: resumes
     assert seen == [[], [], ["x2.pkl"]]
+
+
+def test_sensitivity_stage_recomputes_only_on_what_it_reads(tmp_path):
+    """The registered sensitivity stage's cache key: its own keys and the chosen scenario's
+    loading; edits of the other scenario, of ``enabled`` keys or of the MRI files keep it cached."""
+    from footfe.studies.pipeline import STAGES
+    from footfe.studies.stages import REPORT_TITLES  # noqa: F401  (registers the stages)
+    from footfe.studies.studyfile import default_text, study_from_text
+
+    st = STAGES["sensitivity"]
+    calls = []
+    reg = Registry()
+    reg.register("sensitivity", st.title, tables=st.tables, inputs=st.inputs,
+                 enabled=lambda cfg: True)(lambda ctx: calls.append(1) or {})
+    cfg = study_from_text(default_text({}), tmp_path)
+
+    def runs(**edit):
+        for table, kv in edit.items():
+            cfg[table].update(kv)
+        n = len(calls)
+        run_pipeline(cfg, tmp_path, registry=reg)
+        return len(calls) - n
+
+    assert runs() == 1 and runs() == 0
+    assert runs(mri_experiment={"loads": [50.0, 100.0]}) == 0  # the other scenario
+    assert runs(gait_instant={"enabled": False}, sensitivity={"enabled": True}) == 0
+    assert runs(gait_instant={"grf": [0.0, 0.0, 400.0]}) == 1
+    assert runs(gait_instant={"increments": 3}) == 1
+    assert runs(sensitivity={"increase": 5.0}) == 1
+    assert runs(sensitivity={"scenario": "mri_experiment"}) == 1
+    assert runs(gait_instant={"grf": [0.0, 0.0, 300.0]}) == 0  # now the other scenario
+    assert runs(mri_experiment={"loads": [60.0]}) == 1

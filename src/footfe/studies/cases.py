@@ -4,7 +4,7 @@
 :func:`footfe.studies.interventions.intervention_cases`: barefoot on the rigid floor,
 the flat 12.7 mm Poron mat, the metatarsal pad, the soft plug, the total-contact insole)
 with the same GRF and joint angles, and returns a :class:`CaseComparison`: per case the
-section-2 variables (:func:`footfe.studies.sensitivity.case_outputs`: per tissue the peak
+section-2 variables (:func:`footfe.analysis.case_outputs.case_outputs`: per tissue the peak
 von Mises, I1/3 and -I1/3, max principal stress and max principal nominal strain with
 their location in words), the peak plantar pressure with its site, and the von Mises
 stress of the plantar skin under that peak, each with its % change against the ``base``
@@ -37,9 +37,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..analysis import FieldCollector, Job, compile
+from ..analysis.case_outputs import case_outputs
 from ..analysis.executor import check_executor, make_executor
 from ..model.spec import Model, lateral_y
-from .sensitivity import case_outputs
 from .sensitivity_result import PRESSURE, SKIN_UNDER_PEAK, case_entry, change_bars, change_table, json_text, unit
 
 __all__ = ["MOMENTS_SUFFIX", "ModelCase", "solve_model_case", "with_joint_moments", "compare_cases", "CaseComparison"]
@@ -58,7 +58,7 @@ class ModelCase:
 
 
 def solve_model_case(task: ModelCase) -> dict:
-    """Compile and solve one case; its :func:`~footfe.studies.sensitivity.case_outputs` on
+    """Compile and solve one case; its :func:`~footfe.analysis.case_outputs.case_outputs` on
     the model's support, plus the applied GRF of the last step (N)."""
     problem = compile(task.model)
     res = Job(problem, [FieldCollector()], options=task.options).run()

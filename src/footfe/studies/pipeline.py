@@ -58,7 +58,10 @@ class Stage:
     fn : ``fn(ctx) -> dict`` or None; tables : study-file tables it reads;
     needs : keys of the stages whose outputs it reads; available : False for an
     analysis footfe does not have yet; version : bump to invalidate old caches;
-    enabled : ``enabled(config) -> bool`` (default: the table's ``enabled`` key, or True).
+    enabled : ``enabled(config) -> bool`` (default: the table's ``enabled`` key, or True);
+    inputs : ``inputs(config) -> dict`` of the study-file values the stage reads, its cache
+    key instead of its whole ``tables`` (for a stage that reads a few keys of another
+    stage's table, so that editing the others does not recompute it).
     """
 
     key: str
@@ -70,6 +73,7 @@ class Stage:
     version: int = 1
     enabled: object = None
     note: str = ""
+    inputs: object = None
 
     def is_enabled(self, config: dict) -> bool:
         """Whether this study runs the stage."""
@@ -87,13 +91,13 @@ class Registry:
         self.stages: dict[str, Stage] = {}
 
     def register(self, key: str, title: str, *, tables=(), needs=(), available: bool = True, version: int = 1,
-                 enabled=None, note: str = "", before: str | None = None):
+                 enabled=None, note: str = "", before: str | None = None, inputs=None):
         """Register ``fn`` under ``key`` (replacing a stage of that key in place, e.g. a
         "not available" placeholder, keeps its place in the order); ``before`` puts a new
         key before an existing one."""
 
         def deco(fn):
-            st = Stage(key, title, fn, tuple(tables), tuple(needs), available, version, enabled, note)
+            st = Stage(key, title, fn, tuple(tables), tuple(needs), available, version, enabled, note, inputs)
             if key in self.stages or before is None:
                 self.stages[key] = st
             else:
@@ -225,11 +229,14 @@ class PipelineResult:
 
 def _input_hash(stage: Stage, config: dict, upstream: dict) -> str:
     h = hashlib.sha256()
-    tables = {t: config.get(t, {}) for t in stage.tables}
+    if stage.inputs is not None:
+        tables = stage.inputs(config)
+    else:
+        tables = {t: config.get(t, {}) for t in stage.tables}
     h.update(json.dumps({"key": stage.key, "version": stage.version, "tables": tables}, sort_keys=True,
                         default=_json_default).encode())
-    for t in stage.tables:
-        for v in config.get(t, {}).values():
+    for t in tables.values():
+        for v in (t.values() if isinstance(t, dict) else [t]):
             for p in (v if isinstance(v, list) else [v]):
                 if isinstance(p, Path) and p.exists():
                     h.update(file_hash(p).encode())

@@ -46,15 +46,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analysis import FieldCollector, Job, Sensitivity, WarmStart, compile, spec_hash
+from ..analysis.case_outputs import case_outputs, displacement_outputs, reference_point
 from ..analysis.executor import check_executor, make_executor
-from ..analysis.locations import anatomical_sites, site_words, tissue_groups
-from ..analysis.peaks import run_peaks
 from ..analysis.sensitivity import parse_parameter
 from ..model.spec import Model
 from .sensitivity_result import SensitivityStudy
 
-__all__ = ["STUDY_TISSUES", "PARAMETERS", "Case", "CaseTask", "study_cases", "scaled_material", "case_outputs",
-           "skin_stress_at_node", "exact_elasticities", "solve_case", "sensitivity"]
+__all__ = ["STUDY_TISSUES", "PARAMETERS", "Case", "CaseTask", "study_cases", "scaled_material", "exact_elasticities",
+           "solve_case", "sensitivity"]
 
 #: The tissues whose parameters the study raised.
 STUDY_TISSUES = ("skin", "fat", "muscle")
@@ -93,62 +92,6 @@ def scaled_material(material, factor: float, params=PARAMETERS):
     return dataclasses.replace(material, **changes)
 
 
-def _reference_point(problem) -> int:
-    """The point whose vertical travel is the load's response: the force-controlled
-    plate (MRI experiment) or the midfoot (gait instant)."""
-    return problem.points["plate"] if "plate" in problem.points else problem.refpoint
-
-
-def _displacement_outputs(problem, u) -> dict:
-    """Outputs that are functions of the displacements only (mm)."""
-    n = problem.n_foot_points
-    mag = np.linalg.norm(u[:n], axis=1)
-    return {"reference_travel_mm": float(u[_reference_point(problem), 2]), "max_displacement_mm": float(mag.max())}
-
-
-def case_outputs(problem, result, contact: str | None = None) -> dict:
-    """The variables of one solved case (its last step): the tissue peaks (JSON rows of
-    :func:`footfe.analysis.peaks.run_peaks`), the peak plantar pressure on ``contact``
-    (default the first contact; give :meth:`footfe.model.Model.support`'s name: the
-    plate, floor or mat under the foot; nodal, MPa, with its reference position and site),
-    the 4 sensors/cm^2 peak, the von Mises stress of the plantar skin under the pressure
-    peak (the largest of the skin cells around its node, MPa), the contact's total force
-    (N) and the displacement outputs."""
-    s = result.steps[-1]
-    landmarks = problem.mesh.landmarks
-    name = contact or next(iter(s.contacts))
-    peaks = [p.as_dict() for p in run_peaks(result, landmarks, contact=name) if p.region is None]
-    cf = s.contacts[name]
-    i = int(np.argmax(cf.pressure))
-    pts = np.asarray(result.mesh["points"])
-    xyz = pts[cf.nodes[i]]
-    site, dist = anatomical_sites(landmarks).nearest(xyz[None, :2])
-    summ = s.summary["contacts"][name]
-    return {"peaks": peaks,
-            "plantar_pressure": {"value": float(cf.pressure[i]), "position": [float(v) for v in xyz],
-                                 "words": f"plantar skin, {site_words(site[0], float(dist[0]))}",
-                                 "contact": name, "sensor_4_per_cm2_MPa": float(summ["sensor_grid_4_per_cm2_peak_MPa"]),
-                                 "skin_von_mises_MPa": skin_stress_at_node(result, int(cf.nodes[i])),
-                                 "contact_force_N": [float(v) for v in np.asarray(cf.force).sum(axis=0)]},
-            "displacement": _displacement_outputs(problem, s.u),
-            "newton_iterations": int(s.summary.get("newton_iterations", 0)),
-            "wall_s": float(result.wall_s)}
-
-
-def skin_stress_at_node(result, node: int, step: int = -1) -> float:
-    """The largest von Mises stress (MPa) of the plantar skin cells that hold ``node``
-    (the skin under a contact node; NaN where none does)."""
-    cells = np.asarray(result.mesh["cells"])
-    foot = np.all(cells < int(result.mesh["n_foot_points"]), axis=1)
-    tissue = np.asarray(result.mesh["tissue"]).astype(str)
-    skin = np.zeros(len(cells), bool)
-    skin[foot] = tissue_groups(np.asarray(result.mesh["points"]), cells[foot], tissue[foot]).get(
-        "plantar skin", np.zeros(int(foot.sum()), bool))
-    at = skin & np.any(cells == node, axis=1)
-    vm = np.asarray(result.steps[step].cell["von_mises"], float)
-    return float(np.nanmax(vm[at])) if at.any() else float("nan")
-
-
 def exact_elasticities(problem, record, materials: dict) -> list[dict]:
     """d ln(out) / d ln(p) of the displacement outputs of ``record`` (a StepRecord with
     ``sensitivity``) for every parameter it holds, from the exact du/dp; the terms of a
@@ -160,9 +103,9 @@ def exact_elasticities(problem, record, materials: dict) -> list[dict]:
     """
     u = record.u
     n = problem.n_foot_points
-    ref = _reference_point(problem)
+    ref = reference_point(problem)
     i = int(np.argmax(np.linalg.norm(u[:n], axis=1)))
-    out = _displacement_outputs(problem, u)
+    out = displacement_outputs(problem, u)
     total: dict = {}
     for name, du in record.sensitivity.items():
         tissue, param, term = parse_parameter(name)
@@ -204,7 +147,8 @@ def _compiled(key: str, model: Model):
 
 
 def solve_case(task: CaseTask) -> dict:
-    """Solve one case (see the module docstring); its :func:`case_outputs`."""
+    """Solve one case (see the module docstring); its
+    :func:`~footfe.analysis.case_outputs.case_outputs`."""
     with _LOCK:
         base = _compiled(task.key, task.model)
         problem = base.with_materials(task.materials)

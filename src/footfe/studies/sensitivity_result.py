@@ -1,7 +1,7 @@
 """The result of a material sensitivity study: Table 4.3, elasticities, JSON, a figure (mm, MPa).
 
 :class:`SensitivityStudy` holds, per case (the base first), the section-2 variables as
-written by :func:`footfe.studies.sensitivity.case_outputs`, and the exact one-at-a-time
+written by :func:`footfe.analysis.case_outputs.case_outputs`, and the exact one-at-a-time
 elasticities of the base case. Variables are keyed ``"<quantity> | <tissue group>"``
 (e.g. ``"von_mises | fat pad"``) plus ``"peak plantar pressure"`` and the displacement
 outputs ``"reference_travel_mm"`` / ``"max_displacement_mm"``.
@@ -193,7 +193,7 @@ class SensitivityStudy:
 
 def case_entry(case: dict, var: str) -> tuple[float, str]:
     """(value, location words) of variable ``var`` in one case dict as written by
-    :func:`footfe.studies.sensitivity.case_outputs` (words empty for the displacement outputs)."""
+    :func:`footfe.analysis.case_outputs.case_outputs` (words empty for the displacement outputs)."""
     if var == PRESSURE:
         return float(case["plantar_pressure"]["value"]), case["plantar_pressure"].get("words", "")
     if var == SKIN_UNDER_PEAK:

@@ -23,7 +23,7 @@ from .gait_lab import gait_stage
 from .identification import identification_stage
 from .interventions import interventions_stage
 from .mesh_study import mesh_study_stage
-from .sensitivity import sensitivity_stage
+from .sensitivity import sensitivity_inputs, sensitivity_stage
 from .subject import subject_stage
 
 __all__ = ["REPORT_TITLES"]
@@ -41,7 +41,8 @@ register_stage("gait_instant", "Internal stress at the gait instant (barefoot)",
 register_stage("interventions", "Barefoot vs interventions (foam mat, ...)", tables=("interventions", "gait_instant"),
                needs=("subject",))(interventions_stage)
 register_stage("sensitivity", "Sensitivity to the tissue parameters",
-               tables=("sensitivity", "gait_instant", "mri_experiment"), needs=("subject",))(sensitivity_stage)
+               tables=("sensitivity", "gait_instant", "mri_experiment"), needs=("subject",),
+               inputs=sensitivity_inputs)(sensitivity_stage)
 register_stage("mesh_study", "2D mesh study (plane strain, 2nd ray)", tables=("mesh_study",))(mesh_study_stage)
 
 #: Report headings in the study's order (the provenance block comes last).

@@ -12,7 +12,21 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["sensitivity_stage"]
+__all__ = ["sensitivity_inputs", "sensitivity_stage"]
+
+#: The keys of each scenario's table that the stage's model reads.
+_SCENARIO_KEYS = {"gait_instant": ("grf", "increments"), "mri_experiment": ("loads", "increments")}
+
+
+def sensitivity_inputs(config: dict) -> dict:
+    """The study-file values the stage reads (its cache key): ``[sensitivity] increase`` and
+    ``scenario``, and of the chosen scenario's table only the loading. Editing the other
+    scenario, or ``enabled`` / files of the scenario tables, does not recompute the cases."""
+    cfg = config.get("sensitivity", {})
+    scenario = cfg.get("scenario", "gait_instant")
+    table = config.get(scenario, {})
+    return {"sensitivity": {k: cfg.get(k) for k in ("increase", "scenario")},
+            scenario: {k: table.get(k) for k in _SCENARIO_KEYS.get(scenario, ())}}
 
 
 def sensitivity_stage(ctx) -> dict:
