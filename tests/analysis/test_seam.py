@@ -167,3 +167,20 @@ def test_coarse_phantom_without_a_phalanx_of_its_own_compiles_and_solves():
     assert res.status == "completed"
     f = res.steps[-1].contacts["floor"].force.sum(axis=0)
     np.testing.assert_allclose(f[2], 485.0, rtol=1e-4)  # to the Newton force tolerance
+
+
+def test_threads_option_repeats_a_solve_to_the_bit_and_is_checked():
+    """``threads=1``: the BLAS / PARDISO pools at one thread, so the same solve gives the same
+    bits (what makes the bone-config search executor-independent); a bad count is refused."""
+    import numpy as np
+    import pytest
+
+    from footfe.analysis import FieldCollector, Job, compile
+    from footfe.model.examples import plate_block_model
+
+    problem = compile(plate_block_model())
+    runs = [Job(problem, [FieldCollector()], options={"threads": 1}).run() for _ in range(2)]
+    assert np.array_equal(runs[0].steps[-1].u, runs[1].steps[-1].u)
+    assert runs[0].solver["options"]["threads"] == 1
+    with pytest.raises(ValueError, match="threads must be a positive whole number"):
+        Job(problem, [FieldCollector()], options={"threads": 0}).run()
