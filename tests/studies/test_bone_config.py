@@ -13,7 +13,7 @@ import pytest
 from footfe.gait.masks import foot_masks
 from footfe.gait.pressure import PressureRecording
 from footfe.gait.pressure_io import read_mun104
-from footfe.studies.bone_config import (MASKS, fit_bone_config, make_setup, measured_peaks, rms_kpa,
+from footfe.studies.bone_config import (MASKS, fit_bone_config, make_setup, measured_peaks, read_angles, rms_kpa,
                                         scale_to_phantom, solve_angles)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -48,6 +48,21 @@ def test_twin_recovers_the_angles(twin):
     assert all(np.isfinite(res.moments_Nmm[j]) and res.moments_Nmm[j] != 0.0 for j in setup.joints)
 
 
+def test_serial_and_processes_searches_are_identical(twin):
+    """The same search on 2 worker processes: every angle, peak and count equal to the bit
+    (the probes are single-threaded and start from the base state, whichever worker runs them)."""
+    from footfe.analysis.executor import make_executor
+
+    setup, _, t, serial = twin
+    with make_executor("processes", workers=2) as ex:
+        par = fit_bone_config(setup, t.peaks_kpa, executor=ex)
+    assert np.array_equal(par.angles_deg, serial.angles_deg), (par.angles_deg, serial.angles_deg)
+    for k in ("initial", "optimised", "final"):
+        assert np.array_equal(getattr(par, k), getattr(serial, k)), k
+    assert (par.solves, par.newton_iterations) == (serial.solves, serial.newton_iterations)
+    assert par.moments_Nmm == serial.moments_Nmm
+
+
 def test_masks_are_fixed_and_separate(phantom):
     setup = make_setup(phantom, joints=("TMT2",))
     stack = np.array([setup.masks[m] for m in MASKS])
@@ -67,6 +82,9 @@ def test_result_table_json_plot(twin, tmp_path):
     d = json.loads(res.to_json())
     assert d["masks"] == list(MASKS) and len(d["final_kPa"]) == 10
     assert d["rms_kPa"]["optimised"] == pytest.approx(rms_kpa(d["optimised_kPa"], d["measured_kPa"]))
+    (tmp_path / "bone_config.json").write_text(res.to_json())
+    back = read_angles(tmp_path / "bone_config.json")  # what --angles of interventions / sensitivity reads
+    assert list(back) == list(res.joints) and np.allclose(list(back.values()), np.radians(res.angles_deg))
     png = res.plot(tmp_path / "maps.png")
     assert png.read_bytes()[:4] == b"\x89PNG"
 

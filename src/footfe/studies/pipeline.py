@@ -66,6 +66,9 @@ class Stage:
     section says "failed" and why, the stages after it run, the command exits non-zero);
     plan : ``plan(config) -> int | None``, the solves the stage makes (an upper bound
     where it stops early; None: unknown), for the time-left estimate.
+    inputs : ``inputs(config) -> dict`` of the study-file values the stage reads, its cache
+    key instead of its whole ``tables`` (for a stage that reads a few keys of another
+    stage's table, so that editing the others does not recompute it).
     """
 
     key: str
@@ -80,6 +83,7 @@ class Stage:
     uses: tuple = ()
     optional: bool = False
     plan: object = None
+    inputs: object = None
 
     def planned_solves(self, config: dict) -> int | None:
         """The solves this stage plans for ``config`` (None: unknown)."""
@@ -102,14 +106,14 @@ class Registry:
 
     def register(self, key: str, title: str, *, tables=(), needs=(), available: bool = True, version: int = 1,
                  enabled=None, note: str = "", before: str | None = None, uses=(), optional: bool = False,
-                 plan=None):
+                 plan=None, inputs=None):
         """Register ``fn`` under ``key`` (replacing a stage of that key in place, e.g. a
         "not available" placeholder, keeps its place in the order); ``before`` puts a new
         key before an existing one."""
 
         def deco(fn):
             st = Stage(key, title, fn, tuple(tables), tuple(needs), available, version, enabled, note, tuple(uses),
-                       bool(optional), plan)
+                       bool(optional), plan, inputs)
             if key in self.stages or before is None:
                 self.stages[key] = st
             else:
@@ -246,11 +250,14 @@ class PipelineResult:
 
 def _input_hash(stage: Stage, config: dict, upstream: dict) -> str:
     h = hashlib.sha256()
-    tables = {t: config.get(t, {}) for t in stage.tables}
+    if stage.inputs is not None:
+        tables = stage.inputs(config)
+    else:
+        tables = {t: config.get(t, {}) for t in stage.tables}
     h.update(json.dumps({"key": stage.key, "version": stage.version, "tables": tables}, sort_keys=True,
                         default=_json_default).encode())
-    for t in stage.tables:
-        for v in config.get(t, {}).values():
+    for t in tables.values():
+        for v in (t.values() if isinstance(t, dict) else [t]):
             for p in (v if isinstance(v, list) else [v]):
                 if isinstance(p, Path) and p.exists():
                     h.update(file_hash(p).encode())

@@ -27,7 +27,7 @@ from .identification import identification_stage
 from .identification import planned_solves as identification_solves
 from .interventions import interventions_stage
 from .mesh_study import mesh_study_stage
-from .sensitivity import sensitivity_stage
+from .sensitivity import sensitivity_inputs, sensitivity_stage
 from .subject import subject_stage
 
 __all__ = ["REPORT_TITLES"]
@@ -65,7 +65,7 @@ register_stage("interventions", "Barefoot vs interventions (foam mat, ...)", tab
                plan=_case_solves)(interventions_stage)
 register_stage("sensitivity", "Sensitivity to the tissue parameters",
                tables=("sensitivity", "gait_instant", "mri_experiment"), needs=("subject",),
-               uses=("bone_configuration",), version=2, optional=True,
+               uses=("bone_configuration",), version=2, optional=True, inputs=sensitivity_inputs,
                plan=lambda c: 5 * _steps(c, c["sensitivity"]["scenario"]))(sensitivity_stage)
 register_stage("mesh_study", "2D mesh study (plane strain, 2nd ray)", tables=("mesh_study",),
                plan=lambda c: len(c["mesh_study"]["densities"]))(mesh_study_stage)
