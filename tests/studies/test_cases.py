@@ -128,3 +128,17 @@ def test_the_support_is_the_plate_floor_or_mat_of_the_model():
         Model(None, {}, contacts=[Cast()]).support()
     with pytest.raises(ValueError, match="exactly one plate, floor or mat"):
         Model(None, {}, contacts=[Floor(), FoamMat()]).support()
+
+
+def test_json_round_trip_keeps_a_missing_value_as_nan(serial):
+    """A case whose skin stress under the peak is undefined (NaN, written as null) reads back
+    as NaN instead of failing (found on the 4 mm total-contact case)."""
+    import json
+    import math
+
+    doc = json.loads(serial.to_json())
+    doc["cases"][1]["plantar_pressure"]["skin_von_mises_MPa"] = None
+    back = CaseComparison.from_dict(json.loads(json.dumps(doc)))
+    name = doc["cases"][1]["case"]
+    assert math.isnan(back.value(name, SKIN_UNDER_PEAK))
+    assert back.table()  # the table still renders

@@ -191,19 +191,24 @@ class SensitivityStudy:
                            f"Material sensitivity, {self.scenario}: mu and alpha x {self.factor:g}")
 
 
+def _number(v) -> float:
+    """A value as read back from :func:`json_text`, which writes NaN as null."""
+    return math.nan if v is None else float(v)
+
+
 def case_entry(case: dict, var: str) -> tuple[float, str]:
     """(value, location words) of variable ``var`` in one case dict as written by
     :func:`footfe.analysis.case_outputs.case_outputs` (words empty for the displacement outputs)."""
     if var == PRESSURE:
-        return float(case["plantar_pressure"]["value"]), case["plantar_pressure"].get("words", "")
+        return _number(case["plantar_pressure"]["value"]), case["plantar_pressure"].get("words", "")
     if var == SKIN_UNDER_PEAK:
-        return float(case["plantar_pressure"]["skin_von_mises_MPa"]), case["plantar_pressure"].get("words", "")
+        return _number(case["plantar_pressure"]["skin_von_mises_MPa"]), case["plantar_pressure"].get("words", "")
     if var in DISPLACEMENTS:
-        return float(case["displacement"][var]), ""
+        return _number(case["displacement"][var]), ""
     q, g = var.split(" | ")
     for p in case["peaks"]:
         if p["quantity"] == q and p["group"] == g:
-            return float(p["value"]), p["words"]
+            return _number(p["value"]), p["words"]
     raise KeyError(f"case {case.get('case')!r} has no variable {var!r}")
 
 
