@@ -17,7 +17,7 @@ The stages, in order, each a short function:
 6. bones and joints -- exact Dirichlet poses, or the :class:`~footfe.solve.items.RigidChain`
    with angle- or moment-controlled joints, its bones eliminated
    (:class:`~footfe.solve.reduction.RigidElimination`, ``Model.rigid_bones="eliminate"``)
-   (the default) or held by a penalty (``"penalty"``, kept for comparison).
+   or held by a penalty (``"penalty"``, the default for now: docs/model.md).
 7. steps -- one :class:`~footfe.solve.RampStep` per :class:`~footfe.model.LoadStep`.
 
 Example

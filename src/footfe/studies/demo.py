@@ -5,7 +5,7 @@ with the overrides of :func:`demo_overrides`: the phantom meshed coarsely, and t
 opt-in stages switched on at settings that keep the whole run to a few minutes on two
 cores (the identification twin on its own 8 mm mesh, one tissue, one start, two load
 levels and a cap of evaluations; the bone-configuration twin with two joints; barefoot vs
-the flat mat; the four sensitivity cases). Each such choice is commented in the written
+the flat mat of the corrected Poron set; the four sensitivity cases). Each such choice is commented in the written
 file (:data:`DEMO_NOTES`) and stated in its report section, so a reader does not take the
 demo for the study. Units mm, N, MPa, s.
 
@@ -31,6 +31,8 @@ DEMO_NOTES = {
     "identification": {
         "enabled": "demo scale: on, reduced to one tissue, one start, two load levels, a coarse mesh and an "
                    "evaluation cap (the study: skin, fat, muscle, three starts, four levels, 40k cells)",
+        "tissues": "demo scale: the skin only, the tissue the images determine best on a coarse mesh (the fat pad "
+                   "is a layer one element thick at 8 mm)",
         "element_size": "demo scale: the twin on its own 8 mm phantom mesh (each evaluation a few seconds)",
         "loads": "demo scale: the two highest load levels only",
         "max_evaluations": "demo scale: 10 evaluations (the study's optimiser runs until it converges)",
@@ -41,7 +43,10 @@ DEMO_NOTES = {
         "max_iterations": "demo scale: 3 trial steps",
     },
     "interventions": {"enabled": "demo scale: on, barefoot vs the flat mat only (the study's Table 4.5 has four "
-                                 "interventions)"},
+                                 "interventions)",
+                      "mat": "demo: the corrected Poron set (beta3 = -0.030), stable in compression; the printed "
+                             "set is Drucker-unstable beyond ~40 % compression and failed to converge once in two "
+                             "demo runs on the coarse mesh (docs/study.md)"},
     "sensitivity": {"enabled": "on: the study's four cases, on the demo's coarse mesh"},
 }
 
@@ -59,11 +64,11 @@ def demo_overrides(element_size: float, loads) -> dict:
         "study": {"name": "footfe demo: the phantom study (coarse, demo scale)"},
         "mesh": {"element_size": float(element_size)},
         "mri_experiment": {"loads": loads},
-        "identification": {"enabled": True, "element_size": 8.0, "tissues": "fat", "start": "mean",
+        "identification": {"enabled": True, "element_size": 8.0, "tissues": "skin", "start": "mean",
                            "max_evaluations": 10, "loads": sorted(loads)[-2:]},
         "bone_configuration": {"enabled": True, "joints": "TMT2,MTP1", "twin_angles": [3.0, -4.0],
                                "max_iterations": 3},
-        "interventions": {"enabled": True, "cases": "flat_mat"},
+        "interventions": {"enabled": True, "cases": "flat_mat", "mat": "poron_beta3_0.030"},
         "sensitivity": {"enabled": True},
     }
 
