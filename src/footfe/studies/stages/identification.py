@@ -106,8 +106,35 @@ def identification_stage(ctx) -> dict:
                "Fig. 3.7-style uniaxial compression curves: identified materials, the truth and the start sets.")
     best = result.best
     ctx.text(f"Identifiability at the best start ({best.start}): {best.verdict}")
+    check = truth_check(names, best.interval, tw.truth)
+    if check:
+        ctx.text(check, "note")
     ctx.provenance = {"method": result.method, "solves": sum(s.solves for s in result.starts),
                       "wall_s": sum(s.wall_s for s in result.starts), "truth_solve_s": tw.truth_wall_s}
     return {"method": result.method, "best": best.start, "parameters": dict(zip(names, map(float, best.p))),
             "improvement_pct": best.improvement_pct,
             "errors_pct": dict(zip(names, map(float, 100.0 * (best.p / tw.truth - 1.0))))}
+
+
+def truth_check(names, interval, truth) -> str:
+    """The twin's check of the verdict against the truth: the parameters whose 95 %
+    interval misses the truth, named in words (empty when every interval holds it, or
+    there are none). The intervals are linear and read the residual as noise unless the
+    model-error test flags it, so at a coarse mesh they can miss a biased optimum.
+
+    >>> truth_check(["skin.mu"], [[0.35, 0.40]], [0.2325])[:75]
+    "Against the twin's truth: skin.mu (0.35-0.4, truth 0.2325) lies outside its"
+    >>> truth_check(["skin.mu"], [[0.2, 0.3]], [0.2325])
+    ''
+    """
+    if interval is None:
+        return ""
+    missed = [f"{n} ({lo:.4g}-{hi:.4g}, truth {t:.4g})" for n, (lo, hi), t in zip(names, interval, truth)
+              if not lo <= t <= hi]
+    if not missed:
+        return ""
+    verb = "lies" if len(missed) == 1 else "lie"
+    return (f"Against the twin's truth: {', '.join(missed)} {verb} outside {'its' if len(missed) == 1 else 'their'} "
+            "95 % interval: the intervals are linear estimates that do not hold the objective's bias from the "
+            "model error at this mesh size (docs/inverse.md); read the verdict as the method's, not as recovered "
+            "values.")
