@@ -174,3 +174,23 @@ def test_cli_twin_writes_its_files(tmp_path):
     assert d["rms_kPa"]["optimised"] < d["rms_kPa"]["initial"]
     assert (out / "maps.png").is_file() and (out / "table_4_2.md").read_text().count("\n") >= 14
     assert "twin: largest angle error" in r.stdout
+
+
+def test_the_twin_map_is_the_measured_panel(tmp_path):
+    """Fig. 4.4 shows measured / initial / optimised side by side; in the twin case the
+    measured panel is the twin's own map, on the model's grid (it was left out)."""
+    import matplotlib.image as mpimg
+
+    from footfe.studies.bone_config import BoneConfigResult
+
+    img = np.zeros((4, 6))
+    img[1, 2] = 0.3  # MPa
+    n = 10
+    res = BoneConfigResult(("TMT2",), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(1), np.zeros(1),
+                           {}, {"initial": img, "final": img}, (10.0, -20.0), 5.0, 1, 1, 0.0, "")
+    two = mpimg.imread(res.plot(tmp_path / "two.png")).shape[1]
+    res.show_twin(img)
+    assert res.measured_image.max() == 300.0  # kPa
+    assert res.measured_extent == (-20.0, 10.0, 10.0, 30.0)  # y from -20 over 6 columns, x from 10 over 4 rows
+    three = mpimg.imread(res.plot(tmp_path / "three.png")).shape[1]
+    assert three > two  # one panel more

@@ -271,6 +271,18 @@ class BoneConfigResult:
         lo, hi = recording.positions.min(axis=0), recording.positions.max(axis=0)
         self.measured_extent = (float(lo[1]), float(hi[1]), float(lo[0]), float(hi[0]))
 
+    def show_twin(self, image) -> None:
+        """Keep the twin's own map (MPa, on the model's sensor grid) as the measured panel of
+        :meth:`plot`."""
+        self.measured_image = 1000.0 * np.asarray(image, dtype=float)
+        self.measured_extent = self.grid_extent(self.measured_image.shape)
+
+    def grid_extent(self, shape) -> tuple:
+        """(left, right, bottom, top) in mm of a map of ``shape`` on the model's sensor grid."""
+        rows, cols = shape
+        x0, y0 = self.layout_origin
+        return (y0, y0 + cols * self.pitch, x0, x0 + rows * self.pitch)
+
     @property
     def rms(self) -> dict:
         """RMS error (kPa) of the initial, optimised and final model against the measured peaks."""
@@ -316,9 +328,7 @@ class BoneConfigResult:
         panels = []
         if self.measured_image is not None:
             panels.append(("measured", self.measured_image, self.measured_extent))
-        rows, cols = self.images["initial"].shape
-        x0, y0 = self.layout_origin
-        ext = (y0, y0 + cols * self.pitch, x0, x0 + rows * self.pitch)
+        ext = self.grid_extent(self.images["initial"].shape)
         panels += [(f"initial (RMS {self.rms['initial']:.0f} kPa)", 1000.0 * self.images["initial"], ext),
                    (f"optimised (RMS {self.rms['final']:.0f} kPa)", 1000.0 * self.images["final"], ext)]
         vmax = max(float(np.nanmax(p[1])) for p in panels)

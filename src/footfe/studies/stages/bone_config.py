@@ -79,6 +79,8 @@ def bone_config_stage(ctx) -> dict:
     res = fit_bone_config(setup, measured, max_iterations=int(cfg["max_iterations"]), log=log)
     if rec is not None:
         res.show_measured(rec, frame)
+    elif t.image is not None:
+        res.show_twin(t.image)
     r = res.rms
     rows = [[m, res.measured[i], res.initial[i], res.optimised[i], res.final[i]] for i, m in enumerate(MASKS)]
     rows.append(["RMS error", None, r["initial"], r["optimised"], r["final"]])
