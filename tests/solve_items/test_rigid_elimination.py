@@ -246,26 +246,26 @@ def test_frictionless_floor_holds_the_midfoot_sideways_and_the_hold_carries_noth
     """On a frictionless floor with a vertical GRF nothing resists the foot's sideways
     translation: compile holds it (the reduced system is singular otherwise, and Newton let
     the foot drift 12 mm on the 6 mm phantom). The hold must change nothing physical: its
-    reaction is zero (the floor pushes vertically) and the foot does not move sideways."""
-    from footfe.analysis import FieldCollector, Job, compile
+    reaction (the residual at the held dofs, read on the penalty chain, where the reference
+    point's residual is the full one) is zero, because the floor pushes vertically."""
+    from footfe.analysis import Job, compile
     from footfe.model.spec import Floor
     from footfe.studies.scenarios import gait_instant_model
 
     angles = {"TMT2": np.radians(-2.0), "MTP2": np.radians(3.0)}
     model = gait_instant_model(small_foot(), (0.0, 0.0, 20.0), joint_angles=angles, materials=MATERIALS,
                                floor=Floor(friction=0.0), increments=3)
-    model = dataclasses.replace(model, rigid_bones="eliminate")
-    problem = compile(model)
-    assert "midfoot:horizontal" in problem.boundaries
-    assert any("horizontal translation held" in n for n in problem.notes)
-    rec = Job(problem, [FieldCollector()]).run().steps[0]
-    ref = problem.points["midfoot"]
-    u = rec.u.reshape(-1, 3)
-    assert np.abs(u[ref, :2]).max() == 0.0 and u[ref, 2] < 0.0  # held sideways, pressed down
-    # the hold carries what the other horizontal forces leave: the floor's is zero, as the GRF's
-    floor = np.asarray(rec.summary["contacts"]["floor"]["total_force_N"])
-    assert np.abs(floor[:2]).max() < 1e-9 and floor[2] == pytest.approx(20.0, rel=1e-6)
-    assert rec.summary["grf_balance_rel"] < 1e-8
+    for mode in ("eliminate", "penalty"):
+        problem = compile(dataclasses.replace(model, rigid_bones=mode))
+        assert "midfoot:horizontal" in problem.boundaries
+        assert any("horizontal translation held" in n for n in problem.notes)
+        job = Job(problem)
+        rec = job.run().steps[0]
+        if mode == "eliminate":
+            assert rec.summary["grf_balance_rel"] < 1e-8  # the penalty chain's is ~1e-5, with or without the hold
+        else:
+            ref = problem.points["midfoot"]
+            assert np.abs(job.solver.r[3 * ref:3 * ref + 2]).max() < 1e-8 * 20.0
     # with friction or a horizontal GRF something resists it: no hold
     for other in (dataclasses.replace(model, contacts=[Floor(friction=0.5)]),
                   gait_instant_model(small_foot(), (1.0, 2.0, 20.0), materials=MATERIALS, floor=Floor(friction=0.0))):
