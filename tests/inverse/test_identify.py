@@ -152,7 +152,7 @@ class FlakyForward:
     def __init__(self, X, fail_at=2):
         self.X, self.history, self.sensitivities, self.calls, self.fail_at = X, [], True, 0, fail_at
 
-    def solve(self, values):
+    def solve(self, values, warm_from="nearest"):
         from footfe.inverse import ForwardSolution
 
         self.calls += 1
@@ -214,10 +214,10 @@ def failing_twin(bad_start: float):
     fm, obj, space = twin()
     solve = fm.solve
 
-    def fails_there(values):
+    def fails_there(values, **kw):
         if np.isclose(np.asarray(values, float)[0], bad_start):
             raise IdentificationError("the FE model does not solve at this start (test)")
-        return solve(values)
+        return solve(values, **kw)
 
     fm.solve = fails_there
     return fm, obj, space

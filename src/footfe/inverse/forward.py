@@ -137,11 +137,24 @@ class ForwardModel:
         d = [float(np.linalg.norm(np.log(self.history[i].values) - np.log(v))) for i in ok]
         return ok[int(np.argmin(d))]
 
-    def solve(self, values) -> ForwardSolution:
-        """Solve every level for ``values``; a failed solve gives ``ok=False``."""
+    def solve(self, values, warm_from="nearest") -> ForwardSolution:
+        """Solve every level for ``values``; a failed solve gives ``ok=False``.
+
+        ``warm_from``: ``"nearest"`` (the nearest evaluated state when ``warm_start``),
+        ``None`` (from rest) or the index in ``history`` of the solve to start from. A
+        frictional contact makes the converged state depend on where Newton starts, so
+        re-solving a point from the same start is what reproduces it."""
         v = self._check(values)
         t0 = time.perf_counter()
-        warm = self._nearest(v) if self.warm_start else None
+        if isinstance(warm_from, str) and warm_from == "nearest":
+            warm = self._nearest(v) if self.warm_start else None
+        elif warm_from is None:
+            warm = None
+        else:
+            warm = int(warm_from)
+            if not (0 <= warm < len(self.history) and self.history[warm].ok):
+                raise ValueError(f"warm_from={warm_from!r}: no converged solve with that index in the history "
+                                 f"({len(self.history)} solves)")
         plugins = []
         if self.sensitivities:
             plugins.append(Sensitivity(self.parameters))

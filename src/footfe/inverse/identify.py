@@ -90,6 +90,8 @@ class Point:
     jacobian : (m, n) ``dr/dp`` (zero rows where not used), or None if not computed
     cached : taken from the store or the in-run cache (no solve)
     seconds, iterations : of the solve
+    warm_from : index in the forward model's history of the solve this one started from
+        (None: from rest; ``"unknown"``: replayed from the store)
     """
 
     p: np.ndarray
@@ -103,6 +105,7 @@ class Point:
     seconds: float = 0.0
     iterations: int = 0
     error: str = ""
+    warm_from: int | str | None = "unknown"
 
     @property
     def used(self) -> np.ndarray:
@@ -173,11 +176,27 @@ class FEObjective:
         return Point(p, True, rec.energy, tuple(rec.energies), tuple(rec.excluded), rec.residuals, rec.jacobian,
                      True, rec.seconds, rec.iterations)
 
-    def _solve(self, p, jacobian: bool) -> Point:
+    def with_jacobian(self, pt: Point) -> Point:
+        """``pt`` (an evaluated point) with its Jacobian, counted as one more evaluation.
+        Without one it is solved again with sensitivities, from the warm start ``pt`` was
+        solved from: with friction at the contacts the converged state depends on where
+        Newton starts (on the noisy 8 mm twin a re-solve warm from the point itself read E
+        0.064 % above the first solve), and only the same start reproduces ``pt``."""
+        if not pt.ok or pt.jacobian is not None:
+            return self(pt.p, jacobian=True)
+        source = "nearest" if isinstance(pt.warm_from, str) else pt.warm_from
+        new = self._solve(pt.p, True, warm_from=source)
+        self._cache[pt.p.tobytes()] = new
+        self.points.append(new)
+        if self.progress is not None:
+            self.progress(new)
+        return new
+
+    def _solve(self, p, jacobian: bool, warm_from="nearest") -> Point:
         t0 = time.perf_counter()
         self.forward.sensitivities = bool(jacobian)
         try:
-            sol = self.forward.solve(p)
+            sol = self.forward.solve(p, warm_from=warm_from)
         except ValueError as exc:  # parameters the model refuses (e.g. <= 0)
             sol, error = None, f"ValueError: {exc}"
         else:
@@ -198,7 +217,7 @@ class FEObjective:
             # every node of every level (drdu is 0 where unused): a fixed-length Jacobian
             J = np.concatenate([np.einsum("nk,pnk->np", lv.drdu, d[:, :n]) for lv, d in zip(res.levels, sol.du)])
         pt = Point(p, True, res.energy, tuple(res.energies), tuple(res.outside), r, J, False,
-                   time.perf_counter() - t0, int(sum(sol.iterations)))
+                   time.perf_counter() - t0, int(sum(sol.iterations)), warm_from=sol.warm_from)
         if self.store is not None:
             self.store.record(p, pt.energy, pt.energies, pt.outside, "ok", pt.iterations, pt.seconds,
                               jacobian=J, residuals=r)
@@ -285,14 +304,34 @@ def _least_squares(fe: FEObjective, p0, space, max_evaluations: int, options: di
         out = least_squares(fun, x0, jac=jac, bounds=_log_bounds(space, len(x0)), method="trf",
                             max_nfev=max_evaluations, x_scale=1.0, **kw)
     except BudgetSpent as exc:
-        return _best_so_far(fe), str(exc)
+        return None, str(exc)
     return np.exp(out.x), out.message
 
 
-def _best_so_far(fe: FEObjective) -> np.ndarray:
-    """The parameters of the lowest E evaluated so far (a start that ran out of budget)."""
-    ok = [q for q in fe.points if q.ok]
-    return min(ok, key=lambda q: q.energy).p.copy()
+def best_evaluated(points, space: ParameterSpace, end=None):
+    """The evaluated point a start returns: the lowest ``E + space.penalty(p)`` among the
+    ``points`` that solved (ties: the optimiser's ``end`` point, then the earliest). Every
+    method ends here, whatever its own end point: an optimiser may stop at a point worse
+    than one it evaluated (a line search that overshoots, a trust region cut off by the
+    budget, a finite-difference probe below the accepted step).
+
+    >>> from types import SimpleNamespace as P
+    >>> s = ParameterSpace(("x",), (0.1,))
+    >>> best_evaluated([P(p=np.array([1.0]), ok=True, energy=2.0), P(p=np.array([2.0]), ok=True, energy=1.0),
+    ...                 P(p=np.array([3.0]), ok=False, energy=None)], s, end=np.array([1.0])).p
+    array([2.])
+    """
+    ok = [q for q in points if q.ok]
+    if not ok:
+        return None
+    end = None if end is None else np.asarray(end, float)
+
+    def rank(item):
+        i, q = item
+        at_end = end is not None and np.array_equal(q.p, end)
+        return q.energy + space.penalty(q.p), not at_end, i
+
+    return min(enumerate(ok), key=rank)[1]
 
 
 def _lbfgs(fe: FEObjective, p0, space, max_evaluations: int, options: dict):
@@ -316,7 +355,7 @@ def _lbfgs(fe: FEObjective, p0, space, max_evaluations: int, options: dict):
         out = minimize(fg, np.log(p0), jac=True, method="L-BFGS-B", bounds=bounds,
                        options={"maxfun": max_evaluations, "ftol": 1e-12, "gtol": 1e-10, **options})
     except BudgetSpent as exc:
-        return _best_so_far(fe), str(exc)
+        return None, str(exc)
     return np.exp(out.x), str(out.message)
 
 
@@ -348,13 +387,23 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
     else:
         p, message = _study(fe, p0, space, max_evaluations, options, map_fn)
     start_pt = next((q for q in fe.points if np.array_equal(q.p, p0)), None)
+    if start_pt is None or not start_pt.ok:
+        raise IdentificationError(f"start {label!r}: the FE model does not solve at the start")
+    best = best_evaluated(fe.points, space, end=p)
+    end = None if p is None else best_evaluated([q for q in fe.points if np.array_equal(q.p, p)], space)
+    if p is not None and end is not best:
+        at = "was not evaluated" if end is None else f"had E {end.energy:.6g}"
+        message = f"{message}; returned its best evaluated point (E {best.energy:.6g}): its end point {at}"
+    p = best.p.copy()
     fe.budget = None  # the result's own evaluation (with its Jacobian) is always made
-    final = fe(p, jacobian=True)
+    final = fe.with_jacobian(best)
     wall = time.perf_counter() - t0
     trace = [TracePoint(q.p.copy(), q.energy, q.cached, q.seconds) for q in fe.points]
-    if not final.ok or start_pt is None or not start_pt.ok:
-        raise IdentificationError(f"start {label!r}: the FE model does not solve at the "
-                                  f"{'start' if start_pt is None or not start_pt.ok else 'result'}")
+    if not final.ok:
+        raise IdentificationError(f"start {label!r}: the FE model does not solve at the result")
+    if not np.isclose(final.energy, best.energy, rtol=1e-9, atol=0.0):
+        message += (f"; its re-solve for the Jacobian read E {final.energy:.6g} ({final.energy / best.energy - 1:+.3%}):"
+                    " the solve depends on its start")
     used = final.used
     verdict, determined, interval = "", None, None
     if used.sum() > len(p):
@@ -377,7 +426,7 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
         if determined is not None:
             determined = determined & ~np.isin(np.asarray(space.names), list(at_bound))
     return StartResult(label, list(space.names), np.asarray(p0, float), np.asarray(p, float), float(start_pt.energy),
-                       float(final.energy), len(fe.points), fe.solves, fe.failed, wall, str(message), verdict,
+                       float(best.energy), len(fe.points), fe.solves, fe.failed, wall, str(message), verdict,
                        determined, interval, trace, at_bound)
 
 

@@ -415,11 +415,12 @@ def optimise(function, p0, space: ParameterSpace, *, map_fn=serial_map, lookup=N
         if norm == 0.0 or not np.isfinite(norm):
             converged, message = True, "zero gradient"
             break
-        t, ft = line_search(ev, p, -g / norm, scale, fp, step, golden_iters, min_step=xtol)
+        direction = -g / norm
+        t, ft = line_search(ev, p, direction, scale, fp, step, golden_iters, min_step=xtol)
         if t == 0.0:
             converged, message = True, "no descent along the gradient"
             break
-        p = p - t * scale * g / norm
+        p = p + t * (direction * scale)  # as line_search formed it: the point it evaluated, bit for bit
         drop = fp - ft
         fp = ft
         step = max(t, 10 * xtol)
@@ -437,10 +438,14 @@ def optimise(function, p0, space: ParameterSpace, *, map_fn=serial_map, lookup=N
                     t, ft = line_search(ev, p, sign * e, scale, fp, max(step, 10 * xtol), golden_iters,
                                         min_step=xtol)
                     if t > 0:
-                        p = p + sign * t * scale * e
+                        p = p + t * ((sign * e) * scale)
                         fp = ft
                         break
             if start - fp < ftol * max(abs(fp), 1.0):
                 break
         message += f"; {sweeps} coordinate sweep(s)"
+    best = min((e for e in ev.history if e.ok), key=lambda e: e.value, default=None)
+    if best is not None and best.value < fp:  # e.g. a finite-difference probe below every accepted step
+        p, fp = best.p.copy(), best.value
+        message += "; ended at its best evaluated point (not reached by a line search)"
     return OptimiseResult(p, fp, converged, it, sweeps, ev.n_evaluations, ev.n_failed, ev.history, message)
