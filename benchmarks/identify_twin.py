@@ -4,8 +4,11 @@ Prints one JSON object: E at the truth, and per method and start the FE solves, 
 E start -> end, improvement %, parameter errors (% of the truth) and the verdict.
 
 E at the truth comes with the linearised shift of the optimum it implies: one Gauss-Newton
-step from the truth on its own residual floor (``floor_shift_pct``), where an identification
-from any start should end if the floor is the only error.
+step in ln p from the truth on its own residual floor, where an identification from any
+start should end if the floor is the only error (``footfe.inverse.identifiability.floor_shift``):
+``floor_shift_pct`` in % of the truth, "unbounded" where the step leaves a factor 2 or the
+parameter lies in a flat direction; ``floor_shift_log`` the undamped step in ln p;
+``floor_shift_limited_pct`` the step damped to length ln 2 (the direction the floor pulls).
 
 Usage: python benchmarks/identify_twin.py [--quick] [--element-size 4] [--levels 75,150,225,300]
        [--tissues skin,fat,muscle] [--starts mean] [--methods gauss-newton,study]
@@ -47,9 +50,9 @@ def main(argv=None) -> int:
     if args.quick:
         args.element_size, args.levels, args.tissues = 8.0, "75,150", "fat"
     warnings.simplefilter("ignore")
-    import numpy as np
 
     from footfe.inverse import FEObjective, identify
+    from footfe.inverse.identifiability import floor_shift
     from footfe.studies.benchmark import peak_rss_mb
     from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin
 
@@ -73,9 +76,9 @@ def main(argv=None) -> int:
     out["E_truth"] = at_truth.energy if at_truth.ok else None
     if at_truth.ok:
         used = at_truth.used
-        Jx = at_truth.jacobian[used] * tw.truth[None, :]  # d r / d log p
-        step = -np.linalg.lstsq(Jx, at_truth.r[used], rcond=None)[0]
-        out["floor_shift_pct"] = dict(zip(tw.space.names, [round(100 * float(np.expm1(v)), 2) for v in step]))
+        shift = floor_shift(at_truth.jacobian[used], at_truth.r[used], tw.truth, names=list(tw.space.names)).to_json()
+        out["floor_shift_pct"], out["floor_shift_log"] = shift["pct"], shift["log_step"]
+        out["floor_shift_limited_pct"] = shift["limited_pct"]
     tw.forward.history.clear()
     for method in [] if args.truth_only else args.methods.split(","):
         options = {"max_sweeps": 0} if (method == "study" and args.quick) else {}

@@ -1,6 +1,7 @@
 """Identifiability against linear least squares with known covariance and a rank-deficient case."""
 
 import doctest
+import json
 
 import numpy as np
 import pytest
@@ -160,3 +161,42 @@ def test_groups_are_checked():
         analyse(J, r, groups=[0, 1])
     with pytest.raises(ValueError, match="at least 3 groups"):
         analyse(J, r, groups=[0, 0, 0, 1, 1, 1])
+
+
+def test_floor_shift_is_the_gauss_newton_step_and_flags_what_the_data_do_not_bound():
+    """r = -Jx d + e with e orthogonal to the columns: the step in ln p is d exactly; a
+    column 1e-3 times the others (a weak fat.alpha) or a zero one is "unbounded", not
+    exp(huge) (the benchmark printed 4.6e22 %), and the limited step has the limit's length
+    and lowers |r|."""
+    from footfe.inverse.identifiability import SHIFT_LIMIT_LOG, floor_shift
+
+    rng = np.random.default_rng(3)
+    Q, _ = np.linalg.qr(rng.normal(size=(40, 4)))  # orthonormal columns
+    p = np.array([0.2, 20.0, 0.001, 5.0])
+    d = np.array([0.4, -0.05, 0.3, 0.1])
+    e = 0.01 * Q[:, 3]
+    scales = np.array([3.0, 2.0, 1.0])
+    J = (Q[:, :3] * scales) / p[None, :3]  # dr/dp; in ln p the columns are Q * scales
+    r = -(Q[:, :3] * scales) @ d[:3] + e
+    fs = floor_shift(J, r, p[:3], names=["a", "b", "c"])
+    assert np.allclose(fs.log_step, d[:3], rtol=0, atol=1e-12)
+    assert fs.pct == pytest.approx(list(100 * np.expm1(d[:3])), rel=1e-10)
+    assert np.allclose(fs.limited_pct, fs.pct)  # |d| = 0.5 < ln 2: nothing to limit
+
+    weak = J.copy()
+    weak[:, 2] *= 1e-3
+    fs = floor_shift(weak, r, p[:3], names=["a", "b", "c"])
+    assert fs.pct[:2] == pytest.approx(list(100 * np.expm1(d[:2])), rel=1e-6) and fs.pct[2] == "unbounded"
+    assert fs.log_step[2] == pytest.approx(d[2] / 1e-3, rel=1e-8)  # 300: the old shift printed exp(300) - 1
+    lim = np.log1p(fs.limited_pct / 100)
+    assert np.linalg.norm(lim) == pytest.approx(SHIFT_LIMIT_LOG, rel=1e-8)
+    Jx = weak * p[None, :3]
+    assert np.linalg.norm(Jx @ lim + r) < np.linalg.norm(r)
+    json.dumps(fs.to_json())
+
+    flat = J.copy()
+    flat[:, 1] = 0.0
+    fs = floor_shift(flat, r, p[:3])
+    assert fs.pct[1] == "unbounded" and np.isnan(fs.log_step[1]) and fs.to_json()["log_step"]["p1"] is None
+    assert fs.pct[0] == pytest.approx(100 * np.expm1(d[0]), rel=1e-10)
+    assert np.all(np.isfinite(fs.limited_pct))

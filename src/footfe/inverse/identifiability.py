@@ -298,3 +298,94 @@ def profile(function, p, direction, ts, map_fn=None) -> np.ndarray:
     pts = [p + float(t) * d for t in ts]
     vals = map_fn(function, pts) if map_fn is not None else [function(q) for q in pts]
     return np.asarray(list(vals), dtype=float)
+
+
+#: Largest log-parameter shift (a factor 2 either way) that :func:`floor_shift` words as a
+#: percentage: beyond it the one linearised step says only that the data do not hold
+#: the parameter near the point.
+SHIFT_LIMIT_LOG = float(np.log(2.0))
+
+
+@dataclass
+class FloorShift:
+    """Where one Gauss-Newton step from ``p`` on the residual ``r`` there would go (see
+    :func:`floor_shift`): for a twin, where an identification should end if the residual
+    at the truth (its floor) were the only error.
+
+    Attributes
+    ----------
+    names : list of str
+    log_step : (n,) float
+        The step in ``ln p`` (``ln(p_end / p)``), undamped; huge where the data hardly
+        hold a parameter, NaN where it has weight in a flat direction (no step defined).
+    pct : list of float or "unbounded"
+        ``100 (exp(log_step) - 1)`` where ``|log_step| <= limit`` and the parameter has no
+        weight (squared loading > 0.01) in a flat direction of ``J^T J``; "unbounded" otherwise.
+    limited_pct : (n,) float
+        The same step limited to ``|step| <= limit`` (2-norm in ``ln p``; Levenberg-Marquardt
+        damping), in percent: the direction the residual pulls, at a size the linearisation
+        can still mean.
+    limit : float
+        The limit in ``ln p``.
+    """
+
+    names: list
+    log_step: np.ndarray
+    pct: list
+    limited_pct: np.ndarray
+    limit: float
+
+    def to_json(self) -> dict:
+        """``{"log_step", "pct", "limited_pct": {name: value}, "limit_log": float}`` (rounded)."""
+        def rnd(v):
+            return v if isinstance(v, str) else (round(float(v), 4) if np.isfinite(v) else None)
+
+        return {"log_step": {n: rnd(v) for n, v in zip(self.names, self.log_step)},
+                "pct": {n: rnd(v) for n, v in zip(self.names, self.pct)},
+                "limited_pct": {n: rnd(v) for n, v in zip(self.names, self.limited_pct)},
+                "limit_log": rnd(self.limit)}
+
+
+def floor_shift(J, residuals, p, names=None, limit: float = SHIFT_LIMIT_LOG, rcond: float = 1e-10) -> FloorShift:
+    """One Gauss-Newton step in ``ln p`` from ``p`` on ``residuals`` (``J = dr/dp``, not log
+    scaled): the linearised shift of the optimum that the residual there implies, with the
+    parameters it does not bound flagged rather than exponentiated (:class:`FloorShift`).
+
+    >>> import numpy as np
+    >>> J = np.array([[1.0, 0.0], [0.0, 1e-9], [1.0, 0.0]])   # p1 hardly seen by the data
+    >>> fs = floor_shift(J, np.array([-0.1, 1.0, -0.1]), p=[1.0, 1.0], names=["a", "b"])
+    >>> round(fs.pct[0], 3), fs.pct[1]
+    (10.517, 'unbounded')
+    """
+    p = np.asarray(p, dtype=float).reshape(-1)
+    Jx = log_scaled(J, p)
+    r = np.asarray(residuals, dtype=float).reshape(-1)
+    if Jx.shape != (len(r), len(p)):
+        raise ValueError(f"floor_shift: J must be ({len(r)}, {len(p)}), got {Jx.shape}")
+    names = [f"p{i}" for i in range(len(p))] if names is None else list(names)
+    w, V = np.linalg.eigh(Jx.T @ Jx)
+    w = np.clip(w, 0.0, None)
+    null = w <= rcond * max(float(w[-1]), 1e-300)
+    g = V.T @ (Jx.T @ r)  # the gradient of E / 2 in the eigenbasis
+
+    def step(lam):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = np.where(null & (lam == 0.0), 0.0, -g / (w + lam))
+        return V @ c
+
+    x = step(0.0)
+    flat = np.sum(V[:, null] ** 2, axis=1) > 0.01
+    x[flat] = np.nan
+    pct = ["unbounded" if (flat[i] or abs(x[i]) > limit) else 100.0 * float(np.expm1(x[i])) for i in range(len(p))]
+    limited = x
+    if flat.any() or np.linalg.norm(x) > limit:
+        lo, hi = 0.0, max(float(w[-1]), 1e-300)
+        while np.linalg.norm(step(hi)) > limit:
+            hi *= 10.0
+        for _ in range(200):  # bisection in log lambda: |step| falls monotonically with lambda
+            mid = np.sqrt(lo * hi) if lo > 0 else hi * 1e-12
+            lo, hi = (mid, hi) if np.linalg.norm(step(mid)) > limit else (lo, mid)
+            if lo > 0 and hi / lo < 1.0 + 1e-12:
+                break
+        limited = step(hi)
+    return FloorShift(names, x, pct, 100.0 * np.expm1(limited), float(limit))
