@@ -42,21 +42,30 @@ def main(argv=None) -> int:
     p.add_argument("--images", choices=("recoloured", "raw"), default="recoloured", help="objective image")
     p.add_argument("--spacing", type=float, default=1.0, help="image voxel size (mm)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    p.add_argument("--store", default=None, help="SQLite store of the evaluations (a rerun replays them)")
+    p.add_argument("--options", default=None, help="optimiser options as JSON, e.g. '{\"ftol\": 1e-10}'")
+    p.add_argument("--trace", action="store_true", help="one line per evaluation on stderr (E, Newton iterations, CPU)")
     p.add_argument("--bones", choices=("rest", "free"), default="rest",
                    help="the truth run's bones: at rest, or free on the joint chain (poses registered either way)")
     args = p.parse_args(argv)
+    try:
+        extra = json.loads(args.options) if args.options else {}
+    except json.JSONDecodeError as exc:
+        p.error(f"--options: not JSON ({exc})")
     if args.noise is not None and not args.noise > 0:
         p.error("--noise: the SNR must be > 0")
     if args.quick:
         args.element_size, args.levels, args.tissues = 8.0, "75,150", "fat"
     warnings.simplefilter("ignore")
 
-    from footfe.inverse import FEObjective, identify
+    import sys
+
+    from footfe.inverse import EvaluationStore, FEObjective, fingerprint, identify
     from footfe.inverse.identifiability import floor_shift
     from footfe.studies.benchmark import peak_rss_mb
     from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     smooth = SMOOTH_MM if args.smooth_mm is None else args.smooth_mm
     margin = FOV_MARGIN_MM if args.fov_margin is None else args.fov_margin
     kind = "t1" if args.images == "raw" else "recoloured"
@@ -67,7 +76,7 @@ def main(argv=None) -> int:
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
            "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin,
            "images": args.images, "snr": args.noise, "spacing_mm": args.spacing, "bones": args.bones,
-           "setup_s": round(time.perf_counter() - t0, 1),
+           "setup_s": round(time.perf_counter() - t0, 1), "setup_cpu_s": round(time.process_time() - c0, 1),
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
     # E of the identification model at the truth (registered poses): the floor an unbiased
     # objective would reach; an E below it means the objective's minimum lies elsewhere
@@ -81,13 +90,32 @@ def main(argv=None) -> int:
         out["floor_shift_limited_pct"] = shift["limited_pct"]
     tw.forward.history.clear()
     for method in [] if args.truth_only else args.methods.split(","):
-        options = {"max_sweeps": 0} if (method == "study" and args.quick) else {}
+        options = {**({"max_sweeps": 0} if (method == "study" and args.quick) else {}), **extra}
+        newton: dict = {}  # Newton iterations of every solve, per start (cached evaluations: none)
+        c1 = time.process_time()
+
+        def progress(label, pt, newton=newton, c1=c1, method=method):
+            if not pt.cached:
+                newton.setdefault(label, []).append(pt.iterations)
+            if args.trace:
+                print(f"{method} {label}: E {pt.energy} cached {pt.cached} newton {pt.iterations} "
+                      f"cpu {time.process_time() - c1:.1f} p {pt.p.tolist()}", file=sys.stderr, flush=True)
+
+        twin_args = ("element_size", "levels", "tissues", "smooth_mm", "fov_margin", "noise", "images", "spacing",
+                     "seed", "bones")  # what makes the twin: a rerun with other options replays its solves
+        key = fingerprint("identify_twin", {k: getattr(args, k) for k in twin_args})
+        store = EvaluationStore(args.store, key, list(tw.space.names)) if args.store else None
         res = identify(tw.forward, tw.objective, tw.space, method=method, start=args.starts.split(","),
-                       max_evaluations=args.max_evaluations, options=options)
+                       max_evaluations=args.max_evaluations, options=options, progress=progress, store=store)
+        if store is not None:
+            store.close()
+        cpu = time.process_time() - c1
         for s in res.starts:
+            its = newton.get(s.start, [])
             out["runs"].append({
                 "method": method, "start": s.start, "solves": s.solves, "evaluations": s.evaluations,
-                "failed_solves": s.failed, "wall_s": round(s.wall_s, 1), "E_start": s.energy0, "E_end": s.energy,
+                "failed_solves": s.failed, "wall_s": round(s.wall_s, 1), "cpu_s_all_starts": round(cpu, 1),
+                "newton_iterations": sum(its), "newton_per_solve": its, "E_start": s.energy0, "E_end": s.energy,
                 "improvement_pct": round(s.improvement_pct, 3),
                 "final": dict(zip(tw.space.names, s.p.tolist())),
                 "error_pct": dict(zip(tw.space.names, [round(100 * (v / t - 1), 3) for v, t in zip(s.p, tw.truth)])),

@@ -29,23 +29,49 @@ def test_phantom_twin_recovers_the_determined_parameters():
     assert s.energy <= 1.01 * e_truth  # it reaches the truth's floor, not a point above it
 
 
+def noisy_objective(tw, snr: float, seed: int = 0):
+    """The twin's objective with Rician noise at ``snr`` on every scan, each its own draw
+    (sigma = the unloaded image's largest value / snr), built on ``tw``'s own loaded images
+    so the truth solve, the warps and the registration are not made again."""
+    from footfe.inverse import IntensityObjective, objective_image, rician_noise
+    from footfe.studies.twin import twin_images
+
+    ref = objective_image(twin_images())  # the twin keeps its unloaded scan only as nodal values
+    signal = float(np.max(ref.array))
+    scans = [rician_noise(im, snr, seed=seed + i, signal=signal) for i, im in enumerate([ref, *tw.objective.loaded])]
+    return IntensityObjective(scans[0], tw.mesh.points, scans[1:], exclude=tw.objective.exclude)
+
+
 @pytest.mark.slow
 def test_noisy_twin_reports_intervals_that_hold_the_truth():
-    """Rician noise at SNR 20 on every scan (coarse twin: 8 mm, 75 / 150 N, skin's mu and
-    alpha): the identification ends near the truth and the truth lies within the 95 %
-    interval of every parameter the analysis calls determined; the verdict determines no
-    more than it does noise-free (noise only removes information)."""
-    from footfe.inverse import identify
+    """Rician noise at SNR 20 on every scan of the coarse twin (8 mm, 75 / 150 N, skin's mu
+    and alpha), against the same twin noise-free. Noise only adds to what the data leave
+    open, and the twin's floor (its bias) is common to both, so:
+
+    * the noisy identification reaches its own objective's value at the truth (measured
+      1.7084e6 vs E(truth) 1.7259e6, -1.0 %);
+    * every noisy 95 % interval is at least as wide as the noise-free one (measured 3.4x
+      skin.mu, 3.2x skin.alpha) and holds the noise-free end point (what noise moved);
+    * the truth lies within the interval of every parameter called determined, and no more
+      are determined than noise-free (at this size none are: the floor puts skin.mu +60 %
+      off, docs/inverse.md).
+    """
+    from footfe.inverse import FEObjective, identify
     from footfe.studies.twin import phantom_twin
 
+    tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), tissues=("skin",))
+    noisy_obj = noisy_objective(tw, 20.0)
+    e_truth = FEObjective(tw.forward, noisy_obj)(tw.truth, jacobian=False).energy
     runs = {}
-    for snr in (None, 20.0):
-        tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), tissues=("skin",), snr=snr)
-        res = identify(tw.forward, tw.objective, tw.space, start="mean", max_evaluations=25)
-        runs[snr] = (tw, res.starts[0])
-    tw, noisy = runs[20.0]
-    clean = runs[None][1]
-    assert noisy.failed == 0 and noisy.interval is not None and noisy.determined is not None
+    for name, obj in (("clean", tw.objective), ("noisy", noisy_obj)):
+        tw.forward.history.clear()
+        runs[name] = identify(tw.forward, obj, tw.space, start="mean", max_evaluations=25).starts[0]
+    clean, noisy = runs["clean"], runs["noisy"]
+    assert clean.failed == noisy.failed == 0 and noisy.interval is not None and clean.interval is not None
+    assert noisy.energy <= e_truth, (noisy.energy, e_truth)
+    width = {k: r.interval[:, 1] - r.interval[:, 0] for k, r in runs.items()}
+    assert np.all(width["noisy"] >= width["clean"]), (width, noisy.verdict, clean.verdict)
+    assert np.all((noisy.interval[:, 0] <= clean.p) & (clean.p <= noisy.interval[:, 1])), (clean.p, noisy.interval)
     inside = (noisy.interval[:, 0] <= tw.truth) & (tw.truth <= noisy.interval[:, 1])
     assert np.all(inside[noisy.determined]), (noisy.p, noisy.interval, tw.truth, noisy.verdict)
     assert noisy.determined.sum() <= clean.determined.sum(), (noisy.verdict, clean.verdict)

@@ -58,7 +58,7 @@ from .identify_result import FailedStart, IdentificationResult, StartResult, Tra
 from .store import EvaluationStore
 from .study_optimiser import FAILED_SCORE, STARTS, ParameterSpace, optimise, serial_map
 
-__all__ = ["METHODS", "BLOCK_MM", "DETERMINED_REL",
+__all__ = ["METHODS", "BLOCK_MM", "DETERMINED_REL", "GN_TOLERANCES", "best_evaluated",
            "IdentificationError", "Point", "FEObjective", "identify", "identify_starts", "resolve_starts"]
 
 #: The optimisation methods of :func:`identify`.
@@ -71,6 +71,13 @@ BLOCK_MM = 20.0
 #: fraction of its value (on the 8 mm twin, skin.mu +53 % off had +/- 25 %: a looser
 #: threshold would sit on the edge of calling it determined; docs/inverse.md).
 DETERMINED_REL = 0.10
+#: ``least_squares`` stopping rules of "gauss-newton" (x = ln p): E's relative fall per
+#: accepted step (ftol) and the step's length relative to |ln p| (xtol). Tighter ones buy
+#: nothing: with friction a solve depends on its warm start (E moved 6e-4 on the noisy
+#: 8 mm twin), and on the 8 mm twin (skin, 2 levels) 1e-10 / 1e-10 spent 14 (clean) and
+#: 12 (SNR 20, all rejected trial points of a shrinking trust region) of 21 solves after
+#: the point was within 1e-5 of its end (docs/inverse.md).
+GN_TOLERANCES = {"ftol": 1e-8, "xtol": 1e-6, "gtol": 1e-12}
 
 
 class IdentificationError(ValueError):
@@ -299,7 +306,7 @@ def _least_squares(fe: FEObjective, p0, space, max_evaluations: int, options: di
     if not first.ok:
         raise IdentificationError(f"the FE model does not solve at the start ({first.error})")
     fun.m = first.r
-    kw = {"ftol": 1e-10, "xtol": 1e-10, "gtol": 1e-12, **options}
+    kw = {**GN_TOLERANCES, **options}
     try:
         out = least_squares(fun, x0, jac=jac, bounds=_log_bounds(space, len(x0)), method="trf",
                             max_nfev=max_evaluations, x_scale=1.0, **kw)
