@@ -76,7 +76,7 @@ DETERMINED_REL = 0.10
 #: nothing: with friction a solve depends on its warm start (E moved 6e-4 on the noisy
 #: 8 mm twin), and on the 8 mm twin (skin, 2 levels) 1e-10 / 1e-10 spent 14 (clean) and
 #: 12 (SNR 20, all rejected trial points of a shrinking trust region) of 21 solves after
-#: the point was within 1e-5 of its end (docs/inverse.md).
+#: the point was within 2e-5 of its end (docs/inverse.md).
 GN_TOLERANCES = {"ftol": 1e-8, "xtol": 1e-6, "gtol": 1e-12}
 
 
