@@ -54,3 +54,33 @@ def posed_labels(ff: Forefoot, grid: Image, poses: dict, reach: float = 16.0) ->
             hit = ijk[near[ff.bone_sdf(pts[near], b) < 0]]
             lab[tuple(hit.T)] = TABLE.label_of_bone(b)
     return grid.with_array(lab0), grid.with_array(lab1)
+
+
+def posed_scans(ff: Forefoot, grid: Image, poses: dict, psf_mm: float = 1.0, reach: float = 16.0) -> tuple[Image, Image]:
+    """(unloaded, loaded) intensity images on ``grid`` of the bones in ``poses`` (as
+    :func:`posed_labels`): a scan of the moved anatomy with a Gaussian point spread of
+    sigma ``psf_mm``, bone 1 and the rest 0, i.e. ``Phi(-sdf / psf_mm)`` of the bone's signed
+    distance at the voxel centre (unloaded) or at its pre-image (loaded), proximal of the
+    cut plane 0. A voxel is evaluated where it lies within ``reach`` mm of a bone's axis."""
+    from scipy.special import ndtr
+
+    img0 = np.zeros(grid.shape)
+    img1 = img0.copy()
+    for b, (rv, t, c) in poses.items():
+        R = Rotation.from_rotvec(rv).as_matrix()
+        c = np.asarray(c, float)
+        a, e = bone_segment(ff, b)
+        idx = grid.physical_to_index(np.array([a, e]))
+        pad = reach / np.asarray(grid.spacing)
+        lo = np.clip(np.floor(idx.min(axis=0) - pad), 0, np.asarray(grid.shape)).astype(int)
+        hi = np.clip(np.ceil(idx.max(axis=0) + pad) + 1, 0, np.asarray(grid.shape)).astype(int)
+        ijk = np.indices(hi - lo).reshape(3, -1).T + lo
+        x = grid.index_to_physical(ijk)
+        X = c + (x - c - np.asarray(t, float)) @ R
+        in_model = x[:, 0] >= ff.cut_x
+        for img, pts in ((img0, x), (img1, X)):
+            near = np.flatnonzero(in_model & (_segment_distance(pts, a, e) < reach))
+            v = ndtr(-ff.bone_sdf(pts[near], b) / psf_mm)
+            sel = tuple(ijk[near].T)
+            img[sel] = np.maximum(img[sel], v)
+    return grid.with_array(img0), grid.with_array(img1)

@@ -133,7 +133,8 @@ def _setup(phantom: bool, images: Path | None, loads, tissues, element_size, say
     mesh = from_labels(labels, None, element_size, landmarks=landmarks)
     say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells")
     poses = scenario_poses(labels, [lab for _, lab in loaded], mesh.landmarks,
-                           bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}))
+                           bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}),
+                           images=(ref, [img for img, _ in loaded]))
     space = twin_space(tissues)
     forward = ForwardModel(compile(mri_experiment_model(mesh, loads, bone_poses=poses)), list(space.names))
     objective = IntensityObjective(ref, mesh.points, [img for img, _ in loaded], exclude=toe_node_mask(mesh))

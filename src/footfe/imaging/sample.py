@@ -1,6 +1,7 @@
 """Sampling an :class:`~footfe.imaging.image.Image` at physical points (mm).
 
-Trilinear (``order=1``) or nearest-voxel (``order=0``) interpolation at arbitrary points,
+Trilinear (``order=1``), cubic B-spline (``order=3``) or nearest-voxel (``order=0``)
+interpolation at arbitrary points,
 vectorised with :func:`scipy.ndimage.map_coordinates`. The inverse-identification stage
 samples intensities at deformed node positions with it; the warper samples images and
 displacement fields with it.
@@ -34,18 +35,24 @@ def sample(image: Image, points, order: int = 1, fill_value: float = 0.0) -> np.
         Scalar image or label volume.
     points : (n, 3) array_like
         Physical positions in mm (the image's world frame).
-    order : {0, 1}
-        0 = nearest voxel (use for label volumes), 1 = trilinear.
+    order : {0, 1, 3}
+        0 = nearest voxel (use for label volumes), 1 = trilinear, 3 = cubic B-spline
+        (interpolating; resampling a smooth image moves it without the trilinear blur that
+        varies with the sub-voxel offset).
     fill_value : float
         Value for points more than half a voxel outside the image.
 
     Returns
     -------
     (n,) ndarray
-        Float values for ``order=1``; the image's dtype for ``order=0``.
+        Float values for ``order`` 1 and 3; the image's dtype for ``order=0``.
+
+    >>> img = Image(np.tile(np.sin(np.arange(16.0) / 2)[:, None, None], (1, 2, 2)))  # sin(3.75) = -0.572
+    >>> sample(img, [[7.5, 0, 0]], order=3).round(3).tolist(), sample(img, [[7.5, 0, 0]]).round(3).tolist()
+    ([-0.572], [-0.554])
     """
-    if order not in (0, 1):
-        raise ValueError(f"sample: order must be 0 (nearest) or 1 (trilinear), got {order!r}")
+    if order not in (0, 1, 3):
+        raise ValueError(f"sample: order must be 0 (nearest), 1 (trilinear) or 3 (cubic), got {order!r}")
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"sample: points must have shape (n, 3) in mm, got {pts.shape}")
@@ -61,7 +68,9 @@ def sample(image: Image, points, order: int = 1, fill_value: float = 0.0) -> np.
         out[~inside] = fill_value
         return out
     data = arr if np.issubdtype(arr.dtype, np.floating) else arr.astype(float)
-    vals = ndimage.map_coordinates(data, idx.T, order=1, mode="nearest", prefilter=False)
+    if order == 3:
+        data = ndimage.spline_filter(data, order=3, mode="nearest")
+    vals = ndimage.map_coordinates(data, idx.T, order=order, mode="nearest", prefilter=False)
     vals = vals.astype(float)
     vals[~inside] = fill_value
     return vals

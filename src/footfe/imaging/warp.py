@@ -413,8 +413,9 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
     displacement : DisplacementField or MeshDeformation
         ``u(X)`` in mm, defined on reference positions (a :class:`MeshDeformation`
         maps the voxels inside the deformed mesh back exactly).
-    order : {0, 1}
-        0 = nearest (label volumes, keeps the dtype), 1 = trilinear (intensities).
+    order : {0, 1, 3}
+        0 = nearest (label volumes, keeps the dtype), 1 = trilinear, 3 = cubic B-spline
+        (intensities; :func:`~footfe.imaging.sample.sample`).
     fill_value : float
         Value where ``X`` falls outside the reference image.
     output_grid : Image, optional
@@ -447,8 +448,10 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
     return Image(out.reshape(grid.shape), grid.spacing, grid.origin, grid.direction.copy())
 
 
-def warp_series(images: dict[str, Image], fields, label_keys=("labels",), **kw) -> list[dict[str, Image]]:
+def warp_series(images: dict[str, Image], fields, label_keys=("labels",), order: int = 1,
+                **kw) -> list[dict[str, Image]]:
     """Warp a set of reference images (e.g. ``{"mri": ..., "labels": ...}``) by each field of
-    ``fields`` (one per load level); keys in ``label_keys`` are warped with nearest sampling."""
-    return [{k: warp_image(img, f, order=0 if k in label_keys else 1, **kw) for k, img in images.items()}
+    ``fields`` (one per load level); keys in ``label_keys`` are warped with nearest sampling,
+    the others with ``order`` (1 trilinear, 3 cubic)."""
+    return [{k: warp_image(img, f, order=0 if k in label_keys else order, **kw) for k, img in images.items()}
             for f in fields]

@@ -109,10 +109,16 @@ def joint_centre(bone: str, landmarks: dict) -> np.ndarray:
 
 
 def register_bone(unloaded: Image, loaded: Image, label: int, centre, *, loaded_label: int | None = None,
-                  margin_mm: float = 6.0, edge_margin_mm: float = 4.0, smoothing_mm: float = 1.0,
+                  images=None, margin_mm: float = 6.0, edge_margin_mm: float = 4.0, smoothing_mm: float = 1.0,
                   iterations: int = 100, sampling: float = 0.3) -> BoneFit:
     """Rigid pose (about ``centre``, mm) that maps the bone ``label`` of ``unloaded`` onto
     the bone ``loaded_label`` (default the same label) of ``loaded``.
+
+    With ``images`` (the unloaded and the loaded intensity image, e.g. the objective's
+    images), the pose found on the masks is refined on the intensities inside the bone
+    (:func:`refine_on_intensity`): a bone's interior moves rigidly in a scan, while the
+    soft tissue next to it does not, and a binary mask's staircase does not move with the
+    bone (at 1 mm voxels the masks alone leave 0.2-0.6 mm, docs/inverse.md).
 
     Parameters
     ----------
@@ -133,6 +139,8 @@ def register_bone(unloaded: Image, loaded: Image, label: int, centre, *, loaded_
         Gradient-descent iterations per resolution level (upper bound).
     sampling : float
         Fraction of the masked voxels the metric samples (regular grid; 1 = all).
+    images : (Image, Image), optional
+        Unloaded and loaded intensity images (any grids, mm) for the refinement.
     """
     lab1 = label if loaded_label is None else loaded_label
     m0 = np.asarray(unloaded.array) == label
@@ -204,12 +212,104 @@ def register_bone(unloaded: Image, loaded: Image, label: int, centre, *, loaded_
     # SimpleITK: x = R (X - c0) + c0 + t0; the pose about c: t = x(c) - c
     xc = R @ (c - c0) + c0 + t0
     pose = BonePose(tuple(Rotation.from_matrix(R).as_rotvec().tolist()), tuple((xc - c).tolist()), tuple(c.tolist()))
-    return BoneFit(pose, float(reg.GetMetricValue()), int(reg.GetOptimizerIteration()),
-                   reg.GetOptimizerStopConditionDescription(), int(keep.sum()))
+    fit = BoneFit(pose, float(reg.GetMetricValue()), int(reg.GetOptimizerIteration()),
+                  reg.GetOptimizerStopConditionDescription(), int(keep.sum()))
+    if images is None:
+        return fit
+    # the bone's voxels, less those near the border (a truncation face does not move)
+    ijk = np.argwhere(m0)
+    near = np.asarray(edge_margin_mm) / np.asarray(unloaded.spacing)
+    ijk = ijk[np.all((ijk >= near - 0.5) & (ijk <= np.asarray(unloaded.shape) - 0.5 - near), axis=1)]
+    return refine_on_intensity(images[0], images[1], unloaded.index_to_physical(ijk), fit.pose)
+
+
+#: A combination of the six motions whose singular value of the residuals' Jacobian is below
+#: this fraction of the largest is not determined by the image (the roll of a bone of
+#: revolution) and stays at its start, where the masks put it. Measured (analytic phantom,
+#: 0.5 x 0.5 x 2 mm): the phalanges' roll 0.025-0.035 (PH2 rolled 14 deg when left free),
+#: every metatarsal's weakest motion 0.08-0.12 (docs/inverse.md).
+UNDETERMINED = 0.05
+
+
+def refine_on_intensity(unloaded: Image, loaded: Image, points, pose: BonePose, *, tol: float = 1e-10) -> BoneFit:
+    """The rigid pose (about ``pose.centre``, mm) that best maps the intensities of
+    ``unloaded`` at the bone's ``points`` onto ``loaded``, from ``pose``.
+
+    Least squares (:func:`scipy.optimize.least_squares`, trust region, to ``tol``) on
+    ``r_k = I1(x(X_k)) - I0(X_k)`` over the points ``X_k`` (n, 3) in mm (e.g. the centres
+    of the bone's voxels), with ``x = c + R (X - c) + t`` and ``I0``, ``I1`` the cubic
+    splines of the two images (any grids). Only the bone's interior is read: it moves
+    rigidly, the tissue around it deforms. The six unknowns are scaled to mm of motion at
+    the points' rms radius, so the tolerance is the same for rotations and translations;
+    the rotation turns about the points' centroid while iterating (no lever arm from a
+    distant ``pose.centre``). Combinations of the motions that the intensities do not
+    determine (:data:`UNDETERMINED`, from the Jacobian at the start) are held at the start.
+    ``BoneFit.iterations`` counts residual evaluations.
+
+    >>> import numpy as np
+    >>> from footfe.imaging import Image
+    >>> from footfe.model.spec import BonePose
+    >>> x = np.indices((40, 30, 16)).reshape(3, -1).T * [0.5, 0.5, 1.5]  # anisotropic voxels (mm)
+    >>> def scan(shift):  # a smooth blob moved along x by shift (mm)
+    ...     r2 = (((x - [10.0 + shift, 7.0, 11.0]) / [5.0, 3.0, 4.0]) ** 2).sum(axis=1)
+    ...     return Image(np.exp(-r2).reshape(40, 30, 16), spacing=(0.5, 0.5, 1.5))
+    >>> inside = x[(((x - [10.0, 7.0, 11.0]) / [5.0, 3.0, 4.0]) ** 2).sum(axis=1) < 1.5]
+    >>> fit = refine_on_intensity(scan(0.0), scan(0.7), inside, BonePose((0, 0, 0), (0, 0, 0), (0.0, 0.0, 0.0)))
+    >>> (np.round(fit.pose.translation, 2) + 0.0).tolist(), fit.stop
+    ([0.7, 0.0, 0.0], 'converged')
+    """
+    from scipy.optimize import least_squares
+
+    X = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(X) < 6:
+        raise ValueError(f"refine_on_intensity: needs at least 6 points of the bone, got {len(X)}")
+    f0 = _spline_sampler(unloaded, X.min(axis=0), X.max(axis=0))(X)
+    at1 = _spline_sampler(loaded, X.min(axis=0) - 5.0, X.max(axis=0) + 5.0)  # where the bone can go
+    c = np.asarray(pose.centre, dtype=float)
+    g = X.mean(axis=0)
+    L = float(np.sqrt(((X - g) ** 2).sum(axis=1).mean()))
+    R0 = Rotation.from_rotvec(np.asarray(pose.rotation, float))
+    xg0 = c + R0.apply(g - c) + np.asarray(pose.translation, float)  # the image of the centroid
+
+    def moved(q):
+        R = Rotation.from_rotvec(q[:3] / L) * R0
+        return R, xg0 + q[3:] + R.apply(X - g)  # rotation about the centroid, then its shift
+
+    def residuals(q):
+        return at1(moved(q)[1]) - f0
+
+    h = 1e-4  # mm of motion: the Jacobian at the start by forward differences
+    r0 = residuals(np.zeros(6))
+    J = np.column_stack([(residuals(h * e) - r0) / h for e in np.eye(6)])
+    _, S, Vt = np.linalg.svd(J, full_matrices=False)
+    V = Vt[S > UNDETERMINED * S[0]].T  # the determined combinations (6, k)
+    sol = least_squares(lambda z: residuals(V @ z), np.zeros(V.shape[1]), xtol=tol, ftol=tol, gtol=tol,
+                        diff_step=1e-6)
+    sol.x = V @ sol.x
+    R, _ = moved(sol.x)
+    t = xg0 + sol.x[3:] + R.apply(c - g) - c  # x(c) - c
+    refined = BonePose(tuple(R.as_rotvec().tolist()), tuple(t.tolist()), tuple(c.tolist()))
+    return BoneFit(refined, float(np.mean(sol.fun ** 2)), int(sol.nfev) + 7,
+                   "converged" if sol.status > 0 else sol.message, len(X))
+
+
+def _spline_sampler(image: Image, lo, hi):
+    """Cubic-spline sampling ``f(points (n, 3) mm) -> (n,)`` of ``image`` on a crop that
+    covers the box ``lo``-``hi`` (mm) with a margin (nearest value beyond the image)."""
+    corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], float)
+    lo = np.asarray(lo, float)
+    idx = image.physical_to_index(lo + corners * (np.asarray(hi, float) - lo))
+    # 6 voxels beyond the box: the crop's edge changes the spline by < 0.27^6 ~ 4e-4 there
+    j0 = np.clip(np.floor(idx.min(axis=0)).astype(int) - 6, 0, np.asarray(image.shape) - 1)
+    j1 = np.clip(np.ceil(idx.max(axis=0)).astype(int) + 7, 1, np.asarray(image.shape))
+    coef = ndimage.spline_filter(np.asarray(image.array, dtype=float)[j0[0]:j1[0], j0[1]:j1[1], j0[2]:j1[2]],
+                                 order=3, mode="nearest")
+    return lambda x: ndimage.map_coordinates(coef, (image.physical_to_index(x) - j0).T, order=3,
+                                             prefilter=False, mode="nearest")
 
 
 def register_bones(unloaded: Image, loaded: Image, landmarks: dict, table: LabelTable | None = None,
-                   bones=BONES, **options) -> dict[str, BoneFit]:
+                   bones=BONES, images=None, **options) -> dict[str, BoneFit]:
     """:func:`register_bone` for every bone of ``bones`` present in both label volumes.
 
     Parameters
@@ -224,6 +324,9 @@ def register_bones(unloaded: Image, loaded: Image, landmarks: dict, table: Label
         Label ids of the bones (default :meth:`LabelTable.default`).
     bones : sequence of str
         Bones to register; bones missing from either image are skipped.
+    images : (Image, Image), optional
+        The unloaded and loaded intensity images: each pose is refined on them
+        (:func:`register_bone`).
     options
         Passed to :func:`register_bone`.
 
@@ -240,13 +343,19 @@ def register_bones(unloaded: Image, loaded: Image, landmarks: dict, table: Label
     for b in bones:
         lab = table.label_of_bone(b)
         if lab in present0 and lab in present1:
-            out[b] = register_bone(unloaded, loaded, lab, joint_centre(b, landmarks), **options)
+            out[b] = register_bone(unloaded, loaded, lab, joint_centre(b, landmarks), images=images, **options)
     return out
 
 
 def scenario_poses(unloaded: Image, loaded_levels, landmarks: dict, table: LabelTable | None = None,
-                   bones=BONES, **options) -> list[dict[str, BonePose]]:
+                   bones=BONES, images=None, **options) -> list[dict[str, BonePose]]:
     """``bone_poses`` of :func:`footfe.studies.scenarios.mri_experiment`: one
-    ``{bone: BonePose}`` per loaded label volume (load level), from :func:`register_bones`."""
-    return [{b: fit.pose for b, fit in register_bones(unloaded, lv, landmarks, table, bones, **options).items()}
-            for lv in loaded_levels]
+    ``{bone: BonePose}`` per loaded label volume (load level), from :func:`register_bones`.
+    ``images``: optional ``(unloaded intensity image, [loaded intensity image per level])``
+    for the refinement on intensities (:func:`register_bone`)."""
+    if images is not None and len(images[1]) != len(loaded_levels):
+        raise ValueError(f"scenario_poses: {len(images[1])} loaded intensity images for {len(loaded_levels)} levels")
+    pairs = [None] * len(loaded_levels) if images is None else [(images[0], im) for im in images[1]]
+    return [{b: fit.pose for b, fit in register_bones(unloaded, lv, landmarks, table, bones, images=pair,
+                                                       **options).items()}
+            for lv, pair in zip(loaded_levels, pairs)]

@@ -7,8 +7,9 @@ or, with ``bones="free"``, on the joint chain at zero joint moments so that they
 real foot's would and the foot is pressed into the cast (``mri_experiment_model(...,
 bones="free")``; the truth's bone poses are then :func:`solved_poses`). The phantom's images are warped by
 those displacements to every load level (:func:`footfe.phantom.images.loaded_images`),
-the bone poses are registered from the warped label images as footfe would from real
-scans (:func:`footfe.inverse.scenario_poses`; never taken from the truth), and the
+the bone poses are registered from the warped label images, refined on the objective
+images inside each bone, as footfe would from real scans (:func:`footfe.inverse.scenario_poses`;
+never taken from the truth), and the
 scenario with those poses becomes the forward model of the identification. The objective reads the recoloured images;
 nodes only in toe cells are left out (as in the study).
 
@@ -158,11 +159,16 @@ def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_
 def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: float = 3.0):
     """Control points of the loaded images' spline (module docstring): the mesh's nodes
     with their displacements plus points inside every bone moving with its rigid motion,
-    fitted to the bone's nodes at each level. The points: ``per_axis^3`` in every bone
+    fitted to the nodes of the bone's rigid body at each level (the nodes the joint chain
+    moves with it, :func:`footfe.analysis.geometry.chain_bones`: a node shared by two bones
+    goes with the metatarsal). The points: ``per_axis^3`` in every bone
     cell (trilinear points at the centres of ``per_axis`` equal parts of each axis:
     ``xi = +/-0.5`` for 2), or, with ``labels`` (the unloaded label image), the bone's own
     voxels every ``step_mm`` (mm): a coarse mesh's bone cells do not cover the imaged
-    bone, whose uncovered parts would bend with the tissue around them.
+    bone, whose uncovered parts would bend with the tissue around them. With ``labels``, a
+    node of the mesh's soft tissue that lies inside an imaged bone moves with that bone
+    (its finite-element displacement would bend the imaged bone by up to 0.25 mm at 8 mm,
+    docs/inverse.md).
     Returns ``(points (m, 3), [displacements (m, 3)])`` (mm).
 
     >>> import numpy as np
@@ -173,6 +179,8 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
     >>> P.shape, sorted(set(P[8:, 0].tolist())), bool(np.allclose(U, [0.0, 0.0, 0.5]))
     ((16, 3), [1.0, 3.0], True)
     """
+    from ..analysis.geometry import chain_bones
+
     X = np.asarray(mesh.points, dtype=float)
     cells = np.asarray(mesh.cells)
     bone = np.asarray(mesh.bone).astype(str)
@@ -182,25 +190,36 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
                         [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)  # hexahedron node order
     N = np.prod(1.0 + xi[:, None, :] * corners[None, :, :], axis=2) / 8.0  # (k, 8) trilinear weights
     names = sorted(set(bone.tolist()) - {""})
+    cell_nodes = {b: np.unique(cells[bone == b]) for b in names}
+    own = chain_bones(cell_nodes, len(X))
+    body = {b: own[b] if len(own.get(b, ())) >= 3 else cell_nodes[b] for b in names}
+    inside = {}  # soft-tissue nodes inside an imaged bone (labels only)
     if labels is None:
         inner = {b: np.einsum("kj,cjd->ckd", N, X[cells[bone == b]]).reshape(-1, 3) for b in names}
     else:
         from ..anatomy import LabelTable
+        from ..imaging.sample import sample
 
         table, arr = LabelTable.default(), np.asarray(labels.array)
         k = np.maximum(1, np.round(float(step_mm) / np.asarray(labels.spacing)).astype(int))
         sub = arr[::k[0], ::k[1], ::k[2]]
         inner = {b: labels.index_to_physical(np.argwhere(sub == table.label_of_bone(b)) * k) for b in names}
+        at = sample(labels, X, order=0)
+        in_any = np.zeros(len(X), dtype=bool)
+        for b in names:
+            in_any[cell_nodes[b]] = True
+        inside = {b: np.flatnonzero((at == table.label_of_bone(b)) & ~in_any) for b in names}
     P = np.concatenate([X, *inner.values()]) if names else X
     out = []
     for u in displacements:
-        u = np.asarray(u, dtype=float)
-        parts = [u]
+        u = np.array(u, dtype=float)
+        parts = []
         for b in names:
-            nodes = np.unique(cells[bone == b])
-            r, t = fit_rigid(X[nodes], X[nodes] + u[nodes])
+            r, t = fit_rigid(X[body[b]], X[body[b]] + u[body[b]])
             parts.append(rigid_displacements(inner[b], r, translation=t))
-        out.append(np.concatenate(parts))
+            if len(inside.get(b, ())):
+                u[inside[b]] = rigid_displacements(X[inside[b]], r, translation=t)
+        out.append(np.concatenate([u, *parts]))
     return P, out
 
 
@@ -208,7 +227,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
                  smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
                  snr: float | None = None, seed: int = 0, rigid_bones: bool = True,
-                 bones: str = "poses") -> Twin:
+                 bones: str = "poses", warp_order: int = 1) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
@@ -216,12 +235,15 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     ``snr``: Rician noise (:func:`~footfe.inverse.rician_noise`, sigma = the image's
     largest value / snr) added to the unloaded and to every loaded objective image, each
     its own draw (``seed``, ``seed + 1``, ...), as separate scans are; the bone poses are
-    still registered from the (noise-free) label images. ``rigid_bones``: the loaded
+    still registered from the noise-free label and objective images. ``rigid_bones``: the loaded
     images' spline also passes through points moving rigidly with every bone
     (:func:`bone_controls`; False: through the nodes only, as before). ``bones``: the truth
     run's bones, ``"poses"`` (at rest, the default) or ``"free"`` (on the joint chain, module
     docstring); either way the forward model prescribes the poses registered from the
-    images. Raises ``ValueError`` if the truth does not solve."""
+    images. ``warp_order``: resampling of the objective image to the loaded levels, 1
+    trilinear (as before) or 3 cubic B-spline (a bone's interior then moves rigidly to
+    the registration's 0.1 mm / 0.2 deg; trilinear resampling blurs it by an amount that
+    varies with the sub-voxel offset, docs/inverse.md). Raises ``ValueError`` if the truth does not solve."""
     import time
 
     from ..analysis import compile
@@ -234,6 +256,8 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells")
     if snr is not None and not snr > 0:
         raise ValueError(f"phantom_twin: snr must be > 0, got {snr!r}")
+    if warp_order not in (1, 3):
+        raise ValueError(f"phantom_twin: warp_order must be 1 (trilinear) or 3 (cubic), got {warp_order!r}")
     images = twin_images(spacing, fov_margin, smooth_mm, kind)
     n = len(mesh.points)
     problem = compile(mri_experiment_model(mesh, loads_N, bones=bones))
@@ -256,10 +280,11 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
                                    [u[:n] for u in sol.u])
     us = [u[:n] for u in sol.u]
     ctrl, ctrl_u = bone_controls(mesh, us, labels=images["labels"]) if rigid_bones else (mesh.points, us)
-    loaded = loaded_images(images, ctrl, ctrl_u, spacing=field_spacing, margin=6.0, smooth=True)
+    loaded = loaded_images(images, ctrl, ctrl_u, spacing=field_spacing, margin=6.0, smooth=True, order=warp_order)
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
-                           bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}))
-    say("bone poses registered from the warped label images")
+                           bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}),
+                           images=(images[kind], [lv[kind] for lv in loaded]))
+    say("bone poses registered from the warped label and (noise-free) objective images")
     forward = ForwardModel(compile(mri_experiment_model(mesh, loads_N, bone_poses=poses)), list(space.names),
                            options=options)
     scans = [objective_image(im, kind) for im in [images, *loaded]]
