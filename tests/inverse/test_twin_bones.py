@@ -1,9 +1,14 @@
 """The twin with the bones free (issue 10): the truth run turns the bones on the joint
-chain, and footfe's own registration of the warped label images must find those poses
-within 0.1 mm (largest bone-node displacement error) and 0.2 deg (issue 10's test).
-Measured at 8 mm, 1 mm images: 0.16-0.57 mm, 0.1-1.4 deg; 0.5 mm images: 0.085-0.30 mm,
-0.07-1.3 deg (docs/inverse.md), so a strict xfail until the registration (or the images
-it reads) is good enough."""
+chain, and footfe's own registration of the warped images must find those poses within
+0.1 mm (largest bone-node displacement error) and 0.2 deg (issue 10's test).
+
+The registration reads the label masks for a start and refines each pose on the objective
+images inside the bone; the loaded objective images are resampled with cubic B-splines
+(``warp_order=3``): with the trilinear warp the bone's interior is blurred by an amount
+that varies with the sub-voxel offset, and an exact rigid motion resampled that way
+registers 0.09 mm / 0.29 deg off; and the loaded images' spline passes through every
+surface voxel of the bones (``bone_surface=True``), else it bends the bones' outer 1 mm
+(docs/inverse.md). Measured: 0.004-0.030 mm, 0.01-0.15 deg."""
 
 import numpy as np
 import pytest
@@ -14,12 +19,10 @@ from footfe.model.kinematics import rigid_displacements
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="registration on the twin's 1 mm warped labels: 0.16-0.57 mm, 0.1-1.4 deg "
-                   "at 8 mm, 75 / 150 N (docs/inverse.md)")
 def test_registration_recovers_the_free_bones_of_the_truth_run():
     from footfe.studies.twin import phantom_twin
 
-    tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), bones="free")
+    tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), bones="free", warp_order=3, bone_surface=True)
     nodes = foot_nodes(tw.mesh).bone_nodes
     moved = 0.0
     for registered, truth in zip(tw.poses, tw.truth_poses):

@@ -156,7 +156,7 @@ def twin_images(spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_
     return {"labels": images["labels"], kind: smoothed(images[kind], smooth_mm)}
 
 
-def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: float = 3.0):
+def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: float = 3.0, surface: bool = False):
     """Control points of the loaded images' spline (module docstring): the mesh's nodes
     with their displacements plus points inside every bone moving with its rigid motion,
     fitted to the nodes of the bone's rigid body at each level (the nodes the joint chain
@@ -168,7 +168,9 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
     bone, whose uncovered parts would bend with the tissue around them. With ``labels``, a
     node of the mesh's soft tissue that lies inside an imaged bone moves with that bone
     (its finite-element displacement would bend the imaged bone by up to 0.25 mm at 8 mm,
-    docs/inverse.md).
+    docs/inverse.md). ``surface`` (with ``labels``): also every voxel on the bone's surface,
+    so that the spline stays rigid out to it (rms 0.034 -> 0.010 mm in the bone's outer
+    1 mm at 8 mm, where the registration reads the image; 5x the points).
     Returns ``(points (m, 3), [displacements (m, 3)])`` (mm).
 
     >>> import numpy as np
@@ -204,6 +206,15 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
         k = np.maximum(1, np.round(float(step_mm) / np.asarray(labels.spacing)).astype(int))
         sub = arr[::k[0], ::k[1], ::k[2]]
         inner = {b: labels.index_to_physical(np.argwhere(sub == table.label_of_bone(b)) * k) for b in names}
+        if surface:
+            from scipy import ndimage
+
+            off = np.zeros(arr.shape, dtype=bool)
+            off[::k[0], ::k[1], ::k[2]] = True  # voxels already taken on the lattice
+            for b in names:
+                m = arr == table.label_of_bone(b)
+                rim = np.argwhere(m & ~ndimage.binary_erosion(m) & ~off)
+                inner[b] = np.concatenate([inner[b], labels.index_to_physical(rim)])
         at = sample(labels, X, order=0)
         in_any = np.zeros(len(X), dtype=bool)
         for b in names:
@@ -227,7 +238,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
                  smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
                  snr: float | None = None, seed: int = 0, rigid_bones: bool = True,
-                 bones: str = "poses", warp_order: int = 1) -> Twin:
+                 bones: str = "poses", warp_order: int = 1, bone_surface: bool = False) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
@@ -243,7 +254,8 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     images. ``warp_order``: resampling of the objective image to the loaded levels, 1
     trilinear (as before) or 3 cubic B-spline (a bone's interior then moves rigidly to
     the registration's 0.1 mm / 0.2 deg; trilinear resampling blurs it by an amount that
-    varies with the sub-voxel offset, docs/inverse.md). Raises ``ValueError`` if the truth does not solve."""
+    varies with the sub-voxel offset, docs/inverse.md). ``bone_surface``: the spline also
+    passes through every surface voxel of the bones (:func:`bone_controls`). Raises ``ValueError`` if the truth does not solve."""
     import time
 
     from ..analysis import compile
@@ -279,7 +291,8 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         truth_poses = solved_poses(mesh, {b: nodes if len(nodes) >= 3 else every[b] for b, nodes in own.items()},
                                    [u[:n] for u in sol.u])
     us = [u[:n] for u in sol.u]
-    ctrl, ctrl_u = bone_controls(mesh, us, labels=images["labels"]) if rigid_bones else (mesh.points, us)
+    ctrl, ctrl_u = (bone_controls(mesh, us, labels=images["labels"], surface=bone_surface) if rigid_bones
+                    else (mesh.points, us))
     loaded = loaded_images(images, ctrl, ctrl_u, spacing=field_spacing, margin=6.0, smooth=True, order=warp_order)
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}),
