@@ -37,23 +37,33 @@ def posed_labels(ff: Forefoot, grid: Image, poses: dict, reach: float = 16.0) ->
     muscle = TABLE.labels_of("muscle")[0]
     lab0 = np.full(grid.shape, muscle, dtype=np.uint8)
     lab1 = lab0.copy()
-    for b, (rv, t, c) in poses.items():
-        R = Rotation.from_rotvec(rv).as_matrix()
-        c = np.asarray(c, float)
-        a, e = bone_segment(ff, b)
-        idx = grid.physical_to_index(np.array([a, e]))
-        pad = reach / np.asarray(grid.spacing)
-        lo = np.clip(np.floor(idx.min(axis=0) - pad), 0, np.asarray(grid.shape)).astype(int)
-        hi = np.clip(np.ceil(idx.max(axis=0) + pad) + 1, 0, np.asarray(grid.shape)).astype(int)
-        ijk = np.indices(hi - lo).reshape(3, -1).T + lo
-        x = grid.index_to_physical(ijk)
-        X = c + (x - c - np.asarray(t, float)) @ R  # R^T (x - c - t), row-wise
-        in_model = x[:, 0] >= ff.cut_x
-        for lab, pts in ((lab0, x), (lab1, X)):
-            near = np.flatnonzero(in_model & (_segment_distance(pts, a, e) < reach))
-            hit = ijk[near[ff.bone_sdf(pts[near], b) < 0]]
-            lab[tuple(hit.T)] = TABLE.label_of_bone(b)
+    for b, pose in poses.items():
+        for lab, (ijk, sdf) in zip((lab0, lab1), _bone_sdf_near(ff, grid, b, pose, reach)):
+            lab[tuple(ijk[sdf < 0].T)] = TABLE.label_of_bone(b)
     return grid.with_array(lab0), grid.with_array(lab1)
+
+
+def _bone_sdf_near(ff: Forefoot, grid: Image, b: str, pose, reach: float):
+    """For the unloaded and the loaded image: ``(voxel indices, bone b's signed distance
+    there)`` of the voxels within ``reach`` mm of b's axis and distal of the cut
+    plane, at the voxel centre x (unloaded) or its pre-image c + R^T (x - c - t) (loaded)."""
+    rv, t, c = pose
+    R = Rotation.from_rotvec(rv).as_matrix()
+    c = np.asarray(c, float)
+    a, e = bone_segment(ff, b)
+    idx = grid.physical_to_index(np.array([a, e]))
+    pad = reach / np.asarray(grid.spacing)
+    lo = np.clip(np.floor(idx.min(axis=0) - pad), 0, np.asarray(grid.shape)).astype(int)
+    hi = np.clip(np.ceil(idx.max(axis=0) + pad) + 1, 0, np.asarray(grid.shape)).astype(int)
+    ijk = np.indices(hi - lo).reshape(3, -1).T + lo
+    x = grid.index_to_physical(ijk)
+    X = c + (x - c - np.asarray(t, float)) @ R  # R^T (x - c - t), row-wise
+    in_model = x[:, 0] >= ff.cut_x
+    out = []
+    for pts in (x, X):
+        near = np.flatnonzero(in_model & (_segment_distance(pts, a, e) < reach))
+        out.append((ijk[near], ff.bone_sdf(pts[near], b)))
+    return out
 
 
 def posed_scans(ff: Forefoot, grid: Image, poses: dict, psf_mm: float = 1.0, reach: float = 16.0) -> tuple[Image, Image]:
@@ -66,21 +76,8 @@ def posed_scans(ff: Forefoot, grid: Image, poses: dict, psf_mm: float = 1.0, rea
 
     img0 = np.zeros(grid.shape)
     img1 = img0.copy()
-    for b, (rv, t, c) in poses.items():
-        R = Rotation.from_rotvec(rv).as_matrix()
-        c = np.asarray(c, float)
-        a, e = bone_segment(ff, b)
-        idx = grid.physical_to_index(np.array([a, e]))
-        pad = reach / np.asarray(grid.spacing)
-        lo = np.clip(np.floor(idx.min(axis=0) - pad), 0, np.asarray(grid.shape)).astype(int)
-        hi = np.clip(np.ceil(idx.max(axis=0) + pad) + 1, 0, np.asarray(grid.shape)).astype(int)
-        ijk = np.indices(hi - lo).reshape(3, -1).T + lo
-        x = grid.index_to_physical(ijk)
-        X = c + (x - c - np.asarray(t, float)) @ R
-        in_model = x[:, 0] >= ff.cut_x
-        for img, pts in ((img0, x), (img1, X)):
-            near = np.flatnonzero(in_model & (_segment_distance(pts, a, e) < reach))
-            v = ndtr(-ff.bone_sdf(pts[near], b) / psf_mm)
-            sel = tuple(ijk[near].T)
-            img[sel] = np.maximum(img[sel], v)
+    for b, pose in poses.items():
+        for img, (ijk, sdf) in zip((img0, img1), _bone_sdf_near(ff, grid, b, pose, reach)):
+            sel = tuple(ijk.T)
+            img[sel] = np.maximum(img[sel], ndtr(-sdf / psf_mm))
     return grid.with_array(img0), grid.with_array(img1)
