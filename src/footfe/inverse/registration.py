@@ -12,6 +12,12 @@ finds maps unloaded points ``X`` to loaded points ``x``; it is returned as a ``B
 about the bone's joint centre (``MTi_base_centre`` for MTi, ``MTHi_centre`` for PHi, as
 the model uses): ``x = c + R (X - c) + t``.
 
+Given the unloaded and loaded intensity images too (``images=``), each pose is then refined
+on the intensities inside the bone (:func:`refine_on_intensity`: least squares on cubic
+splines, to 1e-10): a binary mask's staircase does not move with the bone, and the masks
+alone leave 0.2-0.6 mm / 1.4 deg at 1 mm voxels where the refinement reaches 0.03 mm /
+0.15 deg (docs/inverse.md).
+
 Voxels within ``edge_margin_mm`` of the image border are left out of the metric: a bone
 that leaves the field of view (a metatarsal cut by the proximal face of the image) is
 truncated by the border in both images, and the truncation face does not move with the
