@@ -66,13 +66,15 @@ class BoneFit:
     pose : BonePose
         Rotation vector (rad) about ``pose.centre`` (mm), then translation (mm).
     metric : float
-        Final mean squares between the smoothed masks (dimensionless, 0 = identical).
+        Final mean squares between the smoothed masks (dimensionless, 0 = identical), or,
+        refined (:func:`refine_on_intensity`), between the intensities (image units^2).
     iterations : int
-        Optimiser iterations at the finest level.
+        Optimiser iterations at the finest level (refined: residual evaluations).
     stop : str
-        SimpleITK's stopping condition.
+        SimpleITK's stopping condition (refined: ``"converged"`` or scipy's message).
     voxels : int
-        Voxels in the metric mask (the metric samples ``sampling`` of them).
+        Voxels in the metric mask (the metric samples ``sampling`` of them; refined: the
+        bone's points read).
     """
 
     pose: BonePose
