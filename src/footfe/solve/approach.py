@@ -12,12 +12,14 @@ increments are small and need many iterations each, and overshoots invert elemen
    stiffness ``k0 = K_pp - K_pf K_ff^-1 K_fp``, and the probe travels
    ``d = share (F - c) / k0`` (at most ``max_travel``; cut back on a failure; no probe
    where ``c >= F``, the start already carries the load);
-2. the converged probe is an exact equilibrium under the load the body then carries
-   (its reaction); the step's force ramp continues from that load, as one increment
-   unless it needs cutbacks.
+2. the probe, converged to a loose ``tolerance`` (it is only a start), is an
+   equilibrium under the load the body then carries (its reaction) to that tolerance;
+   the step's force ramp continues from that load, as one increment unless it needs
+   cutbacks, and converges to the solver's tolerance.
 
 The converged state at the end of the step solves the same equations as a purely
-force-controlled path. Without friction it is the same state to the Newton tolerance;
+force-controlled path. Without friction it is the same state to the Newton tolerance
+(the probe's looser tolerance only changes where the rest starts from);
 with friction the state depends on the increments (the stick reference points are
 interpolated within an increment), as it does between two force-controlled runs with
 different increments (measured in docs/solve.md).
@@ -77,6 +79,13 @@ class TravelApproach:
     max_travel : float, mm
         Largest probe travel (protects a sole that touches at one node, where the
         condensed stiffness is tiny).
+    tolerance : float or None
+        The probe is a point on the way, not a result: its Newton iterations stop once
+        the free residual norm is at most ``tolerance`` times the step's load change
+        (N; or at the solver's own criteria, whichever comes first). The force-controlled
+        rest, which ends the step, converges to the solver's tolerance. None: the probe
+        too. Measured (docs/solve.md "The first load level"): 0.01 saves the probe's
+        slow tail of iterations (4 mm phantom, 75 N: 6 -> 2) and the rest needs no more.
     """
 
     boundary: object
@@ -85,6 +94,7 @@ class TravelApproach:
     axis: int = 2
     share: float = 0.5
     max_travel: float = np.inf
+    tolerance: float | None = 0.01
 
     def __post_init__(self):
         if not 0.0 < self.share <= 1.0:
@@ -105,48 +115,25 @@ class TravelApproach:
         target = np.ravel(step.ramp[self.load])
         lam0 = float(np.broadcast_to(starts[key], target.shape)[self.axis])
         target = float(target[self.axis])
+        accept = None if self.tolerance is None else self.tolerance * abs(target - lam0)
         probe = {**boundaries, "approach": self.boundary}
         dof0, dof1 = solver.dof0, solver.dof1
         solver.dof0, solver.dof1 = solver.partition(probe)
         try:
             solver._apply(step, starts, 0.0)  # every ramped object at its start value
-            x0 = solver.values()
-            self.boundary.update(float(x0[self.dof]))
-            r = solver.assemble_vector()
-            K = solver.assemble_matrix()
-            f = solver.dof1
-            solver._factorize(K[f][:, f])
-            solver.fresh_tangent = True  # the probe's first iteration uses it
-            # linearized load the body carries in equilibrium at travel d: c + k0 d (the
-            # start need not be an equilibrium: an initial overlap preloads the contact)
-            Kpf = K[[self.dof]][:, f].toarray().ravel()
-            k0 = float(K[self.dof, self.dof]) - dot(Kpf, solver.linear.solve(K[f][:, [self.dof]].toarray().ravel()))
-            c = float(r[self.dof]) - dot(Kpf, solver.linear.solve(r[f])) + lam0
+            x0 = float(solver.values()[self.dof])
+            c, k0 = self._linearized_load(solver, lam0)
             want = self.share * (target - c)
             if not (want > 0 and k0 > 0):
                 return [], lam0  # the start already carries the load: force control
-            travel = min(want / k0, self.max_travel)
-            for _ in range(solver.max_cutbacks + 1):
-                cp = solver.checkpoint()
-                self.boundary.update(float(x0[self.dof]) + travel)
-                try:
-                    info = solver._increment(probe, None)
-                    break
-                except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
-                    solver.fresh_tangent = False
-                    solver.restore(cp)
-                    solver._apply(step, starts, 0.0)
-                    solver._last_iterations = None
-                    history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
-                                    "reason": f"approach travel {travel:.4g} mm: {exc}",
-                                    "residuals": list(solver._residuals)})
-                    travel *= solver.cutback_factor
-            else:
+            info, travel = self._probe(solver, probe, step, starts, x0, min(want / k0, self.max_travel), history,
+                                       accept)
+            if info is None:
                 return [], lam0
             solver.accept_increment()
             carried = float(solver.r[self.dof]) + lam0  # the load item is at lam0
             entries = [{"t": 0.0, "iterations": info["iterations"], "residuals": info["residuals"],
-                            "approach": True, "travel_mm": travel, "load_N": carried}]
+                        "approach": True, "travel_mm": travel, "load_N": carried}]
             # no extrapolation of the probe into the force-controlled rest: measured, it
             # costs iterations (docs/solve.md)
             solver._last_dx = solver._last_dt = None
@@ -154,3 +141,40 @@ class TravelApproach:
         finally:
             solver.fresh_tangent = False
             solver.dof0, solver.dof1 = dof0, dof1
+
+    def _linearized_load(self, solver, lam0: float) -> tuple[float, float]:
+        """Assemble and factorize the probe partition's tangent at the current state (the
+        next probe's first Newton iteration reuses it) and return ``(c, k0)``: the load
+        the body would carry in equilibrium at an added travel ``d`` is ``c + k0 d``
+        (the state need not be an equilibrium: an initial overlap preloads the contact)."""
+        self.boundary.update(float(solver.values()[self.dof]))
+        r = solver.assemble_vector()
+        K = solver.assemble_matrix()
+        f = solver.dof1
+        solver._factorize(K[f][:, f])
+        solver.fresh_tangent = True
+        Kpf = K[[self.dof]][:, f].toarray().ravel()
+        k0 = float(K[self.dof, self.dof]) - dot(Kpf, solver.linear.solve(K[f][:, [self.dof]].toarray().ravel()))
+        c = float(r[self.dof]) - dot(Kpf, solver.linear.solve(r[f])) + lam0
+        return c, k0
+
+    def _probe(self, solver, probe: dict, step, starts, x0: float, travel: float, history: list,
+               accept: float | None):
+        """The travel-controlled increment to ``x0 + travel`` (mm), cut back on failure;
+        ``(info, travel)``, or ``(None, 0)`` if every try failed (the state is then the
+        start)."""
+        for _ in range(solver.max_cutbacks + 1):
+            cp = solver.checkpoint()
+            self.boundary.update(x0 + travel)
+            try:
+                return solver._increment(probe, None, accept), travel
+            except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
+                solver.fresh_tangent = False
+                solver.restore(cp)
+                solver._apply(step, starts, 0.0)
+                solver._last_iterations = None
+                history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
+                                "reason": f"approach travel {travel:.4g} mm: {exc}",
+                                "residuals": list(solver._residuals)})
+                travel *= solver.cutback_factor
+        return None, 0.0

@@ -53,7 +53,12 @@ class NewtonSolver(Assembler):
 
     fresh_tangent = False
 
-    def _increment(self, boundaries, predictor=None) -> dict:
+    def _increment(self, boundaries, predictor=None, accept: float | None = None) -> dict:
+        """Solve one increment to the boundaries' and items' current values from the
+        current state (``predictor``: a trial change of the unknowns). ``accept`` (N): an
+        intermediate state, not a result, e.g. a probe of the path: converged once the
+        free residual norm is at most ``accept`` (or by the usual criteria, whichever
+        comes first)."""
         import felupe as fem
 
         x = self.values()
@@ -131,8 +136,10 @@ class NewtonSolver(Assembler):
             rnorm = float(norm(g_new))
             fref = max(float(norm(r[dof0])) if dof0.size else 0.0, fref0)
             residuals.append(rnorm)
-            ok_force = rnorm <= max(self.rtol_force * fref, self.atol_force)
+            tol = max(self.rtol_force * fref, self.atol_force, accept or 0.0)
+            ok_force = rnorm <= tol
             ok_energy = (
+                (accept is not None and rnorm <= accept) or
                 self.rtol_energy is None
                 or abs(dot(du1, g_new)) <= self.rtol_energy * energy0
                 or rnorm <= 1e-3 * self.rtol_force * fref
@@ -148,7 +155,7 @@ class NewtonSolver(Assembler):
                 rnorm = float(norm(g_new))
                 fref = max(float(norm(r[dof0])) if dof0.size else 0.0, fref0)
                 residuals[-1] = rnorm
-                if rnorm <= max(self.rtol_force * fref, self.atol_force):
+                if rnorm <= max(self.rtol_force * fref, self.atol_force, accept or 0.0):
                     self._last_iterations = it
                     return {"iterations": it, "residuals": residuals, "reused_factorization": reuse,
                             "extrapolated": predicted}
