@@ -136,11 +136,10 @@ class NewtonSolver(Assembler):
             rnorm = float(norm(g_new))
             fref = max(float(norm(r[dof0])) if dof0.size else 0.0, fref0)
             residuals.append(rnorm)
-            tol = max(self.rtol_force * fref, self.atol_force, accept or 0.0)
-            ok_force = rnorm <= tol
+            ok_force = rnorm <= max(self.rtol_force * fref, self.atol_force, accept or 0.0)
             ok_energy = (
-                (accept is not None and rnorm <= accept) or
-                self.rtol_energy is None
+                (accept is not None and rnorm <= accept)
+                or self.rtol_energy is None
                 or abs(dot(du1, g_new)) <= self.rtol_energy * energy0
                 or rnorm <= 1e-3 * self.rtol_force * fref
             )
