@@ -9,7 +9,7 @@ from any start should end if the floor is the only error.
 
 Usage: python benchmarks/identify_twin.py [--quick] [--element-size 4] [--levels 75,150,225,300]
        [--tissues skin,fat,muscle] [--starts mean] [--methods gauss-newton,study]
-       [--noise SNR] [--images recoloured|raw] [--spacing 1]
+       [--noise SNR] [--images recoloured|raw] [--spacing 1] [--interpolation 1|3] [--grid-warp]
 --quick: element size 8 mm, levels 75,150 N, fat only, study method without coordinate sweeps.
 --noise SNR: Rician noise (sigma = fat intensity / SNR) on every scan; --images raw: the
 synthetic raw T1 instead of the recoloured segmentation.
@@ -39,6 +39,10 @@ def main(argv=None) -> int:
     p.add_argument("--images", choices=("recoloured", "raw"), default="recoloured", help="objective image")
     p.add_argument("--spacing", type=float, default=1.0, help="image voxel size (mm)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    p.add_argument("--interpolation", type=int, choices=(1, 3), default=3,
+                   help="render and read the images trilinearly (1, the session-5 recipe) or by cubic B-spline (3)")
+    p.add_argument("--grid-warp", action="store_true",
+                   help="pre-images on the spline's grid copy only (the session-5 recipe), not through the spline")
     p.add_argument("--bones", choices=("rest", "free"), default="rest",
                    help="the truth run's bones: at rest, or free on the joint chain (poses registered either way)")
     args = p.parse_args(argv)
@@ -59,11 +63,13 @@ def main(argv=None) -> int:
     kind = "t1" if args.images == "raw" else "recoloured"
     tw = phantom_twin(args.element_size, [float(f) for f in args.levels.split(",")], args.tissues.split(","),
                       spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind, snr=args.noise,
-                      seed=args.seed, bones="free" if args.bones == "free" else "poses")
+                      seed=args.seed, bones="free" if args.bones == "free" else "poses",
+                      interpolation=args.interpolation, exact_spline=not args.grid_warp)
     out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": args.element_size,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
            "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin,
            "images": args.images, "snr": args.noise, "spacing_mm": args.spacing, "bones": args.bones,
+           "interpolation": args.interpolation, "grid_warp": args.grid_warp,
            "setup_s": round(time.perf_counter() - t0, 1),
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
     # E of the identification model at the truth (registered poses): the floor an unbiased

@@ -234,3 +234,44 @@ def test_mesh_deformation_inverts_a_kinked_fe_field_exactly():
     ref = Image(np.broadcast_to(np.arange(12.0)[None, None, :], (6, 6, 12)).copy(), origin=(0.0, 0.0, 0.0))
     out = warp_image(ref, m, output_grid=grid)
     np.testing.assert_allclose(out.array.reshape(-1)[inside], exact[inside], atol=1e-9)
+
+
+def test_spline_deformation_maps_the_deformed_control_points_back_exactly():
+    """The thin-plate spline passes through every control point's displacement, so the
+    pre-image of a deformed control point is the point itself; the spline's 2 mm grid copy
+    misses it where the field bends on the grid's scale, SplineDeformation does not."""
+    from footfe.imaging.warp import SplineDeformation
+
+    rng = np.random.default_rng(4)
+    X = rng.uniform(0.0, 12.0, (60, 3))
+    u = 0.15 * np.sin(1.5 * X[:, [1, 2, 0]])
+    coarse = SplineDeformation(X, u, spacing=2.0, exact=False)
+    exact = SplineDeformation(X, u, spacing=2.0, exact=True, indicator_mm=1e-5)
+    off = np.abs(coarse.inverse_map(X + u)[0] - X).max()
+    P, res = exact.inverse_map(X + u)
+    assert off > 1e-2
+    np.testing.assert_allclose(P, X, atol=1e-6)
+    assert res < 1e-5 and 0 < exact.refined <= len(X)
+    # without refinement it is the grid copy's own fixed point
+    np.testing.assert_allclose(coarse.inverse_map(X + u)[0], coarse.field.inverse_map(X + u)[0], atol=0)
+    with pytest.raises(ValueError, match="indicator_mm"):
+        SplineDeformation(X, u, indicator_mm=0.0)
+
+
+def test_cubic_warp_of_a_smooth_image_beats_trilinear_against_the_closed_form():
+    """A smooth image shifted by a non-integer translation: out(x) = f(x - t); the cubic
+    B-spline rendering is far closer to the closed form than the trilinear one."""
+    grid = Image(np.zeros((30, 26, 22)), spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0))
+    X = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
+
+    def f(P):
+        return np.sin(0.6 * P[:, 0]) * np.cos(0.5 * P[:, 1]) + np.sin(0.4 * P[:, 2])
+
+    ref = grid.with_array(f(X).reshape(grid.shape))
+    t = np.array([0.37, -0.21, 0.55])
+    shift = DisplacementField.from_function(lambda P: np.tile(t, (len(P), 1)), grid)
+    inner = np.all((X > 4.0) & (X < np.array(grid.shape) - 5.0), axis=1)
+    err = {o: np.abs(warp_image(ref, shift, order=o).array.reshape(-1) - f(X - t))[inner].max() for o in (1, 3)}
+    assert err[3] < 0.1 * err[1], err
+    with pytest.raises(ValueError, match="order"):
+        warp_image(ref, shift, order=2)

@@ -47,11 +47,12 @@ def test_gradient_equals_central_differences_of_the_interpolant():
     assert np.allclose(g, fd, rtol=1e-6, atol=1e-5)
 
 
-def test_drdu_and_jacobian_match_finite_differences():
+@pytest.mark.parametrize("order", [1, 3])
+def test_drdu_and_jacobian_match_finite_differences(order):
     img = _image(3)
     rng = np.random.default_rng(4)
     X = _points(img, 80, rng, lo=1.0, hi=-1.0)
-    obj = IntensityObjective(img, X, [img, img])
+    obj = IntensityObjective(img, X, [img, img], order=order)
     U = rng.normal(0, 0.3, (2, len(X), 3))  # displacement per unit parameter, two levels
     V = rng.normal(0, 0.3, (2, len(X), 3))
     p = np.array([0.7, -0.4])
@@ -74,6 +75,26 @@ def test_drdu_and_jacobian_match_finite_differences():
         ep = obj.evaluate([u + (h * W if g == f else 0) for g, u in enumerate(us(p))]).levels[f].energy
         em = obj.evaluate([u - (h * W if g == f else 0) for g, u in enumerate(us(p))]).levels[f].energy
         assert np.sum(lv.gradient_u() * W) == pytest.approx((ep - em) / (2 * h), rel=1e-5)
+
+
+def test_cubic_reading_of_a_translated_smooth_image_leaves_a_far_smaller_residual():
+    """I0 = f sampled on a 1 mm grid, I_1 = f(x - t) on the same grid (a smooth image moved
+    by t); nodes displaced by exactly t: the residual is interpolation error only, O(h^2)
+    read trilinearly, O(h^4) by cubic B-spline."""
+    grid = Image(np.zeros((24, 22, 20)))
+    G = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
+
+    def f(P):
+        return 100.0 * np.sin(0.7 * P[:, 0]) * np.cos(0.6 * P[:, 1]) + 50.0 * np.sin(0.5 * P[:, 2])
+
+    t = np.array([0.43, -0.31, 0.27])
+    I0, I1 = grid.with_array(f(G).reshape(grid.shape)), grid.with_array(f(G - t).reshape(grid.shape))
+    X = np.random.default_rng(8).uniform(4.0, 15.0, (200, 3))
+    rms = {o: np.sqrt(IntensityObjective(I0, X, [I1], order=o).evaluate([np.tile(t, (len(X), 1))]).energy / len(X))
+           for o in (1, 3)}
+    assert rms[3] < 0.1 * rms[1], rms
+    with pytest.raises(ValueError, match="order"):
+        IntensityObjective(I0, X, [I1], order=2)
 
 
 def test_stacked_jacobian_matches_residuals():

@@ -189,26 +189,11 @@ class DisplacementField:
         >>> bool(np.allclose(f.at(X), X @ F.T, atol=1e-9))   # affine: reproduced everywhere
         True
         """
-        from scipy.interpolate import RBFInterpolator
-
         X = np.asarray(points, dtype=float)
-        if X.ndim != 2 or X.shape[1] != 3 or len(X) < 5:
-            raise ValueError(f"DisplacementField.smooth_series_from_nodes: need (n >= 5, 3) points in mm, got {X.shape}")
-        if not spacing > 0:
-            raise ValueError(f"DisplacementField.smooth_series_from_nodes: spacing must be > 0 mm, got {spacing!r}")
-        lo = X.min(axis=0) - margin
-        n = np.maximum(2, np.ceil((X.max(axis=0) + margin - lo) / spacing).astype(int) + 1)
-        grid = Image(np.zeros(tuple(n), dtype=np.uint8), (spacing,) * 3, tuple(lo))
-        G = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
         out = []
         for i, u in enumerate(displacements):
-            u = np.asarray(u, dtype=float)
-            if u.shape != X.shape:
-                raise ValueError(f"DisplacementField.smooth_series_from_nodes: displacements[{i}] {u.shape} do not "
-                                 f"match points {X.shape}")
-            rbf = RBFInterpolator(X, u, kernel="thin_plate_spline")
-            v = np.concatenate([rbf(G[k:k + chunk]) for k in range(0, len(G), chunk)])
-            out.append(cls(v.reshape(*grid.shape, 3), grid.spacing, grid.origin, grid.direction.copy()))
+            spline = _thin_plate(X, u, f"DisplacementField.smooth_series_from_nodes: displacements[{i}]")
+            out.append(_spline_on_grid(spline, X, spacing, margin, chunk))
         return out
 
     def at(self, points) -> np.ndarray:
@@ -235,6 +220,124 @@ class DisplacementField:
             if step < tol:
                 break
         res = float(np.max(np.linalg.norm(X + self.at(X) - x, axis=1))) if len(X) else 0.0
+        return X, res
+
+
+def _thin_plate(X, u, what: str):
+    """The thin-plate spline (:class:`scipy.interpolate.RBFInterpolator`) through ``u`` (n, 3)
+    at the points ``X`` (n >= 5, 3), mm; ``what`` names the caller in errors."""
+    from scipy.interpolate import RBFInterpolator
+
+    if X.ndim != 2 or X.shape[1] != 3 or len(X) < 5:
+        raise ValueError(f"{what}: need (n >= 5, 3) points in mm, got {X.shape}")
+    u = np.asarray(u, dtype=float)
+    if u.shape != X.shape:
+        raise ValueError(f"{what}: displacements {u.shape} do not match points {X.shape}")
+    return RBFInterpolator(X, u, kernel="thin_plate_spline")
+
+
+def _evaluate(spline, points, chunk: int = 50_000) -> np.ndarray:
+    """``spline`` at ``points`` (n, 3) in chunks (its kernel matrix is chunk x centres)."""
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    return np.concatenate([spline(points[k:k + chunk]) for k in range(0, len(points), chunk)])
+
+
+def _spline_on_grid(spline, X, spacing: float, margin: float, chunk: int = 50_000) -> DisplacementField:
+    """``spline`` sampled on a grid of ``spacing`` mm reaching ``margin`` mm beyond ``X``."""
+    if not spacing > 0:
+        raise ValueError(f"DisplacementField.smooth_series_from_nodes: spacing must be > 0 mm, got {spacing!r}")
+    lo = X.min(axis=0) - margin
+    n = np.maximum(2, np.ceil((X.max(axis=0) + margin - lo) / spacing).astype(int) + 1)
+    grid = Image(np.zeros(tuple(n), dtype=np.uint8), (spacing,) * 3, tuple(lo))
+    G = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
+    v = _evaluate(spline, G, chunk)
+    return DisplacementField(v.reshape(*grid.shape, 3), grid.spacing, grid.origin, grid.direction.copy())
+
+
+class SplineDeformation:
+    """The deformation ``x = X + u(X)`` with ``u`` the thin-plate spline through the
+    displacements (mm) of control points (:meth:`DisplacementField.smooth_series_from_nodes`),
+    for :func:`warp_image`.
+
+    A voxel centre's pre-image is found by fixed-point iteration on the spline's grid copy
+    (``spacing`` mm, trilinear). Where the spline bends on the scale of that grid (thin
+    tissue squeezed between a bone and the plate) the copy is off the spline: at 2 mm,
+    up to 0.3 mm at the phantom's nodes (docs/inverse.md). With ``exact`` the pre-images of
+    the voxels where the copy's trilinear and cubic B-spline readings differ by more than
+    ``indicator_mm`` (an estimate of the copy's error) are iterated further,
+    ``X <- x - u(X)``, on the spline itself until the step is below ``tol``; elsewhere the
+    copy is accurate and evaluating the spline at every voxel would cost a kernel sum per
+    control point. ``exact=False``: the grid copy's map everywhere (the twin's first recipe).
+
+    Parameters
+    ----------
+    points, displacements : (n, 3) float
+        Control points (reference positions) and their displacements, mm.
+    spacing, margin : float
+        Grid copy of the spline (mm) and how far it reaches beyond the points (mm).
+    exact : bool
+        Iterate on the spline itself where the grid copy is off.
+    indicator_mm : float
+        Threshold (mm) of the copy's estimated error above which a voxel is iterated on the spline.
+
+    >>> import numpy as np
+    >>> from footfe.imaging import Image
+    >>> X = np.random.default_rng(1).uniform(0.0, 8.0, (30, 3))
+    >>> u = 0.05 * np.sin(3.0 * X[:, [1, 2, 0]])                  # a field curved on the grid's scale
+    >>> probe = Image(np.zeros((1, 1, 1)), origin=tuple(X[1] + u[1]))  # a voxel at a point's deformed position
+    >>> err = [float(np.abs(SplineDeformation(X, u, exact=e).preimages(probe)[0][0] - X[1]).max()) for e in (False, True)]
+    >>> err[0] > 1e-3, err[1] < 1e-6
+    (True, True)
+    """
+
+    def __init__(self, points, displacements, spacing: float = 2.0, margin: float = 6.0, exact: bool = True,
+                 indicator_mm: float = 1e-3):
+        self.points = np.asarray(points, dtype=float)
+        self.spline = _thin_plate(self.points, displacements, "SplineDeformation")
+        self.field = _spline_on_grid(self.spline, self.points, spacing, margin)
+        if not indicator_mm > 0:
+            raise ValueError(f"SplineDeformation: indicator_mm must be > 0 mm, got {indicator_mm!r}")
+        self.exact = bool(exact)
+        self.indicator_mm = float(indicator_mm)
+        self.refined = 0  # points iterated on the spline itself by the last inverse_map()
+        self._cached = None
+
+    def preimages(self, grid: Image, max_iter: int = 100, tol: float = 1e-6) -> tuple[np.ndarray, float]:
+        """Reference points (n_voxels, 3) of the voxel centres of ``grid`` (flat, C order)
+        and the largest residual (mm) of the map used (:meth:`inverse_map`)."""
+        key = (grid.shape, tuple(grid.spacing), tuple(grid.origin), max_iter, tol)
+        if self._cached is None or self._cached[0] != key:  # warp_series: several images, one grid
+            x = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
+            self._cached = (key, self.inverse_map(x, max_iter, tol))
+        return self._cached[1]
+
+    def inverse_map(self, x, max_iter: int = 100, tol: float = 1e-6) -> tuple[np.ndarray, float]:
+        """Reference points ``X`` (n, 3) with ``X + u(X) = x`` for deformed points ``x``
+        (n, 3), mm, and the largest residual ``|X + u(X) - x|`` (mm) of the map used: the
+        spline's own at the refined points, the grid copy's elsewhere."""
+        from .bspline import BSplineImage
+
+        x = np.asarray(x, dtype=float)
+        X, res = self.field.inverse_map(x, max_iter=max_iter, tol=tol)
+        self.refined = 0
+        if not self.exact or len(x) == 0:
+            return X, res
+        f = self.field
+        cubic = np.column_stack([BSplineImage(Image(f.vectors[..., c], f.spacing, f.origin, f.direction)).values(X)
+                                 for c in range(3)])
+        ids = np.flatnonzero(np.abs(cubic - f.at(X)).max(axis=1) > self.indicator_mm)
+        self.refined = len(ids)
+        active = ids
+        for _ in range(max_iter):
+            if active.size == 0:
+                break
+            new = x[active] - _evaluate(self.spline, X[active])
+            moving = np.abs(new - X[active]).max(axis=1) >= tol
+            X[active] = new
+            active = active[moving]
+        if ids.size:
+            res = max(res, float(np.max(np.linalg.norm(X[ids] + _evaluate(self.spline, X[ids]) - x[ids], axis=1))))
         return X, res
 
 
@@ -410,11 +513,13 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
     ----------
     image : Image
         Reference (unloaded) image or label volume.
-    displacement : DisplacementField or MeshDeformation
+    displacement : DisplacementField, MeshDeformation or SplineDeformation
         ``u(X)`` in mm, defined on reference positions (a :class:`MeshDeformation`
-        maps the voxels inside the deformed mesh back exactly).
-    order : {0, 1}
-        0 = nearest (label volumes, keeps the dtype), 1 = trilinear (intensities).
+        maps the voxels inside the deformed mesh back exactly, a :class:`SplineDeformation`
+        through the spline itself).
+    order : {0, 1, 3}
+        0 = nearest (label volumes, keeps the dtype), 1 = trilinear (intensities), 3 = cubic
+        B-spline (:class:`~footfe.imaging.bspline.BSplineImage`; band-limited intensities).
     fill_value : float
         Value where ``X`` falls outside the reference image.
     output_grid : Image, optional
@@ -430,9 +535,21 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
     n = int(np.prod(grid.shape))
     out = np.empty(n, dtype=image.array.dtype if order == 0 else float)
     worst = 0.0
-    if isinstance(displacement, MeshDeformation):
+    if order not in (0, 1, 3):
+        raise ValueError(f"warp_image: order must be 0 (nearest), 1 (trilinear) or 3 (cubic B-spline), got {order!r}")
+    if order == 3:
+        from .bspline import BSplineImage
+
+        spline = BSplineImage(image)
+
+        def read(X):
+            return spline.values(X, fill_value=fill_value)
+    else:
+        def read(X):
+            return sample(image, X, order=order, fill_value=fill_value)
+    if hasattr(displacement, "preimages"):  # MeshDeformation, SplineDeformation
         X, worst = displacement.preimages(grid, max_iter, tol)
-        out[:] = sample(image, X, order=order, fill_value=fill_value)
+        out[:] = read(X)
     else:
         for start in range(0, n, chunk):
             ids = np.arange(start, min(n, start + chunk))
@@ -440,7 +557,7 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
             x = grid.index_to_physical(ijk)
             X, res = displacement.inverse_map(x, max_iter=max_iter, tol=tol)
             worst = max(worst, res)
-            out[ids] = sample(image, X, order=order, fill_value=fill_value)
+            out[ids] = read(X)
     if worst > 100 * tol:
         warnings.warn(f"warp_image: inverse mapping residual {worst:.3g} mm after {max_iter} iterations "
                       f"(|grad u| close to or above 1?)", RuntimeWarning, stacklevel=2)

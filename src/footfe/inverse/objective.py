@@ -15,7 +15,8 @@ outermost voxel centres, the rule of :func:`footfe.imaging.sample`); all are cou
 The derivative of a residual with respect to the node's displacement is
 ``dr_n/du_n = -grad I_f(x_n)`` (intensity / mm), the exact gradient of the trilinear
 interpolant (:func:`sample_with_gradient`; one-sided on voxel faces, zero across the
-clamped half voxel at the border). With the FE sensitivities ``du/dp`` the residual
+clamped half voxel at the border), or with ``order=3`` of the cubic B-spline interpolant
+(:class:`footfe.imaging.bspline.BSplineImage`) by which both images are then read. With the FE sensitivities ``du/dp`` the residual
 Jacobian is ``dr_n/dp = -grad I_f(x_n) . du_n/dp``, :meth:`LevelResult.jacobian`.
 
 Displacement objective: ``E_u = sum_n |u_FE(X_n) - u_reg(X_n)|^2`` (mm^2) against a
@@ -42,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..imaging.bspline import BSplineImage
 from ..imaging.image import Image
 from ..imaging.sample import sample
 from ..imaging.warp import DisplacementField
@@ -207,9 +209,14 @@ class IntensityObjective:
         ``I_f``, one per load level (grids may differ from the reference's).
     exclude : (n,) bool, optional
         Nodes never used (e.g. :func:`toe_node_mask`).
+    order : {1, 3}
+        How every image is read: 1 trilinear (the study's), 3 the cubic B-spline
+        interpolant (:class:`~footfe.imaging.bspline.BSplineImage`, exact gradient): for
+        images smooth on the voxel scale its interpolation error is ``O(h^4)`` instead of
+        ``O(h^2)``, and the twin's floor falls (docs/inverse.md, "The floor's sources").
     """
 
-    def __init__(self, reference: Image, points, loaded, exclude=None):
+    def __init__(self, reference: Image, points, loaded, exclude=None, order: int = 1):
         self.points = np.asarray(points, dtype=float)
         if self.points.ndim != 2 or self.points.shape[1] != 3:
             raise ValueError(f"IntensityObjective: points must be (n, 3) mm, got {self.points.shape}")
@@ -220,9 +227,14 @@ class IntensityObjective:
         self.exclude = np.zeros(n, dtype=bool) if exclude is None else np.asarray(exclude, dtype=bool)
         if self.exclude.shape != (n,):
             raise ValueError(f"IntensityObjective: exclude must be ({n},) bool, got {self.exclude.shape}")
+        if order not in (1, 3):
+            raise ValueError(f"IntensityObjective: order must be 1 (trilinear) or 3 (cubic B-spline), got {order!r}")
+        self.order = int(order)
+        self._splines = [BSplineImage(img) for img in self.loaded] if order == 3 else None
         self.in_reference = inside_image(reference, self.points)
         self.base = ~self.exclude & self.in_reference
-        self.i0 = np.where(self.in_reference, sample(reference, self.points, order=1), 0.0)
+        i0 = BSplineImage(reference).values(self.points) if order == 3 else sample(reference, self.points, order=1)
+        self.i0 = np.where(self.in_reference, i0, 0.0)
 
     def evaluate(self, displacements) -> ObjectiveResult:
         """Residuals, E and ``dr/du`` for one (n, 3) displacement array (mm) per level."""
@@ -239,7 +251,10 @@ class IntensityObjective:
             x = self.points + u
             inside = inside_image(img, x)
             used = self.base & inside
-            val, grad = sample_with_gradient(img, x)
+            if self._splines is None:
+                val, grad = sample_with_gradient(img, x)
+            else:
+                val, grad = self._splines[f].values_and_gradients(x)
             r = np.where(used, self.i0 - val, 0.0)
             drdu = np.where(used[:, None], -grad, 0.0)
             levels.append(LevelResult(r, used, drdu, int(np.sum(self.base & ~inside))))

@@ -70,7 +70,7 @@ from ..model.kinematics import fit_rigid, rigid_displacements
 from ..model.spec import BonePose
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
-__all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
+__all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "INTERPOLATION", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
            "twin_images", "bone_controls", "phantom_twin", "solved_poses", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
@@ -78,6 +78,9 @@ TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
 #: Air around the phantom in the twin's field of view (mm); the Gaussian sigma (mm) of its
 #: objective image is :data:`footfe.inverse.preprocess.SMOOTH_MM` (module docstring).
 FOV_MARGIN_MM = 5.0
+#: How the twin renders its loaded images and the objective reads them: 3 = cubic B-spline
+#: (module docstring; 1 = trilinear, the session-5 recipe).
+INTERPOLATION = 3
 
 
 def twin_space(tissues=STUDY_TISSUES) -> ParameterSpace:
@@ -208,7 +211,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
                  smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
                  snr: float | None = None, seed: int = 0, rigid_bones: bool = True,
-                 bones: str = "poses") -> Twin:
+                 bones: str = "poses", interpolation: int = INTERPOLATION, exact_spline: bool = True) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
@@ -221,11 +224,16 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     (:func:`bone_controls`; False: through the nodes only, as before). ``bones``: the truth
     run's bones, ``"poses"`` (at rest, the default) or ``"free"`` (on the joint chain, module
     docstring); either way the forward model prescribes the poses registered from the
-    images. Raises ``ValueError`` if the truth does not solve."""
+    images. ``interpolation``: how the loaded images are rendered from the unloaded one
+    and how the objective reads both, 3 (cubic B-spline, the default) or 1 (trilinear);
+    ``exact_spline``: pre-images through the spline itself where its grid copy is off
+    (:class:`~footfe.imaging.warp.SplineDeformation`). ``interpolation=1,
+    exact_spline=False`` is the twin's session-5 recipe. Raises ``ValueError`` if the
+    truth does not solve."""
     import time
 
     from ..analysis import compile
-    from ..phantom.images import loaded_images
+    from ..imaging.warp import SplineDeformation, warp_image
 
     say = log or (lambda text: None)
     space = twin_space(tissues)
@@ -255,8 +263,12 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         truth_poses = solved_poses(mesh, {b: nodes if len(nodes) >= 3 else every[b] for b, nodes in own.items()},
                                    [u[:n] for u in sol.u])
     us = [u[:n] for u in sol.u]
+    if interpolation not in (1, 3):
+        raise ValueError(f"phantom_twin: interpolation must be 1 (trilinear) or 3 (cubic B-spline), got {interpolation!r}")
     ctrl, ctrl_u = bone_controls(mesh, us, labels=images["labels"]) if rigid_bones else (mesh.points, us)
-    loaded = loaded_images(images, ctrl, ctrl_u, spacing=field_spacing, margin=6.0, smooth=True)
+    fields = [SplineDeformation(ctrl, cu, spacing=field_spacing, margin=6.0, exact=exact_spline) for cu in ctrl_u]
+    loaded = [{k: warp_image(im, f, order=0 if k == "labels" else interpolation) for k, im in images.items()}
+              for f in fields]
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}))
     say("bone poses registered from the warped label images")
@@ -266,7 +278,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     if snr is not None:
         signal = float(np.max(scans[0].array))  # one scanner, one noise level for every scan
         scans = [rician_noise(im, snr, seed=seed + i, signal=signal) for i, im in enumerate(scans)]
-    objective = IntensityObjective(scans[0], mesh.points, scans[1:], exclude=toe_node_mask(mesh))
+    objective = IntensityObjective(scans[0], mesh.points, scans[1:], exclude=toe_node_mask(mesh), order=interpolation)
     return Twin(forward, objective, space, truth, mesh, poses, wall, truth_poses, us)
 
 
