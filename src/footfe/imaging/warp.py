@@ -265,8 +265,8 @@ class SplineDeformation:
     tissue squeezed between a bone and the plate) the copy is off the spline: at 2 mm,
     up to 0.3 mm at the phantom's nodes (docs/inverse.md). With ``exact`` the pre-images of
     the voxels where the copy's trilinear and cubic B-spline readings differ by more than
-    ``indicator_mm`` (an estimate of the copy's error) are iterated further,
-    ``X <- x - u(X)``, on the spline itself until the step is below ``tol``; elsewhere the
+    ``indicator_mm`` (an estimate of the copy's error) are iterated further on the spline
+    itself (Newton, the copy's Jacobian) until the step is below ``refine_tol_mm``; elsewhere the
     copy is accurate and evaluating the spline at every voxel would cost a kernel sum per
     control point. ``exact=False``: the grid copy's map everywhere (the twin's first recipe).
 
@@ -280,6 +280,11 @@ class SplineDeformation:
         Iterate on the spline itself where the grid copy is off.
     indicator_mm : float
         Threshold (mm) of the copy's estimated error above which a voxel is iterated on the spline.
+    refine_tol_mm, max_refine : float, int
+        Those iterations stop at a step below ``refine_tol_mm`` (mm) or after ``max_refine``.
+        Where control points of different motion lie closer than the grid (a bone's
+        points next to lifted sole nodes) the copy's Jacobian is poor and each step only
+        gains a factor ~0.3 (docs/inverse.md).
 
     >>> import numpy as np
     >>> from footfe.imaging import Image
@@ -292,7 +297,7 @@ class SplineDeformation:
     """
 
     def __init__(self, points, displacements, spacing: float = 2.0, margin: float = 6.0, exact: bool = True,
-                 indicator_mm: float = 1e-3):
+                 indicator_mm: float = 1e-3, refine_tol_mm: float = 1e-4, max_refine: int = 25):
         self.points = np.asarray(points, dtype=float)
         self.spline = _thin_plate(self.points, displacements, "SplineDeformation")
         self.field = _spline_on_grid(self.spline, self.points, spacing, margin)
@@ -300,6 +305,7 @@ class SplineDeformation:
             raise ValueError(f"SplineDeformation: indicator_mm must be > 0 mm, got {indicator_mm!r}")
         self.exact = bool(exact)
         self.indicator_mm = float(indicator_mm)
+        self.refine_tol_mm, self.max_refine = float(refine_tol_mm), int(max_refine)
         self.refined = 0  # points iterated on the spline itself by the last inverse_map()
         self._cached = None
 
@@ -324,18 +330,21 @@ class SplineDeformation:
         if not self.exact or len(x) == 0:
             return X, res
         f = self.field
-        cubic = np.column_stack([BSplineImage(Image(f.vectors[..., c], f.spacing, f.origin, f.direction)).values(X)
-                                 for c in range(3)])
+        comps = [BSplineImage(Image(f.vectors[..., c], f.spacing, f.origin, f.direction)) for c in range(3)]
+        cubic = np.column_stack([b.values(X) for b in comps])
         ids = np.flatnonzero(np.abs(cubic - f.at(X)).max(axis=1) > self.indicator_mm)
         self.refined = len(ids)
+        # Newton on X + u(X) = x with the exact spline's residual and the cubic copy's
+        # Jacobian: converges at the rate of the copy's gradient error, in a few steps
         active = ids
-        for _ in range(max_iter):
+        for _ in range(self.max_refine):
             if active.size == 0:
                 break
-            new = x[active] - _evaluate(self.spline, X[active])
-            moving = np.abs(new - X[active]).max(axis=1) >= tol
-            X[active] = new
-            active = active[moving]
+            r = X[active] + _evaluate(self.spline, X[active]) - x[active]
+            G = np.stack([b.values_and_gradients(X[active])[1] for b in comps], axis=1)  # (k, 3 comp, 3 axis)
+            step = np.linalg.solve(np.eye(3) + G, r[..., None])[..., 0]
+            X[active] -= step
+            active = active[np.abs(step).max(axis=1) >= self.refine_tol_mm]
         if ids.size:
             res = max(res, float(np.max(np.linalg.norm(X[ids] + _evaluate(self.spline, X[ids]) - x[ids], axis=1))))
         return X, res
