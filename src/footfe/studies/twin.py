@@ -38,6 +38,14 @@ The images are made so that the truth is the objective's minimum up to interpola
   cannot remove (docs/inverse.md).
 * with ``bones="free"`` the truth run's bones move on the joint chain (the foot pressed by
   the plate into the cast); the same rigid control points carry each bone's solved motion.
+* the loaded images are rendered from the unloaded one, and the objective reads both, by
+  the same cubic B-spline interpolation (``INTERPOLATION``; :class:`footfe.imaging.bspline.BSplineImage`):
+  trilinear rendering and reading each err by ~h^2/8 |I''| at different places in the
+  voxel. The pre-images go through the spline itself
+  (:class:`~footfe.imaging.warp.SplineDeformation`) where its 2 mm grid copy is off:
+  next to the bones' control points it bends within the grid, and the copy was up to
+  0.3 mm off at the sole's nodes. Both together lower E(truth) from 1.6 % to 0.08 % of
+  E(start) at 8 mm (docs/inverse.md, "The floor's sources").
 * the recoloured image is smoothed by a Gaussian of ``SMOOTH_MM`` before it is warped:
   Eq. 3.3 assumes each tissue point carries its intensity, and a sampled image can carry
   that only if the intensity is smooth on the voxel scale (an MRI is band-limited by its
