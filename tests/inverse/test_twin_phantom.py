@@ -7,10 +7,11 @@ import pytest
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not reached yet (docs/inverse.md, session 5): at 8 mm, 4 levels, the floor "
-                   "(1.5-3 % of E(start): thin plantar tissue, the registered MT4/MT5 roll) puts the objective's "
-                   "minimum at skin.mu +55 % (linearised from the truth); Gauss-Newton ends there (98 %); the verdict "
-                   "now calls nothing determined, so 'determined.any()' fails")
+@pytest.mark.xfail(strict=True, reason="not reached yet (docs/inverse.md, session 6): at 8 mm, 4 levels, cubic "
+                   "rendering / reading and pre-images through the spline, E(truth) is 0.08 % of E(start) and "
+                   "Gauss-Newton ends at E -99.92 %, but the floor left (88 % on the sole's nodes) puts the minimum at "
+                   "skin.mu +5.1 %, muscle.mu -5.0 %, muscle.alpha +12.7 %, which the verdict calls determined "
+                   "(+/- 3.2 / 5.5 / 7.3 %): the 2 % clause fails")
 def test_phantom_twin_recovers_the_determined_parameters():
     from footfe.inverse import identify
     from footfe.studies.twin import phantom_twin
