@@ -4,7 +4,7 @@ chain, and footfe's own registration of the warped images must find those poses 
 
 The registration reads the label masks for a start and refines each pose on the objective
 images inside the bone; the loaded objective images are resampled with cubic B-splines
-(``warp_order=3``): with the trilinear warp the bone's interior is blurred by an amount
+(``phantom_twin(interpolation=3)``, the default): with the trilinear warp the bone's interior is blurred by an amount
 that varies with the sub-voxel offset, and an exact rigid motion resampled that way
 registers 0.09 mm / 0.29 deg off; and the loaded images' spline passes through every
 surface voxel of the bones (``bone_surface=True``), else it bends the bones' outer 1 mm
@@ -22,7 +22,7 @@ from footfe.model.kinematics import rigid_displacements
 def test_registration_recovers_the_free_bones_of_the_truth_run():
     from footfe.studies.twin import phantom_twin
 
-    tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), bones="free", warp_order=3, bone_surface=True)
+    tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), bones="free", bone_surface=True)
     nodes = foot_nodes(tw.mesh).bone_nodes
     moved = 0.0
     for registered, truth in zip(tw.poses, tw.truth_poses):

@@ -52,6 +52,7 @@ from scipy import ndimage
 from scipy.spatial.transform import Rotation
 
 from ..anatomy import BONES, LabelTable
+from ..imaging.bspline import BSplineImage
 from ..imaging.image import Image
 from ..model.spec import BonePose
 from .sitk_bridge import as_sitk
@@ -310,10 +311,9 @@ def _spline_sampler(image: Image, lo, hi):
     # 6 voxels beyond the box: the crop's edge changes the spline by < 0.27^6 ~ 4e-4 there
     j0 = np.clip(np.floor(idx.min(axis=0)).astype(int) - 6, 0, np.asarray(image.shape) - 1)
     j1 = np.clip(np.ceil(idx.max(axis=0)).astype(int) + 7, 1, np.asarray(image.shape))
-    coef = ndimage.spline_filter(np.asarray(image.array, dtype=float)[j0[0]:j1[0], j0[1]:j1[1], j0[2]:j1[2]],
-                                 order=3, mode="nearest")
-    return lambda x: ndimage.map_coordinates(coef, (image.physical_to_index(x) - j0).T, order=3,
-                                             prefilter=False, mode="nearest")
+    crop = Image(np.asarray(image.array, dtype=float)[j0[0]:j1[0], j0[1]:j1[1], j0[2]:j1[2]], image.spacing,
+                 tuple(image.index_to_physical(j0[None].astype(float))[0]), image.direction.copy())
+    return BSplineImage(crop).values
 
 
 def register_bones(unloaded: Image, loaded: Image, landmarks: dict, table: LabelTable | None = None,

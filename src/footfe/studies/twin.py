@@ -39,6 +39,14 @@ The images are made so that the truth is the objective's minimum up to interpola
   cannot remove (docs/inverse.md).
 * with ``bones="free"`` the truth run's bones move on the joint chain (the foot pressed by
   the plate into the cast); the same rigid control points carry each bone's solved motion.
+* the loaded images are rendered from the unloaded one, and the objective reads both, by
+  the same cubic B-spline interpolation (``INTERPOLATION``; :class:`footfe.imaging.bspline.BSplineImage`):
+  trilinear rendering and reading each err by ~h^2/8 |I''| at different places in the
+  voxel. The pre-images go through the spline itself
+  (:class:`~footfe.imaging.warp.SplineDeformation`) where its 2 mm grid copy is off:
+  next to the bones' control points it bends within the grid, and the copy was up to
+  0.3 mm off at the sole's nodes. Both together lower E(truth) from 1.6 % to 0.08 % of
+  E(start) at 8 mm (docs/inverse.md, "The floor's sources").
 * the recoloured image is smoothed by a Gaussian of ``SMOOTH_MM`` before it is warped:
   Eq. 3.3 assumes each tissue point carries its intensity, and a sampled image can carry
   that only if the intensity is smooth on the voxel scale (an MRI is band-limited by its
@@ -71,7 +79,7 @@ from ..model.kinematics import fit_rigid, rigid_displacements
 from ..model.spec import BonePose
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
-__all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
+__all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "INTERPOLATION", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
            "twin_images", "bone_controls", "phantom_twin", "solved_poses", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
@@ -79,6 +87,9 @@ TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
 #: Air around the phantom in the twin's field of view (mm); the Gaussian sigma (mm) of its
 #: objective image is :data:`footfe.inverse.preprocess.SMOOTH_MM` (module docstring).
 FOV_MARGIN_MM = 5.0
+#: How the twin renders its loaded images and the objective reads them: 3 = cubic B-spline
+#: (module docstring; 1 = trilinear, the session-5 recipe).
+INTERPOLATION = 3
 
 
 def twin_space(tissues=STUDY_TISSUES) -> ParameterSpace:
@@ -238,7 +249,8 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
                  smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
                  snr: float | None = None, seed: int = 0, rigid_bones: bool = True,
-                 bones: str = "poses", warp_order: int = 1, bone_surface: bool = False) -> Twin:
+                 bones: str = "poses", interpolation: int = INTERPOLATION, exact_spline: bool = True,
+                 bone_surface: bool = False) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
@@ -251,15 +263,19 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     (:func:`bone_controls`; False: through the nodes only, as before). ``bones``: the truth
     run's bones, ``"poses"`` (at rest, the default) or ``"free"`` (on the joint chain, module
     docstring); either way the forward model prescribes the poses registered from the
-    images. ``warp_order``: resampling of the objective image to the loaded levels, 1
-    trilinear (as before) or 3 cubic B-spline (a bone's interior then moves rigidly to
-    the registration's 0.1 mm / 0.2 deg; trilinear resampling blurs it by an amount that
-    varies with the sub-voxel offset, docs/inverse.md). ``bone_surface``: the spline also
-    passes through every surface voxel of the bones (:func:`bone_controls`). Raises ``ValueError`` if the truth does not solve."""
+    images. ``interpolation``: how the loaded images are rendered from the unloaded one
+    and how the objective reads both, 3 (cubic B-spline, the default: a bone's interior
+    then also moves rigidly to the registration's 0.1 mm / 0.2 deg, where trilinear
+    resampling blurs it by an amount that varies with the sub-voxel offset) or 1
+    (trilinear); ``exact_spline``: pre-images through the spline itself where its grid
+    copy is off (:class:`~footfe.imaging.warp.SplineDeformation`). ``interpolation=1,
+    exact_spline=False`` is the twin's session-5 recipe. ``bone_surface``: the spline also
+    passes through every surface voxel of the bones (:func:`bone_controls`; docs/inverse.md).
+    Raises ``ValueError`` if the truth does not solve."""
     import time
 
     from ..analysis import compile
-    from ..phantom.images import loaded_images
+    from ..imaging.warp import SplineDeformation, warp_image
 
     say = log or (lambda text: None)
     space = twin_space(tissues)
@@ -268,8 +284,8 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     say(f"mesh: {len(mesh.points)} nodes, {len(mesh.cells)} cells")
     if snr is not None and not snr > 0:
         raise ValueError(f"phantom_twin: snr must be > 0, got {snr!r}")
-    if warp_order not in (1, 3):
-        raise ValueError(f"phantom_twin: warp_order must be 1 (trilinear) or 3 (cubic), got {warp_order!r}")
+    if interpolation not in (1, 3):
+        raise ValueError(f"phantom_twin: interpolation must be 1 (trilinear) or 3 (cubic B-spline), got {interpolation!r}")
     images = twin_images(spacing, fov_margin, smooth_mm, kind)
     n = len(mesh.points)
     problem = compile(mri_experiment_model(mesh, loads_N, bones=bones))
@@ -293,7 +309,9 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     us = [u[:n] for u in sol.u]
     ctrl, ctrl_u = (bone_controls(mesh, us, labels=images["labels"], surface=bone_surface) if rigid_bones
                     else (mesh.points, us))
-    loaded = loaded_images(images, ctrl, ctrl_u, spacing=field_spacing, margin=6.0, smooth=True, order=warp_order)
+    fields = [SplineDeformation(ctrl, cu, spacing=field_spacing, margin=6.0, exact=exact_spline) for cu in ctrl_u]
+    loaded = [{k: warp_image(im, f, order=0 if k == "labels" else interpolation) for k, im in images.items()}
+              for f in fields]
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}),
                            images=(images[kind], [lv[kind] for lv in loaded]))
@@ -304,7 +322,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     if snr is not None:
         signal = float(np.max(scans[0].array))  # one scanner, one noise level for every scan
         scans = [rician_noise(im, snr, seed=seed + i, signal=signal) for i, im in enumerate(scans)]
-    objective = IntensityObjective(scans[0], mesh.points, scans[1:], exclude=toe_node_mask(mesh))
+    objective = IntensityObjective(scans[0], mesh.points, scans[1:], exclude=toe_node_mask(mesh), order=interpolation)
     return Twin(forward, objective, space, truth, mesh, poses, wall, truth_poses, us)
 
 
