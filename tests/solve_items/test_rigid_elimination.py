@@ -105,16 +105,43 @@ def test_expand_is_the_derivative_of_place():
     assert np.allclose(asm.expand(d), (xp - xm) / (2 * h), rtol=0, atol=1e-7 * np.abs(d).max())
 
 
-def test_moment_controlled_pendulum_is_exact():
-    """A 10 mm bar with 2 N at its tip on a z-hinge: equilibrium M = f L sin(theta); with the
-    bar eliminated the tip lies exactly on its circle (the penalty chain's tip sags by f/k)."""
-    f, L, theta = 2.0, 10.0, np.radians(25.0)
+def _pendulum(L):
+    """A bar of length ``L`` (mm, its nodes 8, 9) on a z-hinge at the origin (joint point 11,
+    reference point 10) beside a free unit cube (nodes 0-7): ``(mesh, field, solid, chain)``."""
     cube = fem.Cube(n=2)
     pts = np.vstack([cube.points + 50.0, [[0, -L, 0], [0, -L, 1], [0, 0, 0], [0, 0, 0]]])
     mesh = fem.Mesh(pts, cube.cells, "hexahedron")
     field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
     solid = fem.SolidBody(fem.NeoHooke(mu=1, bulk=10), field)
     chain = RigidChain(field, {"bar": [8, 9]}, [RevoluteJoint("j", "bar", (0, 0, 0), (0, 0, 1))], 10, [11], None)
+    return mesh, field, solid, chain
+
+
+def test_a_step_is_measured_in_mm_on_the_nodes_its_angles_move():
+    """The Newton step cap's measure (the largest displacement component): a joint angle
+    step of dq rad moves the bar's nodes by L dq mm (first order), and that, not dq, is the
+    step's size; the reference translation adds to it, a tissue dof counts as is."""
+    L, dq = 10.0, 0.02
+    mesh, field, solid, chain = _pendulum(L)
+    asm = Assembler(field, [solid, chain], reduction=RigidElimination(chain))
+    asm.dof0, asm.dof1 = asm.partition({"cube": fem.Boundary(field[0], mask=np.arange(mesh.npoints) < 0)})
+    du = np.zeros(asm.ndof)
+    du[3 * 11] = dq
+    assert asm.largest_move(du[asm.dof1]) == pytest.approx(L * dq, rel=1e-12)
+    du[3 * 10 + 2] = 1.5 * L * dq  # the reference point moves the bar too: (-L dq, 0, 1.5 L dq)
+    assert asm.largest_move(du[asm.dof1]) == pytest.approx(1.5 * L * dq, rel=1e-12)
+    du[5] = 3.0  # a tissue node
+    assert asm.largest_move(du[asm.dof1]) == 3.0
+    plain = Assembler(field, [solid])
+    plain.dof1 = np.arange(plain.ndof)
+    assert plain.largest_move(du) == 3.0
+
+
+def test_moment_controlled_pendulum_is_exact():
+    """A 10 mm bar with 2 N at its tip on a z-hinge: equilibrium M = f L sin(theta); with the
+    bar eliminated the tip lies exactly on its circle (the penalty chain's tip sags by f/k)."""
+    f, L, theta = 2.0, 10.0, np.radians(25.0)
+    mesh, field, solid, chain = _pendulum(L)
     load, moment = fem.PointLoad(field, [8], values=[0, -f, 0]), fem.PointLoad(field, [11])
     idx = np.arange(mesh.npoints)
     bc = {"cube": fem.Boundary(field[0], mask=idx < 8), "t": fem.Boundary(field[0], mask=idx == 10)}

@@ -193,6 +193,16 @@ class Assembler:
         dof: ``T du`` with a reduction (the rigid bodies' nodes follow), ``du`` without."""
         return du if self.reduction is None else self.reduction.expand(du)
 
+    def largest_move(self, du1) -> float:
+        """Largest change of a nodal displacement component (mm) in a step ``du1`` of the free dofs
+        (:attr:`dof1`); with a reduction the eliminated bodies' nodes count, through the
+        reference translation and joint angles that move them."""
+        if self.reduction is None:
+            return float(np.abs(du1).max(initial=0.0))
+        du = np.zeros(self.ndof)
+        du[self.dof1] = du1
+        return self.reduction.largest_move(du)
+
     def assemble_vector(self) -> np.ndarray:
         """Full residual vector r(x) at the current field values (N)."""
         t0 = time.perf_counter()

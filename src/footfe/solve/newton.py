@@ -103,7 +103,8 @@ class NewtonSolver(Assembler):
                 # a step that moves some unknown farther than max_step (mm) is shortened
                 # as a whole: far from the solution a soft support (foam) lets single
                 # nodes of the linearization run off by tens of mm and invert elements
-                big = float(np.abs(du1).max(initial=0.0))
+                # (measured on the nodes: eliminated bones count through their joint angles)
+                big = self.largest_move(du1)
                 if big > self.max_step:
                     du1 = du1 * (self.max_step / big)
                     self.timings["step_limited"] = self.timings.get("step_limited", 0) + 1

@@ -24,7 +24,7 @@ The solver (:class:`~footfe.solve.assembly.Assembler` with ``reduction=``) calls
 :meth:`place` in ``set_values``, :meth:`reduce_vector` / :meth:`reduce_matrix` after
 assembling, :meth:`slaves` when it partitions the dofs and :meth:`reduce_pattern` for the
 sparsity pattern it analyses; :meth:`expand` maps a reduced increment (e.g. ``du/dp``)
-back to every dof.
+back to every dof, :meth:`largest_move` measures a Newton step in mm (the step cap).
 
 Example
 -------
@@ -208,6 +208,15 @@ class RigidElimination:
         m = self.masters
         Cm = sp.csr_matrix((np.ones(nm * nm), (np.repeat(m, nm), np.tile(m, nm))), shape=P.shape)
         return (self._masked(P) + B + B.T + Cm).tocsr()
+
+    def largest_move(self, du) -> float:
+        """Largest change of a nodal displacement component (mm) in a reduced increment ``du`` (every
+        dof, slave entries ignored): a joint angle (rad) counts through the bone nodes it
+        moves, not as a length (a Newton step cap in mm would otherwise let a bone swing by
+        ``angle * lever arm`` unchecked)."""
+        d = self.expand(du)
+        d[self._qdof] = 0.0
+        return float(np.abs(d).max(initial=0.0))
 
     def expand(self, du) -> np.ndarray:
         """``T du``: a reduced increment (slave entries ignored) on every dof, e.g. the
