@@ -3,6 +3,8 @@ block: the bones turn until plate, dorsal cast and tissue balance, the cast carr
 the plate force equals cast plus midfoot reaction, and every bone is in moment
 equilibrium about its joint axis, from forces the chain does not report (mm, N, N mm)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from bone_balance import moment_on_subtree
@@ -34,10 +36,25 @@ class _Balance(Plugin):
             if id(item) not in loads:
                 r += np.asarray(item.assemble.vector().toarray()).ravel()[: r.size]
         dof = np.asarray(p.boundaries["midfoot"].dof)
+        if p.reduction is not None:
+            # eliminated bones assemble no chain forces: what the tissue and the contacts
+            # exert on the bone nodes goes through the rigid bones (and the joints, which
+            # transmit any force) to the clamped reference point, so it is part of the
+            # support's reaction there
+            bones = np.concatenate(list(p.bone_nodes.values()))
+            dof = np.union1d(dof, p.field[0].indices.dof[bones].ravel())
         reaction = np.array([r[dof[dof % 3 == k]].sum() for k in range(3)])
         moments = {"TMT2": moment_on_subtree(p, record.summary, "TMT2", ["MT2", "PH2"]),
                    "MTP2": moment_on_subtree(p, record.summary, "MTP2", ["PH2"])}
         self.levels.append((record.summary, reaction, moments, p.field[0].values.copy()))
+
+
+def _solve_free(foot, plate, rigid_bones="eliminate"):
+    model = mri_experiment_model(foot, loads_N=LOADS, materials=MATERIALS, plate=plate, increments=2, bones="free")
+    problem = compile(dataclasses.replace(model, rigid_bones=rigid_bones))
+    balance = _Balance()
+    Job(problem, [balance]).run()
+    return problem, balance.levels
 
 
 @pytest.fixture(scope="module")
@@ -45,11 +62,19 @@ def free():
     from small_foot import small_foot
 
     foot = small_foot()
-    problem = compile(mri_experiment_model(foot, loads_N=LOADS, materials=MATERIALS, plate=Plate(diameter=60.0),
-                                           increments=2, bones="free"))
-    balance = _Balance()
-    Job(problem, [balance]).run()
-    return foot, problem, balance.levels
+    problem, levels = _solve_free(foot, Plate(diameter=60.0))
+    return foot, problem, levels
+
+
+@pytest.fixture(scope="module")
+def frictionless():
+    """The free bones under a frictionless plate, eliminated and on the penalty chain: a
+    path-independent equilibrium (the plate's friction remembers the path, so two methods
+    or a posed re-run that approach the same load differently end measurably apart)."""
+    from small_foot import small_foot
+
+    foot = small_foot()
+    return foot, {rb: _solve_free(foot, Plate(diameter=60.0, friction=0.0), rb) for rb in ("eliminate", "penalty")}
 
 
 def test_the_cast_carries_load_and_the_forces_balance(free):
@@ -61,6 +86,8 @@ def test_the_cast_carries_load_and_the_forces_balance(free):
         assert cast[2] < -0.03 * f  # the dorsum is pressed into the cast (bones at rest: ~0)
         # the foot in equilibrium: plate + cast + midfoot support = 0, to 1e-6 of the load
         assert np.abs(plate + cast + reaction).max() <= 1e-6 * f, (plate, cast, reaction)
+        # the summary's reaction (the solver's reduced residual) is the same force
+        assert np.abs(np.asarray(s["midfoot_reaction_N"]) - reaction).max() <= 1e-9 * f
 
 
 def test_every_bone_is_in_moment_equilibrium_at_zero_joint_moment(free):
@@ -72,13 +99,42 @@ def test_every_bone_is_in_moment_equilibrium_at_zero_joint_moment(free):
             assert abs(s["joint_moment_Nmm"][j]) <= 1e-6 * f * LENGTH
 
 
-def test_solved_poses_reproduce_the_bones_and_drive_the_posed_scenario(free):
+def test_eliminated_bones_match_the_penalty_chain(frictionless):
+    """The same equilibrium by both ways of keeping the bones rigid: displacements and
+    support reactions agree to the penalty chain's own violation of rigidity; the
+    eliminated bones are rigid to round-off and balance the forces to round-off."""
+    foot, runs = frictionless
+    n = len(foot.points)
+    (pe, elim), (pp, pen) = runs["eliminate"], runs["penalty"]
+    for f, (se, re, _, ue), (sp_, rp, _, up) in zip(LOADS, elim, pen):
+        violation = max(sp_["bone_rigidity_rel"].values()) * LENGTH  # mm, the penalty's own error
+        assert max(se["bone_rigidity_rel"].values()) < 1e-12
+        # measured 0.58 of the violation at both levels (5.2e-5 / 9.3e-5 mm)
+        assert np.abs(ue[:n] - up[:n]).max() <= 2 * violation, (np.abs(ue[:n] - up[:n]).max(), violation)
+        # measured 1.0e-5 of the load at 8 N: the penalty's compliance moves that much of the
+        # load between the cast and the support (the cast force differs by the same)
+        assert np.abs(re - rp).max() <= 1e-4 * f
+        for s, reaction in ((se, re), (sp_, rp)):
+            plate = np.asarray(s["contacts"]["plate"]["total_force_N"])
+            cast = np.asarray(s["contacts"]["cast"]["total_force_N"])
+            assert np.abs(plate + cast + reaction).max() <= 1e-6 * f
+        plate = np.asarray(se["contacts"]["plate"]["total_force_N"])
+        cast = np.asarray(se["contacts"]["cast"]["total_force_N"])
+        assert np.abs(plate + cast + re).max() <= 1e-9 * f
+        for j in ("TMT2", "MTP2"):
+            assert se["joint_angle_rad"][j] == pytest.approx(sp_["joint_angle_rad"][j], rel=1e-3)
+
+
+def test_solved_poses_reproduce_the_bones_and_drive_the_posed_scenario(frictionless):
     """The fitted poses move the bone nodes as the chain did; prescribed in the posed
     scenario they give back the free run's displacements (the identification's forward
-    model with perfect registration)."""
+    model with perfect registration). Under the frictionless plate the equilibrium does
+    not depend on the path, so the posed run, which ramps the poses with the load, must
+    end where the free run did, to the Newton tolerance."""
     from footfe.analysis import FieldCollector
 
-    foot, problem, levels = free
+    foot, runs = frictionless
+    problem, levels = runs["eliminate"]
     n = len(foot.points)
     us = [u[:n] for *_, u in levels]
     poses = solved_poses(foot, problem.bone_nodes, us)
@@ -88,15 +144,13 @@ def test_solved_poses_reproduce_the_bones_and_drive_the_posed_scenario(free):
             assert isinstance(pose, BonePose)
             nodes = problem.bone_nodes[b]
             got = rigid_displacements(X[nodes], pose.rotation, pose.centre, pose.translation)
-            assert np.abs(got - u[nodes]).max() < 1e-4  # the penalty chain: rigid to ~5e-5 mm here
-    posed = compile(mri_experiment_model(foot, loads_N=LOADS, materials=MATERIALS, plate=Plate(diameter=60.0),
-                                         increments=2, bone_poses=poses))
+            assert np.abs(got - u[nodes]).max() < 1e-10  # eliminated bones: rigid to round-off
+    posed = compile(mri_experiment_model(foot, loads_N=LOADS, materials=MATERIALS,
+                                         plate=Plate(diameter=60.0, friction=0.0), increments=2, bone_poses=poses))
     res = Job(posed, [FieldCollector()]).run()
     for rec, u in zip(res.steps, us):
-        # not to the Newton tolerance: the posed run ramps the poses with the load, the free
-        # run follows its own path, and the plate's friction (0.5) remembers the path:
-        # measured 3.5 % here, 3-5e-5 with a frictionless plate
-        assert np.abs(rec.u[:n] - u).max() < 0.05 * np.abs(u).max()
+        # measured 2.7e-12 of the largest displacement (the penalty chain's poses: 3-5e-5)
+        assert np.abs(rec.u[:n] - u).max() < 1e-8 * np.abs(u).max()
 
 
 def test_free_bones_input_errors(foot):

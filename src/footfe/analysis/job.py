@@ -139,7 +139,7 @@ class Job:
     def converged_step(self, index: int, sr) -> StepRecord:
         """Record the converged step ``index`` (a :class:`~footfe.solve.StepResult`) and
         call the plugins' ``step`` hooks."""
-        summary = step_summary(self.problem, self.problem.model.steps[index])
+        summary = step_summary(self.problem, self.problem.model.steps[index], residual=sr.force)
         summary["newton_iterations"] = sr.iterations
         summary["increments"] = len(sr.increments)
         record = StepRecord(sr.name, summary, sr.u.copy())

@@ -7,7 +7,7 @@ total contact force; the plate force balance (force control); the ground reactio
 as given (medio-lateral, antero-posterior, vertical) and in the foot frame, with its
 balance; the joint angles and moments and the moment balance about the midfoot (joint
 chain); the rigidity of every bone (largest change of a distance between its nodes over
-the bone's length).
+the bone's length); given the solver's residual, the reaction of the clamped midfoot.
 """
 
 from __future__ import annotations
@@ -40,9 +40,14 @@ def bone_rigidity(points, u, nodes, sample: int = 200) -> float:
     return float(np.abs(d1 - d0).max() / length)
 
 
-def step_summary(problem, spec) -> dict:
+def step_summary(problem, spec, residual=None) -> dict:
     """Summary of the current (converged) state of ``problem`` for the load step ``spec``
-    (a :class:`~footfe.model.LoadStep`); see the module docstring."""
+    (a :class:`~footfe.model.LoadStep`); see the module docstring.
+
+    ``residual``: the solver's residual at convergence (``StepResult.force``, N; with
+    eliminated bones the reduced ``T^T r``, whose entry at the clamped reference point
+    includes the force the bones carry to it). With it and a clamped midfoot the summary
+    has ``midfoot_reaction_N``, the force of the support on the foot."""
     mesh = problem.mesh
     u = problem.field[0].values
     out: dict = {"name": spec.name, "contacts": {}}
@@ -89,5 +94,9 @@ def step_summary(problem, spec) -> dict:
         if spec.grf is not None:
             scale = np.linalg.norm(spec.grf_xyz(side)) * length
             out["moment_balance_rel"] = float(np.linalg.norm(moment + m_chain) / scale)
+    if residual is not None and "midfoot" in problem.boundaries:
+        r = np.asarray(residual, dtype=float)
+        dof = np.asarray(problem.boundaries["midfoot"].dof)
+        out["midfoot_reaction_N"] = [float(r[dof[dof % 3 == k]].sum()) for k in range(3)]
     out["bone_rigidity_rel"] = {b: bone_rigidity(mesh.points, u, n) for b, n in problem.bone_nodes.items() if len(n) > 1}
     return out
