@@ -16,8 +16,8 @@ The stages, in order, each a short function:
 5. contacts -- plate, floor, dorsal cast, foam mat, with their boundaries and loads.
 6. bones and joints -- exact Dirichlet poses, or the :class:`~footfe.solve.items.RigidChain`
    with angle- or moment-controlled joints, its bones eliminated
-   (:class:`~footfe.solve.reduction.RigidElimination`, ``Model.rigid_bones="eliminate"``)
-   or held by a penalty (``"penalty"``, the default for now: docs/model.md).
+   (:class:`~footfe.solve.reduction.RigidElimination`, ``Model.rigid_bones="eliminate"``,
+   the default) or held by a penalty (``"penalty"``; docs/model.md compares them).
 7. steps -- one :class:`~footfe.solve.RampStep` per :class:`~footfe.model.LoadStep`.
 
 Example

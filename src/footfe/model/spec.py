@@ -329,11 +329,11 @@ class Model:
         every joint of the chain (those a coarse mesh leaves out included), e.g. all
         joints free at zero moment (:func:`footfe.studies.scenarios.mri_experiment_model`
         with ``bones="free"``); test a joint with :meth:`moment_controls`
-    rigid_bones : "penalty" or "eliminate" (``bones="joints"``): how the bones' nodes
-        follow the joint chain -- by the penalty ``bone_penalty`` (the default), or
-        exactly, by master-slave elimination
-        (:class:`footfe.solve.reduction.RigidElimination`; verified on the gait instant,
-        opt-in until the cases in docs/model.md pass with it)
+    rigid_bones : "eliminate" or "penalty" (``bones="joints"``): how the bones' nodes
+        follow the joint chain -- exactly, by master-slave elimination (the default,
+        :class:`footfe.solve.reduction.RigidElimination`: rigid to round-off, a smaller
+        system, no penalty in the conditioning), or by the penalty ``bone_penalty``
+        (measured against each other in docs/model.md)
     bone_penalty : rigid-bone penalty factor times the mean nodal stiffness of the bone
         nodes with the compile-time materials (then fixed; bone rigidity it gives is
         measured in docs/model.md); used with ``rigid_bones="penalty"`` only
@@ -353,7 +353,7 @@ class Model:
     bone_penalty: float = 1e7
     steps: list = field(default_factory=list)
     solver: dict = field(default_factory=dict)
-    rigid_bones: str = "penalty"
+    rigid_bones: str = "eliminate"
 
     def __post_init__(self):
         if self.midfoot not in ("fixed", "free"):

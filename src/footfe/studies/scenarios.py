@@ -94,10 +94,11 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
     contacts = [plate or Plate(), cast or Cast()]
     if bones == "free":
         # the gait instant's chain hung on the clamped midfoot point, every joint at zero
-        # moment: the bones turn until plate, cast and tissue balance (docs/model.md). A free
-        # joint angle's stiffness is the tissue's, left over from the bone penalty's: at the
-        # default 1e7 Newton stalls (small foot) or crawls (phantom), 1e4 keeps bones rigid
-        # to ~1e-6 of their strain and the angles equal to 1e5's to 2e-7 rad.
+        # moment: the bones turn until plate, cast and tissue balance (docs/model.md). The
+        # penalty is for rigid_bones="penalty" only (the default eliminates the bones): a free
+        # joint angle's stiffness is the tissue's, left over from the bone penalty's; at
+        # 1e7 Newton stalls (small foot) or crawls (phantom), 1e4 keeps bones rigid to ~1e-6
+        # of their strain and the angles equal to 1e5's to 2e-7 rad.
         return Model(mesh=_mesh(mesh) if build_mesh else mesh, materials=materials or default_materials(),
                      contacts=contacts, midfoot="fixed", bones="joints", moment_controlled="all", steps=steps,
                      bone_penalty=1e4)
