@@ -226,9 +226,14 @@ class Assembler:
 
     @staticmethod
     def _mean_dilatation(item) -> bool:
+        """A FElupe mean-dilatation body whose state update is linearized (footfe's
+        :class:`~footfe.solve.mean_dilatation.MeanDilatationBody` updates exactly)."""
         import felupe as fem
 
-        return isinstance(item, fem.SolidBodyNearlyIncompressible) and hasattr(item, "_extract")
+        from .mean_dilatation import MeanDilatationBody
+
+        return (isinstance(item, fem.SolidBodyNearlyIncompressible) and hasattr(item, "_extract")
+                and not isinstance(item, MeanDilatationBody))
 
     def assemble_matrix(self):
         """Full tangent matrix (csr) at the state of the last :meth:`assemble_vector`."""

@@ -5,7 +5,8 @@ FElupe items sharing one global displacement field:
 
 * :class:`~footfe.materials.Ogden` / :class:`~footfe.materials.NeoHooke` ->
   ``felupe.SolidBodyNearlyIncompressible`` (mean dilatation Q1/P0, statically condensed,
-  does not lock) with the hand-written isochoric kernel
+  does not lock; as :class:`~footfe.solve.mean_dilatation.MeanDilatationBody`, whose
+  tangent assembly is cell-chunked) with the hand-written isochoric kernel
   (:class:`~footfe.solve.kernels.PrincipalStretchMaterial`) and
   ``bulk = K = 2 / D_1``. FElupe's volumetric energy is ``K/2 (Jbar - 1)^2``, which
   equals Abaqus's ``(J - 1)^2 / D_1`` exactly. Only the quadratic volumetric term is
@@ -39,6 +40,7 @@ import numpy as np
 
 from ..materials.models import Hyperfoam, Material, NeoHooke, Ogden, Rigid
 from .kernels import PrincipalStretchMaterial
+from .mean_dilatation import MeanDilatationBody
 
 
 def make_umat(material: Material, incompressible_ratio: float = 1e4):
@@ -67,7 +69,7 @@ def make_body(material: Material, field, incompressible_ratio: float = 1e4):
     umat, bulk = make_umat(material, incompressible_ratio)
     if bulk is None:
         return fem.SolidBody(umat, field)
-    return fem.SolidBodyNearlyIncompressible(umat, field, bulk=bulk)
+    return MeanDilatationBody(umat, field, bulk=bulk)
 
 
 class TissueBodies:

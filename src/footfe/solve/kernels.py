@@ -67,6 +67,25 @@ def _quotient(alpha: float, lam: np.ndarray, loglam: np.ndarray, a: int, b: int)
     return np.exp(2.0 * loglam[a] + (alpha - 2.0) * loglam[b]) * _ratio(alpha - 2.0, d)
 
 
+def cofactor(F) -> np.ndarray:
+    """``cof F = det(F) F^-T`` of 3x3 matrices in FElupe's layout (3, 3, ...), from the
+    explicit 2x2 minors.
+
+    >>> import numpy as np
+    >>> F = np.array([[1.1, 0.2, 0.0], [0.0, 0.9, 0.1], [0.3, 0.0, 1.2]])
+    >>> bool(np.allclose(cofactor(F), np.linalg.det(F) * np.linalg.inv(F).T, rtol=1e-14))
+    True
+    """
+    F = np.asarray(F)
+    cof = np.empty_like(F)
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            cof[i, j] = F[i1, j1] * F[i2, j2] - F[i1, j2] * F[i2, j1]
+    return cof
+
+
 def symmetric_eigh(C: np.ndarray, tol: float = 1e-15, max_sweeps: int = 15):
     """Eigenvalues (Q, 3) and eigenvectors (Q, 3, 3, columns) of symmetric 3x3 matrices.
 
@@ -312,9 +331,36 @@ class PrincipalStretchMaterial:
     #: quadrature points per chunk of the tangent evaluation
     chunk = 32768
 
+    def cell_tangents(self, F, chunk: int):
+        """Yield ``(cells, A)`` for consecutive slices ``cells`` of at most ``chunk`` cells
+        (the last axis of ``F``): the tangent ``A_iJkL = dP_iJ / dF_kL`` (MPa) of those
+        cells laid out ``[c, q, J, i, k, L]`` (cell-major, the gradient index of the test
+        function first), for an element integration that runs over chunks of cells. The
+        values are those of :meth:`hessian`, by the same operations per point.
+
+        >>> import numpy as np
+        >>> umat = PrincipalStretchMaterial.ogden(mu=0.0143, alpha=7.3)
+        >>> F = (np.eye(3)[:, :, None, None] + 0.1 * np.random.default_rng(0).random((3, 3, 8, 3)))
+        >>> A = umat.hessian([F, None])[0]
+        >>> [(sl, At.shape) for sl, At in umat.cell_tangents(F, 2)]
+        [(slice(0, 2, None), (2, 8, 3, 3, 3, 3)), (slice(2, 3, None), (1, 8, 3, 3, 3, 3))]
+        >>> At = next(umat.cell_tangents(F, 2))[1]
+        >>> bool(np.allclose(At[1].transpose(0, 2, 1, 3, 4), np.moveaxis(A[..., 1], -1, 0), rtol=0, atol=1e-15))
+        True
+        """
+        lam, N, m, _ = self._principal(F)
+        nq, nc = F.shape[-2], F.shape[-1]
+        for s0 in range(0, nc, chunk):
+            sl = slice(s0, min(s0 + chunk, nc))
+            idx = (np.arange(sl.start, sl.stop)[:, None] + nc * np.arange(nq)[None, :]).ravel()  # (c, q) order
+            li, Ni, mi = lam[idx], N[idx], m[idx]
+            tau, h, g = self._coefficients(li, need_tangent=True)
+            yield sl, self._tangent_chunk(li, Ni, mi, tau, h, g, rows_ji=True).reshape(-1, nq, 3, 3, 3, 3)
+
     @staticmethod
-    def _tangent_chunk(lam, N, m, tau, h, g):
-        """(n, 9, 9) tangent A[(i,J), (k,L)] of n points from their principal quantities."""
+    def _tangent_chunk(lam, N, m, tau, h, g, rows_ji: bool = False):
+        """(n, 9, 9) tangent A[(i,J), (k,L)] of n points from their principal quantities;
+        ``rows_ji``: rows ordered (J, i) instead, i.e. ``A[(J,i), (k,L)]``."""
         n = lam.shape[0]
         l2 = lam**2
         # basis rows (n, 6, 9): D_aa = m_a x N_a (a = 0..2), Y_ab = m_a x N_b + m_b x N_a
@@ -329,16 +375,23 @@ class PrincipalStretchMaterial:
             np.multiply(mt[:, b, :, None], Nt[:, a, None, :], out=tmp)
             Bt[:, 3 + k] += tmp
         Bt = Bt.reshape(n, 6, 9)
-        # coefficients (n, 6, 6): [(h_ab - 2 tau_a d_ab) / (l_a^2 l_b^2), 0; 0, g_ab / (l_a^2 l_b^2)]
-        G = np.zeros((n, 6, 6))
+        # coefficients, block diagonal (n, 6, 6): [(h_ab - 2 tau_a d_ab) / (l_a^2 l_b^2), 0;
+        # 0, g_ab / (l_a^2 l_b^2)], applied block by block
         H = h - 2.0 * tau[:, :, None] * np.eye(3)
-        G[:, :3, :3] = H / (l2[:, :, None] * l2[:, None, :])
+        GB = np.empty((n, 6, 9))
+        np.matmul(H / (l2[:, :, None] * l2[:, None, :]), Bt[:, :3], out=GB[:, :3])
         for k, (a, b) in enumerate(_PAIRS):
-            G[:, 3 + k, 3 + k] = g[:, k] / (l2[:, a] * l2[:, b])
-        A = np.matmul(np.swapaxes(Bt, 1, 2), np.matmul(G, Bt))  # (n, 9, 9)
+            np.multiply((g[:, k] / (l2[:, a] * l2[:, b]))[:, None], Bt[:, 3 + k], out=GB[:, 3 + k])
+        left = Bt.reshape(n, 6, 3, 3).transpose(0, 1, 3, 2).reshape(n, 6, 9) if rows_ji else Bt
+        A = np.matmul(np.swapaxes(left, 1, 2), GB)  # (n, 9, 9)
         # geometric part delta_ik S_JL, S = sum_a S_a N_a x N_a
         S = tau / l2
         Smat = np.matmul(N * S[:, None, :], Nt)
+        if rows_ji:
+            A5 = A.reshape(n, 3, 3, 3, 3)  # [J, i, k, L]
+            for i in range(3):
+                A5[:, :, i, i, :] += Smat
+            return A
         for i in range(3):
             A[:, 3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += Smat
         return A

@@ -1,0 +1,247 @@
+"""Nearly incompressible solid body with a cell-by-cell tangent assembly (units mm, N, MPa).
+
+:class:`MeanDilatationBody` is FElupe's ``SolidBodyNearlyIncompressible`` (mean dilatation
+Q1/P0, statically condensed; state, residual, checkpoints and results unchanged) whose
+tangent matrix is assembled without FElupe's intermediate arrays, for the hand-written
+:class:`~footfe.solve.kernels.PrincipalStretchMaterial` on hexahedra. The element matrix
+
+    K_e[(a,i),(b,k)] = sum_q dN_a/dX_J (A_iJkL + p d2J/dF_iJ dF_kL) dN_b/dX_L dV_q
+                       + K / V h_ai h_bk,        h_ai = int dN_a/dX_J cof_iJ dV
+
+is the one FElupe builds, evaluated for chunks of cells in turn:
+
+* the material tangent comes from the kernel in cell-major order, a chunk of cells at a
+  time (:meth:`PrincipalStretchMaterial.cell_tangents`): its transposition to FElupe's
+  layout and the full-size 4th-order buffers are not made;
+* the pressure's geometric term ``p d2J/dFdF`` (FElupe: a second 81-value array per
+  point) is integrated from the spatial gradients ``c_ai = cof_iJ dN_a/dX_J`` as
+  ``p / J (c_ai c_bk - c_ak c_bi)``, one small matrix product per cell;
+* the contraction with the shape-function gradients is two batched matrix products
+  (the quadrature sum inside the second, 8 x 24 by 24 x 72 per hexahedron) instead of
+  FElupe's general einsum;
+* the volumetric rank-one part ``K / V h h^T`` is added to the element matrices before
+  the one scatter into the body's fixed CSR pattern (:class:`CellPattern`, by
+  ``numpy.bincount``; made once per region and shared by the bodies of
+  ``TissueBodies.with_materials``).
+
+It gives FElupe's matrix to round-off (the order of additions differs); other materials,
+dimensions and regions fall back to FElupe's assembly. Measured numbers: docs/solve.md.
+
+Example
+-------
+>>> import numpy as np, felupe as fem
+>>> from footfe.solve.kernels import PrincipalStretchMaterial
+>>> from footfe.solve.mean_dilatation import MeanDilatationBody
+>>> field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(fem.Cube(n=3)), dim=3)])
+>>> field[0].values[:] = 0.1 * np.sin(field.region.mesh.points)
+>>> umat = PrincipalStretchMaterial.ogden(mu=0.5, alpha=7.0)
+>>> fast = MeanDilatationBody(umat, field, bulk=50.0)
+>>> ref = fem.SolidBodyNearlyIncompressible(umat, field, bulk=50.0)
+>>> K1, K0 = fast.assemble.matrix(field=field), ref.assemble.matrix(field=field)
+>>> bool(abs(K1 - K0).max() < 1e-13 * abs(K0).max())
+True
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import numpy as np
+import scipy.sparse as sp
+from felupe import SolidBodyNearlyIncompressible
+
+from .kernels import PrincipalStretchMaterial, cofactor
+
+__all__ = ["CellPattern", "MeanDilatationBody", "integrate_cells"]
+
+#: cells per chunk of the element integration (~5 MB of temporaries for hexahedra)
+CHUNK_CELLS = 512
+
+
+def integrate_cells(Gt, A, Gn, out=None) -> np.ndarray:
+    """Element matrices ``K[c, a, i, k, b] = sum_(q,J,L) Gt[c, a, (q,J)] A[c, q, J, i, k, L]
+    Gn[c, q, L, b]`` as two batched matrix products.
+
+    ``Gt`` (c, a, q*3): test-function gradients times the volume element, ``A`` (c, q, 3,
+    3, 3, 3) the tangent in ``[J, i, k, L]`` order, ``Gn`` (c, q, 3, b): trial-function
+    gradients. Returns (c, a, 3, 3, b).
+
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> Gt, A, Gn = rng.random((2, 8, 24)), rng.random((2, 8, 3, 3, 3, 3)), rng.random((2, 8, 3, 8))
+    >>> ref = np.einsum("caqJ,cqJikL,cqLb->caikb", Gt.reshape(2, 8, 8, 3), A, Gn)
+    >>> bool(np.allclose(integrate_cells(Gt, A, Gn), ref, rtol=1e-14))
+    True
+    """
+    nc, nq = A.shape[:2]
+    na, nb = Gt.shape[1], Gn.shape[-1]
+    T = np.matmul(A.reshape(nc, nq, 27, 3), Gn)  # [c, q, (J, i, k), b]
+    if out is None:
+        out = np.empty((nc, na, 3, 3, nb))
+    np.matmul(Gt, T.reshape(nc, nq * 3, 9 * nb), out=out.reshape(nc, na, 9 * nb))
+    return out
+
+
+class CellPattern:
+    """CSR pattern of the element matrices of point-wise numbered vector dofs (``dof =
+    3 point + i``) and, for each value of the ``(c, a, i, k, b)`` element matrices, its
+    position in the CSR data (columns sorted within a row, no duplicates).
+
+    Parameters
+    ----------
+    cells : (c, a) int array of point indices; n_points : int; dim : int (3)
+
+    >>> import numpy as np
+    >>> pat = CellPattern(np.array([[0, 1], [1, 2]]), 3, dim=1)
+    >>> K = pat.matrix(np.ones((2, 2, 1, 1, 2)))
+    >>> K.toarray().tolist()
+    [[1.0, 1.0, 0.0], [1.0, 2.0, 1.0], [0.0, 1.0, 1.0]]
+    """
+
+    def __init__(self, cells, n_points: int, dim: int = 3):
+        cells = np.asarray(cells, dtype=np.int64)
+        nc, na = cells.shape
+        keys = (cells[:, :, None] * n_points + cells[:, None, :]).ravel()  # point pairs (c, a, b)
+        pairs, inverse = np.unique(keys, return_inverse=True)
+        prow, pcol = np.divmod(pairs, n_points)
+        per_row = np.bincount(prow, minlength=n_points)  # column points of each point row
+        first = np.concatenate([[0], np.cumsum(per_row)[:-1]])
+        rank = np.arange(pairs.size) - first[prow]  # of the column point within its row
+        # row point P has dim rows of dim * per_row[P] entries each, in sorted columns
+        row_start = dim * dim * first  # first entry of point row P's first dof row
+        width = dim * per_row
+        i = np.arange(dim)
+        indptr = np.append((row_start[:, None] + i * width[:, None]).ravel(), dim * dim * pairs.size)
+        # entry (P, Q, i, k) sits at row_start[P] + i * width[P] + dim * rank + k
+        base = (row_start[prow] + dim * rank)[inverse].reshape(nc, na, na)  # (c, a, b)
+        wid = width[prow][inverse].reshape(nc, na, na)
+        position = (base[:, :, None, None, :] + i[:, None, None] * wid[:, :, None, None, :]
+                    + i[None, :, None])  # (c, a, i, k, b)
+        indices = np.empty(dim * dim * pairs.size, dtype=np.int64)
+        indices[position.ravel()] = (dim * cells[:, None, None, None, :] + i[None, :, None]
+                                     + 0 * position).ravel()
+        small = indices.size < np.iinfo(np.int32).max
+        itype = np.int32 if small else np.int64
+        self.shape = (dim * n_points, dim * n_points)
+        self.indptr, self.indices = indptr.astype(itype), indices.astype(itype)
+        self.position = position.ravel().astype(itype)
+        self.nnz = int(indices.size)
+        #: dof of each value of (c, a, i) element vectors
+        self.dofs = (dim * cells[:, :, None] + i).ravel().astype(itype)
+
+    def matrix(self, values) -> sp.csr_matrix:
+        """The csr matrix of element matrices ``values`` (c, a, i, k, b), duplicates summed."""
+        data = np.bincount(self.position, weights=np.ravel(values), minlength=self.nnz)
+        K = sp.csr_matrix((data, self.indices.copy(), self.indptr.copy()), shape=self.shape)
+        K.has_canonical_format = True
+        return K
+
+
+#: per region: (Gt, Gn, CellPattern), made on first use (bodies on one region share them)
+_GEOMETRY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _geometry(region, n_points: int):
+    if region not in _GEOMETRY:
+        dhdX, dV = region.dhdX, region.dV  # (a, J, q, c), (q, c)
+        na, _, nq, nc = dhdX.shape
+        Gt = np.ascontiguousarray((dhdX * dV).transpose(3, 0, 2, 1)).reshape(nc, na, nq * 3)  # [c, a, (q, J)]
+        Gn = np.ascontiguousarray(dhdX.transpose(3, 2, 1, 0))  # [c, q, L, b]
+        _GEOMETRY[region] = (Gt, Gn, CellPattern(region.mesh.cells, n_points, dim=3))
+    return _GEOMETRY[region]
+
+
+class MeanDilatationBody(SolidBodyNearlyIncompressible):
+    """``felupe.SolidBodyNearlyIncompressible`` with the cell-chunked tangent assembly of
+    the module docstring (same parameters: ``umat``, ``field``, ``bulk`` in MPa).
+
+    The fast path (residual and tangent) needs a :class:`PrincipalStretchMaterial`, a 3D
+    displacement field on a hexahedral region; otherwise ``assemble.vector`` /
+    ``assemble.matrix`` are FElupe's. The state update (``_extract``), checkpoints and
+    ``results.stress`` / ``force`` / ``stiffness`` are FElupe's; ``results.elasticity`` /
+    ``stiffness_values`` / ``force_values`` are not filled by the fast path.
+    """
+
+    def __init__(self, umat, field, bulk, **kwargs):
+        super().__init__(umat, field, bulk, **kwargs)
+        self.assemble.vector = self._fast_vector
+        self.assemble.matrix = self._fast_matrix
+
+    def _fast_possible(self) -> bool:
+        f = self.field[0]
+        return (isinstance(self.umat, PrincipalStretchMaterial) and len(self.field.fields) == 1
+                and type(f).__name__ == "Field" and f.dim == 3 and self.field.region.dhdX.shape[:2] == (8, 3))
+
+    def _extract(self, field, parallel=False):
+        """The kinematics at ``field`` and the exact state there: ``Jbar = v / V``, ``p =
+        K (Jbar - 1)``. FElupe updates ``Jbar`` by its linearization about the last state,
+        ``(v_old + h . du) / V``, which the Assembler made exact by a second update at
+        ``du = 0``; this body is exact in one (the same values, one extraction less)."""
+        self.field = field
+        state = self.results.state
+        self.results.kinematics = state.F = field.extract(out=self.results.kinematics)
+        state.J[:] = state.volume() / self.V
+        state.p[:] = self.bulk * (state.J - 1)
+        state.u[:] = field[0].values
+        return self.results.kinematics
+
+    def _volumetric(self, F):
+        """``(cof, detF, C, H)`` at ``F``: cofactor [c, q, i, J], det F [c, q], the spatial
+        gradients times J ``C[c, q, i, a] = cof_iJ dN_a/dX_J`` and their integral
+        ``H[c, (i, a)]`` (FElupe's ``h``, the volume's derivative), from which the
+        pressure's geometric term and the condensed volumetric terms are made."""
+        _, Gn, _ = _geometry(self.field.region, self.field[0].values.shape[0])
+        cof = np.ascontiguousarray(cofactor(F).transpose(3, 2, 0, 1))
+        detF = np.einsum("cqj,cqj->cq", cof[:, :, 0], F[0].transpose(2, 1, 0))
+        C = np.matmul(cof, Gn)
+        H = np.einsum("cq,cqia->cia", self.field.region.dV.T, C).reshape(F.shape[-1], -1)
+        return cof, detF, C, H
+
+    def _fast_vector(self, field=None, parallel=False, items=None, args=(), kwargs=None, block=True):
+        """Internal force vector (N), FElupe's ``_vector`` to round-off: ``int (P + p cof F)
+        : grad dN dV + h (K (v / V - 1) - p)``, ``P`` the kernel's isochoric stress."""
+        if not self._fast_possible():
+            return self._vector(field, parallel=parallel, items=items, args=args, kwargs=kwargs, block=block)
+        if field is not None:
+            self.results.kinematics = self._extract(field, parallel=parallel)
+        Gt, _, pattern = _geometry(self.field.region, self.field[0].values.shape[0])
+        F = self.results.kinematics[0]
+        nc = F.shape[-1]
+        p = self.results.state.p
+        P, self.results._statevars = self.umat.gradient([F, self.results.statevars])
+        cof, detF, _, H = self._volumetric(F)
+        Pt = P.transpose(3, 2, 1, 0) + p[:, None, None, None] * np.swapaxes(cof, 2, 3)  # [c, q, J, i]
+        self.results.stress = [np.ascontiguousarray(Pt.transpose(3, 2, 1, 0))]
+        f = np.matmul(Gt, Pt.reshape(nc, -1, 3))  # [c, a, i]
+        # v / V is the state's Jbar (updated exactly at this F): the condensed constraint
+        # term K (v / V - 1) - p vanishes here as in FElupe's body after an exact update
+        f += (H * (self.bulk * (self.results.state.J - 1) - p)[:, None]).reshape(nc, 3, -1).transpose(0, 2, 1)
+        r = np.bincount(pattern.dofs, weights=f.ravel(), minlength=pattern.shape[0])
+        self.results.force = sp.csr_matrix(r.reshape(-1, 1))
+        return self.results.force
+
+    def _fast_matrix(self, field=None, parallel=False, items=None, args=(), kwargs=None, block=True):
+        if not self._fast_possible():
+            return self._matrix(field, parallel=parallel, items=items, args=args, kwargs=kwargs, block=block)
+        if field is not None:
+            self.results.kinematics = self._extract(field, parallel=parallel)
+        Gt, Gn, pattern = _geometry(self.field.region, self.field[0].values.shape[0])
+        F = self.results.kinematics[0]
+        nq, nc = F.shape[-2:]
+        _, detF, C, H = self._volumetric(F)
+        wp = (self.results.state.p[:, None] * self.field.region.dV.T / detF)[:, :, None]
+        kv = (self.bulk / self.V)[:, None, None]
+        values = np.empty((nc, Gt.shape[1], 3, 3, Gn.shape[-1]))
+        for sl, A in self.umat.cell_tangents(F, CHUNK_CELLS):
+            out = integrate_cells(Gt[sl], A, Gn[sl], out=values[sl])
+            Cs = C[sl].reshape(-1, nq, H.shape[1])
+            Hs = H[sl, None, :]
+            # p / J (cof_iJ cof_kL - cof_iL cof_kJ) integrated: M[(i,a),(k,b)] - M[(k,a),(i,b)],
+            # and K / V h h^T as one more row of the first product
+            M = np.matmul(np.swapaxes(Cs * wp[sl], 1, 2), Cs)
+            MR = np.matmul(np.swapaxes(np.concatenate([Cs * wp[sl], kv[sl] * Hs], 1), 1, 2),
+                           np.concatenate([Cs, Hs], 1))
+            out += MR.reshape(-1, 3, 8, 3, 8).transpose(0, 2, 1, 3, 4)
+            out -= M.reshape(-1, 3, 8, 3, 8).transpose(0, 2, 3, 1, 4)
+        self.results.stiffness = K = pattern.matrix(values)
+        return K
