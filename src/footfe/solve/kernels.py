@@ -51,6 +51,7 @@ import numpy as np
 
 #: (a, b) pairs a < b of principal directions
 _PAIRS = ((0, 1), (0, 2), (1, 2))
+_PAIR_A, _PAIR_B = [a for a, _ in _PAIRS], [b for _, b in _PAIRS]
 
 
 def _ratio(k: float, d: np.ndarray) -> np.ndarray:
@@ -367,21 +368,17 @@ class PrincipalStretchMaterial:
         mt = np.ascontiguousarray(np.swapaxes(m, 1, 2))  # (n, a, i)
         Nt = np.ascontiguousarray(np.swapaxes(N, 1, 2))  # (n, a, J)
         Bt = np.empty((n, 6, 3, 3))
-        tmp = np.empty((n, 3, 3))
-        for a in range(3):
-            np.multiply(mt[:, a, :, None], Nt[:, a, None, :], out=Bt[:, a])
-        for k, (a, b) in enumerate(_PAIRS):
-            np.multiply(mt[:, a, :, None], Nt[:, b, None, :], out=Bt[:, 3 + k])
-            np.multiply(mt[:, b, :, None], Nt[:, a, None, :], out=tmp)
-            Bt[:, 3 + k] += tmp
+        pa, pb = _PAIR_A, _PAIR_B
+        np.multiply(mt[:, :, :, None], Nt[:, :, None, :], out=Bt[:, :3])
+        np.multiply(mt[:, pa, :, None], Nt[:, pb, None, :], out=Bt[:, 3:])
+        Bt[:, 3:] += mt[:, pb, :, None] * Nt[:, pa, None, :]
         Bt = Bt.reshape(n, 6, 9)
         # coefficients, block diagonal (n, 6, 6): [(h_ab - 2 tau_a d_ab) / (l_a^2 l_b^2), 0;
         # 0, g_ab / (l_a^2 l_b^2)], applied block by block
         H = h - 2.0 * tau[:, :, None] * np.eye(3)
         GB = np.empty((n, 6, 9))
         np.matmul(H / (l2[:, :, None] * l2[:, None, :]), Bt[:, :3], out=GB[:, :3])
-        for k, (a, b) in enumerate(_PAIRS):
-            np.multiply((g[:, k] / (l2[:, a] * l2[:, b]))[:, None], Bt[:, 3 + k], out=GB[:, 3 + k])
+        np.multiply((g / (l2[:, pa] * l2[:, pb]))[:, :, None], Bt[:, 3:], out=GB[:, 3:])
         left = Bt.reshape(n, 6, 3, 3).transpose(0, 1, 3, 2).reshape(n, 6, 9) if rows_ji else Bt
         A = np.matmul(np.swapaxes(left, 1, 2), GB)  # (n, 9, 9)
         # geometric part delta_ik S_JL, S = sum_a S_a N_a x N_a
