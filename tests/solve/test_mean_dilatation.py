@@ -1,13 +1,15 @@
-"""footfe's cell-chunked mean-dilatation body against FElupe's own assembly (another
-project's code) and against central differences of its residual (mm, N, MPa)."""
+"""footfe's cell-chunked solid bodies (mean dilatation; compressible foam) against FElupe's
+own assembly (another project's code) and against central differences of their
+residuals (mm, N, MPa)."""
 
 import felupe as fem
 import numpy as np
 import pytest
 
-from footfe.materials.models import NeoHooke, Ogden
+from footfe.materials.models import Hyperfoam, NeoHooke, Ogden
 from footfe.mesh.core import FootMesh
 from footfe.solve.bodies import TissueBodies
+from footfe.solve.compressible import CompressibleBody
 from footfe.solve.kernels import PrincipalStretchMaterial
 from footfe.solve.mean_dilatation import CHUNK_CELLS, MeanDilatationBody
 
@@ -118,3 +120,49 @@ def test_falls_back_to_felupe_for_other_materials():
     r1 = body.assemble.vector(field=field).toarray()
     np.testing.assert_allclose(r1, r0, rtol=1e-12, atol=1e-15)
     assert abs(body.assemble.matrix() - ref.assemble.matrix()).max() == 0.0
+
+
+FOAM = PrincipalStretchMaterial.hyperfoam(mu=(0.12, 0.05), alpha=(8.0, -3.0), beta=(0.1, 0.2))
+
+
+@pytest.mark.parametrize("scale", [0.0, 1.0, 1.6])
+def test_foam_matches_felupe(scale):
+    """Compressible hyperfoam body: residual and tangent equal FElupe's SolidBody's."""
+    pts, cells = _distorted_block()
+    region = fem.RegionHexahedron(fem.Mesh(pts, cells, "hexahedron"))
+    field = fem.FieldContainer([fem.Field(region, dim=3)])
+    new, old = CompressibleBody(FOAM, field), fem.SolidBody(FOAM, field)
+    field[0].values[:] = _deform(pts, scale)
+    r0 = old.assemble.vector(field=field).toarray().ravel()
+    r1 = new.assemble.vector(field=field).toarray().ravel()
+    K0, K1 = old.assemble.matrix(), new.assemble.matrix()
+    assert np.abs(r1 - r0).max() <= 1e-13 * np.abs(r0).max()
+    assert abs(K1 - K0).max() <= 1e-13 * abs(K0).max()
+    np.testing.assert_array_equal(new.results.stress[0], old.results.stress[0])
+
+
+def test_foam_tangent_is_the_derivative_of_the_residual():
+    pts, cells = _distorted_block((4, 3, 3))
+    region = fem.RegionHexahedron(fem.Mesh(pts, cells, "hexahedron"))
+    field = fem.FieldContainer([fem.Field(region, dim=3)])
+    body = CompressibleBody(FOAM, field)
+    u = _deform(pts, 1.4)
+
+    def residual(x):
+        field[0].values[:] = x
+        return body.assemble.vector(field=field).toarray().ravel()
+
+    residual(u)
+    K = body.assemble.matrix()
+    d = np.random.default_rng(4).standard_normal(u.shape)
+    h = 1e-6
+    fd = (residual(u + h * d) - residual(u - h * d)) / (2 * h)
+    assert np.linalg.norm(fd - K @ d.ravel()) <= 1e-6 * np.linalg.norm(K @ d.ravel())
+
+
+def test_tissue_bodies_use_the_cell_path():
+    box = fem.Cube(n=3)
+    tissue = np.array(["fat"] * 4 + ["mat"] * 4)
+    tb = TissueBodies(FootMesh(box.points, box.cells, tissue),
+                      {"fat": Ogden(mu=0.0143, alpha=7.3, D=6.993), "mat": Hyperfoam(mu=0.1, alpha=5.0, beta=0.2)})
+    assert isinstance(tb.bodies["fat"], MeanDilatationBody) and isinstance(tb.bodies["mat"], CompressibleBody)

@@ -14,7 +14,8 @@ FElupe items sharing one global displacement field:
   is run as nearly incompressible with ``K = incompressible_ratio * mu0`` (default
   ``1e4``, i.e. nu ~ 0.49995); this is recorded in :attr:`TissueBodies.notes`.
 * :class:`~footfe.materials.Hyperfoam` -> ``felupe.SolidBody`` (displacement-only,
-  compressible) with the complete hand-written hyperfoam energy.
+  compressible; as :class:`~footfe.solve.compressible.CompressibleBody`, cell-chunked
+  assembly) with the complete hand-written hyperfoam energy.
 * :class:`~footfe.materials.Rigid` cells: ``rigid="exclude"`` (default) adds no body;
   their nodes must then be constrained by another item (rigid-bone multi-point
   constraints of :mod:`footfe.model`), otherwise the solver stops with a clear
@@ -39,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..materials.models import Hyperfoam, Material, NeoHooke, Ogden, Rigid
+from .compressible import CompressibleBody
 from .kernels import PrincipalStretchMaterial
 from .mean_dilatation import MeanDilatationBody
 
@@ -64,11 +66,9 @@ def make_umat(material: Material, incompressible_ratio: float = 1e4):
 
 def make_body(material: Material, field, incompressible_ratio: float = 1e4):
     """A FElupe solid body for ``material`` on the field container ``field``."""
-    import felupe as fem
-
     umat, bulk = make_umat(material, incompressible_ratio)
     if bulk is None:
-        return fem.SolidBody(umat, field)
+        return CompressibleBody(umat, field)
     return MeanDilatationBody(umat, field, bulk=bulk)
 
 

@@ -20,7 +20,8 @@ is the one FElupe builds, evaluated for chunks of cells in turn:
   (the quadrature sum inside the second, 8 x 24 by 24 x 72 per hexahedron) instead of
   FElupe's general einsum;
 * the volumetric rank-one part ``K / V h h^T`` is added to the element matrices before
-  the one scatter into the body's fixed CSR pattern (:class:`CellPattern`, by
+  the one scatter into the body's fixed CSR pattern
+  (:class:`~footfe.solve.cell_assembly.CellPattern`, by
   ``numpy.bincount``; made once per region and shared by the bodies of
   ``TissueBodies.with_materials``).
 
@@ -44,112 +45,14 @@ True
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
-import scipy.sparse as sp
 from felupe import SolidBodyNearlyIncompressible
+from scipy.sparse import csr_matrix
 
-from .kernels import PrincipalStretchMaterial, cofactor
+from .cell_assembly import CHUNK_CELLS, cell_geometry, cell_path_possible, integrate_cells
+from .kernels import cofactor
 
-__all__ = ["CellPattern", "MeanDilatationBody", "integrate_cells"]
-
-#: cells per chunk of the element integration (~5 MB of temporaries for hexahedra)
-CHUNK_CELLS = 512
-
-
-def integrate_cells(Gt, A, Gn, out=None) -> np.ndarray:
-    """Element matrices ``K[c, a, i, k, b] = sum_(q,J,L) Gt[c, a, (q,J)] A[c, q, J, i, k, L]
-    Gn[c, q, L, b]`` as two batched matrix products.
-
-    ``Gt`` (c, a, q*3): test-function gradients times the volume element, ``A`` (c, q, 3,
-    3, 3, 3) the tangent in ``[J, i, k, L]`` order, ``Gn`` (c, q, 3, b): trial-function
-    gradients. Returns (c, a, 3, 3, b).
-
-    >>> import numpy as np
-    >>> rng = np.random.default_rng(1)
-    >>> Gt, A, Gn = rng.random((2, 8, 24)), rng.random((2, 8, 3, 3, 3, 3)), rng.random((2, 8, 3, 8))
-    >>> ref = np.einsum("caqJ,cqJikL,cqLb->caikb", Gt.reshape(2, 8, 8, 3), A, Gn)
-    >>> bool(np.allclose(integrate_cells(Gt, A, Gn), ref, rtol=1e-14))
-    True
-    """
-    nc, nq = A.shape[:2]
-    na, nb = Gt.shape[1], Gn.shape[-1]
-    T = np.matmul(A.reshape(nc, nq, 27, 3), Gn)  # [c, q, (J, i, k), b]
-    if out is None:
-        out = np.empty((nc, na, 3, 3, nb))
-    np.matmul(Gt, T.reshape(nc, nq * 3, 9 * nb), out=out.reshape(nc, na, 9 * nb))
-    return out
-
-
-class CellPattern:
-    """CSR pattern of the element matrices of point-wise numbered vector dofs (``dof =
-    3 point + i``) and, for each value of the ``(c, a, i, k, b)`` element matrices, its
-    position in the CSR data (columns sorted within a row, no duplicates).
-
-    Parameters
-    ----------
-    cells : (c, a) int array of point indices; n_points : int; dim : int (3)
-
-    >>> import numpy as np
-    >>> pat = CellPattern(np.array([[0, 1], [1, 2]]), 3, dim=1)
-    >>> K = pat.matrix(np.ones((2, 2, 1, 1, 2)))
-    >>> K.toarray().tolist()
-    [[1.0, 1.0, 0.0], [1.0, 2.0, 1.0], [0.0, 1.0, 1.0]]
-    """
-
-    def __init__(self, cells, n_points: int, dim: int = 3):
-        cells = np.asarray(cells, dtype=np.int64)
-        nc, na = cells.shape
-        keys = (cells[:, :, None] * n_points + cells[:, None, :]).ravel()  # point pairs (c, a, b)
-        pairs, inverse = np.unique(keys, return_inverse=True)
-        prow, pcol = np.divmod(pairs, n_points)
-        per_row = np.bincount(prow, minlength=n_points)  # column points of each point row
-        first = np.concatenate([[0], np.cumsum(per_row)[:-1]])
-        rank = np.arange(pairs.size) - first[prow]  # of the column point within its row
-        # row point P has dim rows of dim * per_row[P] entries each, in sorted columns
-        row_start = dim * dim * first  # first entry of point row P's first dof row
-        width = dim * per_row
-        i = np.arange(dim)
-        indptr = np.append((row_start[:, None] + i * width[:, None]).ravel(), dim * dim * pairs.size)
-        # entry (P, Q, i, k) sits at row_start[P] + i * width[P] + dim * rank + k
-        base = (row_start[prow] + dim * rank)[inverse].reshape(nc, na, na)  # (c, a, b)
-        wid = width[prow][inverse].reshape(nc, na, na)
-        position = (base[:, :, None, None, :] + i[:, None, None] * wid[:, :, None, None, :]
-                    + i[None, :, None])  # (c, a, i, k, b)
-        indices = np.empty(dim * dim * pairs.size, dtype=np.int64)
-        indices[position.ravel()] = (dim * cells[:, None, None, None, :] + i[None, :, None]
-                                     + 0 * position).ravel()
-        small = indices.size < np.iinfo(np.int32).max
-        itype = np.int32 if small else np.int64
-        self.shape = (dim * n_points, dim * n_points)
-        self.indptr, self.indices = indptr.astype(itype), indices.astype(itype)
-        self.position = position.ravel().astype(itype)
-        self.nnz = int(indices.size)
-        #: dof of each value of (c, a, i) element vectors
-        self.dofs = (dim * cells[:, :, None] + i).ravel().astype(itype)
-
-    def matrix(self, values) -> sp.csr_matrix:
-        """The csr matrix of element matrices ``values`` (c, a, i, k, b), duplicates summed."""
-        data = np.bincount(self.position, weights=np.ravel(values), minlength=self.nnz)
-        K = sp.csr_matrix((data, self.indices.copy(), self.indptr.copy()), shape=self.shape)
-        K.has_canonical_format = True
-        return K
-
-
-#: per region: (Gt, Gn, CellPattern), made on first use (bodies on one region share them)
-_GEOMETRY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
-def _geometry(region, n_points: int):
-    if region not in _GEOMETRY:
-        dhdX, dV = region.dhdX, region.dV  # (a, J, q, c), (q, c)
-        na, _, nq, nc = dhdX.shape
-        Gt = np.ascontiguousarray((dhdX * dV).transpose(3, 0, 2, 1)).reshape(nc, na, nq * 3)  # [c, a, (q, J)]
-        Gn = np.ascontiguousarray(dhdX.transpose(3, 2, 1, 0))  # [c, q, L, b]
-        _GEOMETRY[region] = (Gt, Gn, CellPattern(region.mesh.cells, n_points, dim=3))
-    return _GEOMETRY[region]
-
+__all__ = ["MeanDilatationBody"]
 
 class MeanDilatationBody(SolidBodyNearlyIncompressible):
     """``felupe.SolidBodyNearlyIncompressible`` with the cell-chunked tangent assembly of
@@ -168,9 +71,7 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
         self.assemble.matrix = self._fast_matrix
 
     def _fast_possible(self) -> bool:
-        f = self.field[0]
-        return (isinstance(self.umat, PrincipalStretchMaterial) and len(self.field.fields) == 1
-                and type(f).__name__ == "Field" and f.dim == 3 and self.field.region.dhdX.shape[:2] == (8, 3))
+        return cell_path_possible(self.umat, self.field)
 
     def _extract(self, field, parallel=False):
         """The kinematics at ``field`` and the exact state there: ``Jbar = v / V``, ``p =
@@ -190,7 +91,7 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
         gradients times J ``C[c, q, i, a] = cof_iJ dN_a/dX_J`` and their integral
         ``H[c, (i, a)]`` (FElupe's ``h``, the volume's derivative), from which the
         pressure's geometric term and the condensed volumetric terms are made."""
-        _, Gn, _ = _geometry(self.field.region, self.field[0].values.shape[0])
+        _, Gn, _ = cell_geometry(self.field.region, self.field[0].values.shape[0])
         cof = np.ascontiguousarray(cofactor(F).transpose(3, 2, 0, 1))
         detF = np.einsum("cqj,cqj->cq", cof[:, :, 0], F[0].transpose(2, 1, 0))
         C = np.matmul(cof, Gn)
@@ -204,7 +105,7 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
             return self._vector(field, parallel=parallel, items=items, args=args, kwargs=kwargs, block=block)
         if field is not None:
             self.results.kinematics = self._extract(field, parallel=parallel)
-        Gt, _, pattern = _geometry(self.field.region, self.field[0].values.shape[0])
+        Gt, _, pattern = cell_geometry(self.field.region, self.field[0].values.shape[0])
         F = self.results.kinematics[0]
         nc = F.shape[-1]
         p = self.results.state.p
@@ -217,7 +118,7 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
         # term K (v / V - 1) - p vanishes here as in FElupe's body after an exact update
         f += (H * (self.bulk * (self.results.state.J - 1) - p)[:, None]).reshape(nc, 3, -1).transpose(0, 2, 1)
         r = np.bincount(pattern.dofs, weights=f.ravel(), minlength=pattern.shape[0])
-        self.results.force = sp.csr_matrix(r.reshape(-1, 1))
+        self.results.force = csr_matrix(r.reshape(-1, 1))
         return self.results.force
 
     def _fast_matrix(self, field=None, parallel=False, items=None, args=(), kwargs=None, block=True):
@@ -225,7 +126,7 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
             return self._matrix(field, parallel=parallel, items=items, args=args, kwargs=kwargs, block=block)
         if field is not None:
             self.results.kinematics = self._extract(field, parallel=parallel)
-        Gt, Gn, pattern = _geometry(self.field.region, self.field[0].values.shape[0])
+        Gt, Gn, pattern = cell_geometry(self.field.region, self.field[0].values.shape[0])
         F = self.results.kinematics[0]
         nq, nc = F.shape[-2:]
         _, detF, C, H = self._volumetric(F)

@@ -1,0 +1,133 @@
+"""Element integration and scatter of hexahedral solid bodies, a chunk of cells at a time
+(units: the caller's; mm, MPa, N in footfe).
+
+* :func:`integrate_cells`: element matrices ``sum_q dN_a/dX_J A_iJkL dN_b/dX_L dV`` as two
+  batched matrix products (the quadrature sum inside the second, 8 x 24 by 24 x 72 per
+  hexahedron) instead of FElupe's general einsum;
+* :class:`CellPattern`: the CSR pattern of a set of cells and the position of every
+  element-matrix value in its data, so that a tangent is one ``numpy.bincount`` into a
+  fixed pattern (no COO to CSR conversion);
+* :func:`cell_geometry`: the cell-major shape-function gradients and the pattern of a
+  FElupe region, cached per region.
+
+Used by :mod:`footfe.solve.mean_dilatation` and :mod:`footfe.solve.compressible`.
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["CHUNK_CELLS", "CellPattern", "cell_geometry", "cell_path_possible", "integrate_cells"]
+
+#: cells per chunk of the element integration (~5 MB of temporaries for hexahedra)
+CHUNK_CELLS = 512
+
+
+def integrate_cells(Gt, A, Gn, out=None) -> np.ndarray:
+    """Element matrices ``K[c, a, i, k, b] = sum_(q,J,L) Gt[c, a, (q,J)] A[c, q, J, i, k, L]
+    Gn[c, q, L, b]`` as two batched matrix products.
+
+    ``Gt`` (c, a, q*3): test-function gradients times the volume element, ``A`` (c, q, 3,
+    3, 3, 3) the tangent in ``[J, i, k, L]`` order, ``Gn`` (c, q, 3, b): trial-function
+    gradients. Returns (c, a, 3, 3, b).
+
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> Gt, A, Gn = rng.random((2, 8, 24)), rng.random((2, 8, 3, 3, 3, 3)), rng.random((2, 8, 3, 8))
+    >>> ref = np.einsum("caqJ,cqJikL,cqLb->caikb", Gt.reshape(2, 8, 8, 3), A, Gn)
+    >>> bool(np.allclose(integrate_cells(Gt, A, Gn), ref, rtol=1e-14))
+    True
+    """
+    nc, nq = A.shape[:2]
+    na, nb = Gt.shape[1], Gn.shape[-1]
+    T = np.matmul(A.reshape(nc, nq, 27, 3), Gn)  # [c, q, (J, i, k), b]
+    if out is None:
+        out = np.empty((nc, na, 3, 3, nb))
+    np.matmul(Gt, T.reshape(nc, nq * 3, 9 * nb), out=out.reshape(nc, na, 9 * nb))
+    return out
+
+
+class CellPattern:
+    """CSR pattern of the element matrices of point-wise numbered vector dofs (``dof =
+    3 point + i``) and, for each value of the ``(c, a, i, k, b)`` element matrices, its
+    position in the CSR data (columns sorted within a row, no duplicates).
+
+    Parameters
+    ----------
+    cells : (c, a) int array of point indices; n_points : int; dim : int (3)
+
+    >>> import numpy as np
+    >>> pat = CellPattern(np.array([[0, 1], [1, 2]]), 3, dim=1)
+    >>> K = pat.matrix(np.ones((2, 2, 1, 1, 2)))
+    >>> K.toarray().tolist()
+    [[1.0, 1.0, 0.0], [1.0, 2.0, 1.0], [0.0, 1.0, 1.0]]
+    """
+
+    def __init__(self, cells, n_points: int, dim: int = 3):
+        cells = np.asarray(cells, dtype=np.int64)
+        nc, na = cells.shape
+        keys = (cells[:, :, None] * n_points + cells[:, None, :]).ravel()  # point pairs (c, a, b)
+        pairs, inverse = np.unique(keys, return_inverse=True)
+        prow = pairs // n_points
+        per_row = np.bincount(prow, minlength=n_points)  # column points of each point row
+        first = np.concatenate([[0], np.cumsum(per_row)[:-1]])
+        rank = np.arange(pairs.size) - first[prow]  # of the column point within its row
+        # row point P has dim rows of dim * per_row[P] entries each, in sorted columns
+        row_start = dim * dim * first  # first entry of point row P's first dof row
+        width = dim * per_row
+        i = np.arange(dim)
+        indptr = np.append((row_start[:, None] + i * width[:, None]).ravel(), dim * dim * pairs.size)
+        # entry (P, Q, i, k) sits at row_start[P] + i * width[P] + dim * rank + k
+        base = (row_start[prow] + dim * rank)[inverse].reshape(nc, na, na)  # (c, a, b)
+        wid = width[prow][inverse].reshape(nc, na, na)
+        position = (base[:, :, None, None, :] + i[:, None, None] * wid[:, :, None, None, :]
+                    + i[None, :, None])  # (c, a, i, k, b)
+        indices = np.empty(dim * dim * pairs.size, dtype=np.int64)
+        indices[position.ravel()] = (dim * cells[:, None, None, None, :] + i[None, :, None]
+                                     + 0 * position).ravel()
+        small = indices.size < np.iinfo(np.int32).max
+        itype = np.int32 if small else np.int64
+        self.shape = (dim * n_points, dim * n_points)
+        self.indptr, self.indices = indptr.astype(itype), indices.astype(itype)
+        self.position = position.ravel().astype(itype)
+        self.nnz = int(indices.size)
+        #: dof of each value of (c, a, i) element vectors
+        self.dofs = (dim * cells[:, :, None] + i).ravel().astype(itype)
+
+    def matrix(self, values) -> sp.csr_matrix:
+        """The csr matrix of element matrices ``values`` (c, a, i, k, b), duplicates summed."""
+        data = np.bincount(self.position, weights=np.ravel(values), minlength=self.nnz)
+        K = sp.csr_matrix((data, self.indices.copy(), self.indptr.copy()), shape=self.shape)
+        K.has_canonical_format = True
+        return K
+
+
+_GEOMETRY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def cell_geometry(region, n_points: int):
+    """``(Gt, Gn, pattern)`` of a hexahedral FElupe region whose mesh numbers ``n_points``
+    points: ``Gt[c, a, (q, J)] = dN_a/dX_J dV`` (mm^2), ``Gn[c, q, L, b] = dN_b/dX_L``
+    (1/mm) and the :class:`CellPattern` of its cells; made on first use and kept while the
+    region lives (the bodies of one region, e.g. after ``with_materials``, share them)."""
+    if region not in _GEOMETRY:
+        dhdX, dV = region.dhdX, region.dV  # (a, J, q, c), (q, c)
+        na, _, nq, nc = dhdX.shape
+        Gt = np.ascontiguousarray((dhdX * dV).transpose(3, 0, 2, 1)).reshape(nc, na, nq * 3)  # [c, a, (q, J)]
+        Gn = np.ascontiguousarray(dhdX.transpose(3, 2, 1, 0))  # [c, q, L, b]
+        _GEOMETRY[region] = (Gt, Gn, CellPattern(region.mesh.cells, n_points, dim=3))
+    return _GEOMETRY[region]
+
+
+def cell_path_possible(umat, field) -> bool:
+    """Whether a body of ``umat`` on ``field`` can be assembled here: footfe's
+    :class:`~footfe.solve.kernels.PrincipalStretchMaterial` (it gives the cell-major
+    tangent) and one 3D displacement field on linear hexahedra."""
+    from .kernels import PrincipalStretchMaterial
+
+    f = field[0]
+    return (isinstance(umat, PrincipalStretchMaterial) and len(field.fields) == 1 and type(f).__name__ == "Field"
+            and f.dim == 3 and field.region.dhdX.shape[:2] == (8, 3))
