@@ -1,16 +1,25 @@
-"""Benchmark: tangent and residual assembly of the tissue bodies, FElupe's path vs footfe's.
+"""Benchmark: tangent and residual assembly of the solid bodies, FElupe's path vs footfe's.
 
-For each phantom size, builds the MRI scenario's problem (no solve), puts a smooth
-synthetic deformation on the foot (up to ~15 % compression with a sideways shear, mm), and
-assembles every nearly incompressible tissue body twice in the same process: with FElupe's
-``SolidBodyNearlyIncompressible`` (the old path) and with footfe's
-:class:`~footfe.solve.mean_dilatation.MeanDilatationBody` (the new one), on the same field
-and state. Prints one JSON object: per size the cells, the CPU seconds per call
-(``time.process_time``, min of ``--repeat``) and wall seconds of each path summed over the
-bodies, their ratio, and the largest difference of the matrices and residuals relative to
-their largest entry. The load average is recorded (the machine may be shared).
+For each phantom size, builds the problem of a scenario (no solve): the MRI scenario
+(``mri``) or the gait instant on the 12.7 mm foam mat (``mat``, which adds the mat's
+hyperfoam body), puts a smooth synthetic deformation on every point (up to ~15 %
+compression with a sideways shear, mm), and assembles every solid body twice in the same
+process on the same field and state: with FElupe's body (the old path,
+``SolidBodyNearlyIncompressible`` / ``SolidBody``) and with footfe's cell-chunked one
+(the new path, :class:`~footfe.solve.mean_dilatation.MeanDilatationBody` /
+:class:`~footfe.solve.compressible.CompressibleBody`). Prints one JSON object: per size
+and body the cells, CPU seconds per call (``time.process_time``, min of ``--repeat``) and
+wall seconds of each path, summed over the bodies, their ratios, and the largest
+difference of the matrices and residuals relative to their largest entry. The load
+average is recorded (the machine may be shared).
 
-Usage: python benchmarks/assembly.py [--sizes 4000,26000] [--repeat 3] [--mesh-cache DIR]
+``--solve-sizes`` also solves the MRI scenario at those sizes with both paths (FElupe's
+bodies put in place of footfe's for the old one) and reports the Newton iterations per
+level, the CPU seconds of each run and the largest differences of the nodal displacements
+and of the peak plantar pressure.
+
+Usage: python benchmarks/assembly.py [--scenario mri|mat] [--sizes 4000,26000] [--repeat 3]
+       [--solve-sizes 1300] [--mesh-cache DIR]
 """
 
 from __future__ import annotations
@@ -46,34 +55,40 @@ def _timed(fn, repeat: int):
     return cpu, wall, out
 
 
-def measure(mesh, repeat: int = 3) -> dict:
-    """Old vs new assembly of the tissue bodies of the MRI problem on ``mesh``."""
+def measure(mesh, scenario: str = "mri", repeat: int = 3) -> dict:
+    """Old vs new assembly of the solid bodies of the scenario's problem on ``mesh``."""
     import felupe as fem
 
     from footfe.analysis import compile
+    from footfe.model import FoamMat
+    from footfe.solve.compressible import CompressibleBody
     from footfe.solve.mean_dilatation import MeanDilatationBody
-    from footfe.studies import mri_experiment_model
+    from footfe.studies import gait_instant_model, mri_experiment_model
 
-    problem = compile(mri_experiment_model(mesh))
+    model = mri_experiment_model(mesh) if scenario == "mri" else gait_instant_model(mesh, mat=FoamMat())
+    problem = compile(model)
     tb = problem.bodies
     tb.field[0].values[:] = smooth_deformation(tb.fmesh.points)
-    out = {"n_cells": int(mesh.n_cells), "n_points": int(mesh.n_points), "bodies": {}}
+    out = {"scenario": scenario, "n_cells": int(tb.mesh.n_cells), "n_points": int(tb.mesh.n_points), "bodies": {}}
     tot = {"old_matrix_cpu_s": 0.0, "new_matrix_cpu_s": 0.0, "old_matrix_wall_s": 0.0, "new_matrix_wall_s": 0.0,
            "old_vector_cpu_s": 0.0, "new_vector_cpu_s": 0.0}
     dK, dr = 0.0, 0.0
     for name, body in tb.bodies.items():
-        if not isinstance(body, fem.SolidBodyNearlyIncompressible):
-            continue
         field = body.field
         field.link(tb.field)
-        old = fem.SolidBodyNearlyIncompressible(body.umat, field, bulk=body.bulk)
-        new = MeanDilatationBody(body.umat, field, bulk=body.bulk)
-        row = {"cells": int(field.region.mesh.ncells)}
+        if isinstance(body, MeanDilatationBody):
+            old = fem.SolidBodyNearlyIncompressible(body.umat, field, bulk=body.bulk)
+            new = MeanDilatationBody(body.umat, field, bulk=body.bulk)
+        elif isinstance(body, CompressibleBody):
+            old, new = fem.SolidBody(body.umat, field), CompressibleBody(body.umat, field)
+        else:
+            continue
+        row = {"kind": type(new).__name__, "cells": int(field.region.mesh.ncells)}
         for tag, b in (("old", old), ("new", new)):
-            # the residual as the Assembler gets it: FElupe's body needs a first state
-            # update to make its linearized one exact, footfe's updates exactly
+            # the residual as the Assembler gets it: FElupe's mean-dilatation body needs a
+            # first state update to make its linearized one exact, footfe's updates exactly
             def vector(b=b, tag=tag):
-                if tag == "old":
+                if tag == "old" and isinstance(b, fem.SolidBodyNearlyIncompressible):
                     b._extract(field)
                 return b.assemble.vector(field=field)
 
@@ -98,7 +113,43 @@ def measure(mesh, repeat: int = 3) -> dict:
     out.update(tot)
     out["matrix_ratio_old_over_new_cpu"] = tot["old_matrix_cpu_s"] / tot["new_matrix_cpu_s"]
     out["matrix_ratio_old_over_new_wall"] = tot["old_matrix_wall_s"] / tot["new_matrix_wall_s"]
+    out["vector_ratio_old_over_new_cpu"] = tot["old_vector_cpu_s"] / tot["new_vector_cpu_s"]
     out["matrix_rel_diff"], out["vector_rel_diff"] = dK, dr
+    return out
+
+
+def solve_both(mesh) -> dict:
+    """The MRI scenario on ``mesh`` solved with FElupe's bodies and with footfe's."""
+    import felupe as fem
+
+    import footfe.solve.compressible as compressible
+    import footfe.solve.mean_dilatation as mean_dilatation
+    from footfe.analysis import compile, run
+    from footfe.studies import mri_experiment_model
+
+    fast = (mean_dilatation.MeanDilatationBody, compressible.CompressibleBody)
+    out, runs = {"n_cells": int(mesh.n_cells)}, {}
+    for tag in ("old", "new"):
+        if tag == "old":  # make_body builds FElupe's bodies
+            mean_dilatation.MeanDilatationBody = fem.SolidBodyNearlyIncompressible
+            compressible.CompressibleBody = fem.SolidBody
+        try:
+            problem = compile(mri_experiment_model(mesh))
+            c0, t0 = time.process_time(), time.perf_counter()
+            res = run(problem)
+            cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+        finally:
+            mean_dilatation.MeanDilatationBody, compressible.CompressibleBody = fast
+        runs[tag] = res
+        out[f"{tag}_newton_iterations"] = [int(r.summary["newton_iterations"]) for r in res.steps]
+        out[f"{tag}_cpu_s"], out[f"{tag}_wall_s"] = cpu, wall
+        out[f"{tag}_peak_pressure_MPa"] = [max(float(np.max(c.pressure)) for c in r.contacts.values())
+                                          for r in res.steps]
+    out["u_max_diff_over_max_u"] = max(float(np.abs(a.u - b.u).max() / np.abs(a.u).max())
+                                       for a, b in zip(runs["old"].steps, runs["new"].steps))
+    out["peak_pressure_max_rel_diff"] = max(abs(a - b) / abs(a) for a, b in
+                                            zip(out["old_peak_pressure_MPa"], out["new_peak_pressure_MPa"]))
+    out["same_newton_iterations"] = out["old_newton_iterations"] == out["new_newton_iterations"]
     return out
 
 
@@ -113,17 +164,24 @@ def sp_csr(K):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="mri", help="mri (the MRI scenario) or mat (gait instant on the foam mat)")
     ap.add_argument("--sizes", default="4000,26000", help="phantom sizes in hexahedra, comma-separated")
     ap.add_argument("--repeat", type=int, default=3, help="calls per path and body (the minimum is kept)")
+    ap.add_argument("--solve-sizes", default="", help="also solve the MRI scenario at these sizes, both paths")
     ap.add_argument("--mesh-cache", default=None, help="folder of pickled phantom meshes (made on first use)")
     args = ap.parse_args(argv)
     try:
         sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+        solve_sizes = [int(s) for s in args.solve_sizes.split(",") if s.strip()]
     except ValueError:
-        print(f"--sizes must be whole numbers of hexahedra, got {args.sizes!r}", file=sys.stderr)
+        print(f"--sizes and --solve-sizes must be whole numbers of hexahedra, got {args.sizes!r}, "
+              f"{args.solve_sizes!r}", file=sys.stderr)
         return 2
-    if not sizes or min(sizes) < 100 or args.repeat < 1:
-        print("--sizes must be at least 100 hexahedra and --repeat at least 1", file=sys.stderr)
+    if args.scenario not in ("mri", "mat"):
+        print(f"--scenario must be mri or mat, got {args.scenario!r}", file=sys.stderr)
+        return 2
+    if not sizes or min(sizes + solve_sizes) < 100 or args.repeat < 1:
+        print("--sizes and --solve-sizes must be at least 100 hexahedra and --repeat at least 1", file=sys.stderr)
         return 2
     warnings.simplefilter("ignore")
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -131,7 +189,8 @@ def main(argv=None) -> int:
 
     result = {"load_before": os.getloadavg()[0], "repeat": args.repeat, "points": []}
     for n in sizes:
-        result["points"].append(measure(_mesh(n, args.mesh_cache), repeat=args.repeat))
+        result["points"].append(measure(_mesh(n, args.mesh_cache), args.scenario, repeat=args.repeat))
+    result["solves"] = [solve_both(_mesh(n, args.mesh_cache)) for n in solve_sizes]
     result["load_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=1))
     return 0

@@ -61,26 +61,28 @@ def test_matches_felupe(umat, bulk, scale):
     assert np.abs(r1 - r0).max() <= 1e-13 * np.abs(r0).max()
 
 
-def test_tangent_is_the_derivative_of_the_residual():
-    """Central differences of the residual along random directions (h = 1e-6 mm)."""
-    umat, bulk = UMATS[1]
-    pts, cells = _distorted_block((4, 3, 3))
-    field, body, _ = _pair(umat, bulk, pts, cells)
-    u = _deform(pts, 0.8)
-
+def _check_tangent(body, field, u, n_dirs=3, seed=3, h=1e-6):
+    """Central differences of the body's residual along random directions (mm)."""
     def residual(x):
         field[0].values[:] = x
         return body.assemble.vector(field=field).toarray().ravel()
 
     residual(u)
     K = body.assemble.matrix()
-    rng = np.random.default_rng(3)
-    h = 1e-6
-    for _ in range(3):
+    rng = np.random.default_rng(seed)
+    for _ in range(n_dirs):
         d = rng.standard_normal(u.shape)
         fd = (residual(u + h * d) - residual(u - h * d)) / (2 * h)
         Kd = K @ d.ravel()
         assert np.linalg.norm(fd - Kd) <= 1e-6 * np.linalg.norm(Kd)
+
+
+def test_tangent_is_the_derivative_of_the_residual():
+    """Central differences of the residual along random directions (h = 1e-6 mm)."""
+    umat, bulk = UMATS[1]
+    pts, cells = _distorted_block((4, 3, 3))
+    field, body, _ = _pair(umat, bulk, pts, cells)
+    _check_tangent(body, field, _deform(pts, 0.8))
 
 
 def test_several_chunks_and_sub_regions():
@@ -145,19 +147,7 @@ def test_foam_tangent_is_the_derivative_of_the_residual():
     pts, cells = _distorted_block((4, 3, 3))
     region = fem.RegionHexahedron(fem.Mesh(pts, cells, "hexahedron"))
     field = fem.FieldContainer([fem.Field(region, dim=3)])
-    body = CompressibleBody(FOAM, field)
-    u = _deform(pts, 1.4)
-
-    def residual(x):
-        field[0].values[:] = x
-        return body.assemble.vector(field=field).toarray().ravel()
-
-    residual(u)
-    K = body.assemble.matrix()
-    d = np.random.default_rng(4).standard_normal(u.shape)
-    h = 1e-6
-    fd = (residual(u + h * d) - residual(u - h * d)) / (2 * h)
-    assert np.linalg.norm(fd - K @ d.ravel()) <= 1e-6 * np.linalg.norm(K @ d.ravel())
+    _check_tangent(CompressibleBody(FOAM, field), field, _deform(pts, 1.4), seed=4)
 
 
 def test_tissue_bodies_use_the_cell_path():
@@ -166,3 +156,26 @@ def test_tissue_bodies_use_the_cell_path():
     tb = TissueBodies(FootMesh(box.points, box.cells, tissue),
                       {"fat": Ogden(mu=0.0143, alpha=7.3, D=6.993), "mat": Hyperfoam(mu=0.1, alpha=5.0, beta=0.2)})
     assert isinstance(tb.bodies["fat"], MeanDilatationBody) and isinstance(tb.bodies["mat"], CompressibleBody)
+
+
+def test_assembler_sum_of_cell_bodies_equals_felupe():
+    """The Assembler's one scatter of every cell-path body (tissues and a foam layer on
+    sub-regions of one mesh) equals the sum of FElupe's bodies' matrices, and so does
+    its residual."""
+    from footfe.solve.assembly import Assembler
+
+    box = fem.Cube(a=(0, 0, 0), b=(12, 8, 6), n=(7, 5, 4))
+    c = box.points[box.cells].mean(1)
+    tissue = np.where(c[:, 2] < 1.5, "mat", np.where(c[:, 0] < 6, "fat", "skin"))
+    mats = {"mat": Hyperfoam(mu=0.1, alpha=5.0, beta=0.2), "fat": Ogden(mu=0.0143, alpha=7.3, D=6.993),
+            "skin": NeoHooke(mu=0.2, D=2.0)}
+    tb = TissueBodies(FootMesh(box.points, box.cells, tissue), mats)
+    tb.field[0].values[:] = _deform(box.points, 0.4)
+    ref_items = [fem.SolidBodyNearlyIncompressible(b.umat, b.field, bulk=b.bulk) if isinstance(b, MeanDilatationBody)
+                 else fem.SolidBody(b.umat, b.field) for b in tb.items]
+    new, old = Assembler(tb.field, tb.items), Assembler(tb.field, ref_items)
+    r1, r0 = new.assemble_vector(), old.assemble_vector()
+    K1, K0 = new.assemble_matrix(), old.assemble_matrix()
+    assert np.abs(r1 - r0).max() <= 1e-13 * np.abs(r0).max()
+    assert abs(K1 - K0).max() <= 1e-13 * abs(K0).max()
+    assert K1.nnz == K0.nnz

@@ -154,6 +154,7 @@ class Assembler:
         self.release_buffers = release_buffers
         self.K = None  # last assembled full tangent (csr)
         self._sum = MatrixSum()
+        self._cells = None  # CellSum of the cell-path bodies, made on first use
         self.r = None  # last assembled residual (reduced with a reduction)
         self.r_full = None  # the same before the reduction
         self.reduction = reduction
@@ -224,6 +225,17 @@ class Assembler:
 
         return isinstance(item, (fem.SolidBody, fem.SolidBodyNearlyIncompressible))
 
+    def _cell_path(self, item) -> bool:
+        """A body footfe assembles by cells (multiplier 1), see :class:`~footfe.solve.cell_assembly.CellSum`."""
+        if not (hasattr(item, "cell_matrices") and item.cell_path()
+                and getattr(item.assemble, "multiplier", None) in (None, 1)):
+            return False
+        if self._cells is None:
+            from .cell_assembly import CellSum
+
+            self._cells = CellSum()
+        return True
+
     @staticmethod
     def _mean_dilatation(item) -> bool:
         """A FElupe mean-dilatation body whose state update is linearized (footfe's
@@ -238,8 +250,13 @@ class Assembler:
     def assemble_matrix(self):
         """Full tangent matrix (csr) at the state of the last :meth:`assemble_vector`."""
         t0 = time.perf_counter()
-        solids, others = [], []
+        solids, others, cell_bodies = [], [], []
         for item in self.items:
+            if self._cell_path(item):
+                # footfe's cell-path bodies: element matrices of all of them are scattered
+                # at once below (no per-body matrix and no sum of them)
+                cell_bodies.append(item)
+                continue
             Ki = as_matrix(item.assemble.matrix(), self.ndof)
             m = getattr(item.assemble, "multiplier", None)
             if m is not None:
@@ -253,7 +270,9 @@ class Assembler:
                 # factorization lowers the peak memory (docs/solve.md)
                 res = item.results
                 res.hessian = res.elasticity = res.stiffness_values = res.stiffness = None
-        K = self._sum.add(solids) if solids else None
+        if cell_bodies:
+            solids.insert(0, as_matrix(self._cells.matrix(cell_bodies), self.ndof))
+        K = (solids[0] if len(solids) == 1 else self._sum.add(solids)) if solids else None
         for Ki in others:
             if Ki.nnz or K is None:
                 K = Ki if K is None else K + Ki

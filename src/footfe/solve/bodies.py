@@ -40,9 +40,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..materials.models import Hyperfoam, Material, NeoHooke, Ogden, Rigid
-from .compressible import CompressibleBody
 from .kernels import PrincipalStretchMaterial
-from .mean_dilatation import MeanDilatationBody
 
 
 def make_umat(material: Material, incompressible_ratio: float = 1e4):
@@ -66,6 +64,10 @@ def make_umat(material: Material, incompressible_ratio: float = 1e4):
 
 def make_body(material: Material, field, incompressible_ratio: float = 1e4):
     """A FElupe solid body for ``material`` on the field container ``field``."""
+    # imported here: the bodies subclass FElupe's, and importing footfe.solve stays free of FElupe
+    from .compressible import CompressibleBody
+    from .mean_dilatation import MeanDilatationBody
+
     umat, bulk = make_umat(material, incompressible_ratio)
     if bulk is None:
         return CompressibleBody(umat, field)

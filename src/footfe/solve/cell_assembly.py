@@ -8,7 +8,9 @@
   element-matrix value in its data, so that a tangent is one ``numpy.bincount`` into a
   fixed pattern (no COO to CSR conversion);
 * :func:`cell_geometry`: the cell-major shape-function gradients and the pattern of a
-  FElupe region, cached per region.
+  FElupe region, cached per region;
+* :class:`CellSum`: the tangent of several such bodies as one scatter of all their
+  element matrices into the pattern of all their cells (no per-body matrix, no sum).
 
 Used by :mod:`footfe.solve.mean_dilatation` and :mod:`footfe.solve.compressible`.
 """
@@ -20,7 +22,7 @@ import weakref
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["CHUNK_CELLS", "CellPattern", "cell_geometry", "cell_path_possible", "integrate_cells"]
+__all__ = ["CHUNK_CELLS", "CellPattern", "CellSum", "cell_geometry", "cell_path_possible", "integrate_cells"]
 
 #: cells per chunk of the element integration (~5 MB of temporaries for hexahedra)
 CHUNK_CELLS = 512
@@ -131,3 +133,46 @@ def cell_path_possible(umat, field) -> bool:
     f = field[0]
     return (isinstance(umat, PrincipalStretchMaterial) and len(field.fields) == 1 and type(f).__name__ == "Field"
             and f.dim == 3 and field.region.dhdX.shape[:2] == (8, 3))
+
+
+class CellSum:
+    """Sum of the tangents of bodies on the cell path (``cell_path()``, ``cell_matrices(out)``,
+    ``field``; :class:`~footfe.solve.mean_dilatation.MeanDilatationBody`,
+    :class:`~footfe.solve.compressible.CompressibleBody`): their element matrices are
+    written into one buffer and scattered once into the :class:`CellPattern` of all their
+    cells, kept while the bodies' regions are the same. Equal to the sum of the bodies'
+    own matrices to round-off (the order of additions differs).
+
+    >>> import numpy as np, felupe as fem
+    >>> from footfe.solve.compressible import CompressibleBody
+    >>> from footfe.solve.kernels import PrincipalStretchMaterial
+    >>> mesh = fem.Cube(n=3)
+    >>> field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
+    >>> halves = [fem.FieldContainer([fem.Field(fem.RegionHexahedron(fem.Mesh(mesh.points, mesh.cells[s], "hexahedron")), dim=3)])
+    ...           for s in (slice(0, 4), slice(4, 8))]
+    >>> umat = PrincipalStretchMaterial.hyperfoam(0.1, 5.0, 0.2)
+    >>> bodies = [CompressibleBody(umat, f) for f in halves]
+    >>> K = CellSum().matrix(bodies)
+    >>> bool(abs(K - bodies[0].assemble.matrix() - bodies[1].assemble.matrix()).max() < 1e-15)
+    True
+    """
+
+    def __init__(self):
+        self._key = None
+        self._pattern = None
+        self._offsets = None
+
+    def matrix(self, bodies) -> sp.csr_matrix:
+        """The sum of the tangents of ``bodies`` (csr) at their last kinematics."""
+        regions = [b.field.region for b in bodies]
+        if self._key is None or len(self._key) != len(regions) or any(
+                r is not k for r, k in zip(regions, self._key)):
+            cells = np.concatenate([r.mesh.cells for r in regions])
+            self._pattern = CellPattern(cells, bodies[0].field[0].values.shape[0], dim=3)
+            self._offsets = np.cumsum([0] + [r.mesh.ncells for r in regions])
+            self._key = regions
+        na = regions[0].mesh.cells.shape[1]
+        values = np.empty((self._offsets[-1], na, 3, 3, na))
+        for b, o0, o1 in zip(bodies, self._offsets[:-1], self._offsets[1:]):
+            b.cell_matrices(out=values[o0:o1])
+        return self._pattern.matrix(values)

@@ -74,10 +74,23 @@ class CompressibleBody(SolidBody):
                                 apply=apply)
         if field is not None:
             self.results.kinematics = self._extract(self.field)
-        Gt, Gn, pattern = cell_geometry(self.field.region, self.field[0].values.shape[0])
+        self.results.stiffness = K = self.cell_pattern().matrix(self.cell_matrices())
+        return K
+
+    def cell_path(self) -> bool:
+        """Whether the tangent is assembled by the cell path (:meth:`cell_matrices`)."""
+        return self._fast_possible(None, None)
+
+    def cell_pattern(self):
+        """The :class:`~footfe.solve.cell_assembly.CellPattern` of this body's cells."""
+        return cell_geometry(self.field.region, self.field[0].values.shape[0])[2]
+
+    def cell_matrices(self, out=None) -> np.ndarray:
+        """Element tangent matrices (N/mm) at the last kinematics, ``(c, a, i, k, b)``
+        (written into ``out`` when given), the cell path's values before the scatter."""
+        Gt, Gn, _ = cell_geometry(self.field.region, self.field[0].values.shape[0])
         F = self.results.kinematics[0]
-        values = np.empty((F.shape[-1], Gt.shape[1], 3, 3, Gn.shape[-1]))
+        values = np.empty((F.shape[-1], Gt.shape[1], 3, 3, Gn.shape[-1])) if out is None else out
         for sl, A in self.umat.cell_tangents(F, CHUNK_CELLS):
             integrate_cells(Gt[sl], A, Gn[sl], out=values[sl])
-        self.results.stiffness = K = pattern.matrix(values)
-        return K
+        return values

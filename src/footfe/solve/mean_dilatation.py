@@ -73,6 +73,10 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
     def _fast_possible(self) -> bool:
         return cell_path_possible(self.umat, self.field)
 
+    def cell_path(self) -> bool:
+        """Whether the tangent is assembled by the cell path (:meth:`cell_matrices`)."""
+        return self._fast_possible()
+
     def _extract(self, field, parallel=False):
         """The kinematics at ``field`` and the exact state there: ``Jbar = v / V``, ``p =
         K (Jbar - 1)``. FElupe updates ``Jbar`` by its linearization about the last state,
@@ -126,13 +130,23 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
             return self._matrix(field, parallel=parallel, items=items, args=args, kwargs=kwargs, block=block)
         if field is not None:
             self.results.kinematics = self._extract(field, parallel=parallel)
-        Gt, Gn, pattern = cell_geometry(self.field.region, self.field[0].values.shape[0])
+        self.results.stiffness = K = self.cell_pattern().matrix(self.cell_matrices())
+        return K
+
+    def cell_pattern(self):
+        """The :class:`~footfe.solve.cell_assembly.CellPattern` of this body's cells."""
+        return cell_geometry(self.field.region, self.field[0].values.shape[0])[2]
+
+    def cell_matrices(self, out=None) -> np.ndarray:
+        """Element tangent matrices (N/mm) at the last kinematics, ``(c, a, i, k, b)``
+        (written into ``out`` when given), the cell path's values before the scatter."""
+        Gt, Gn, _ = cell_geometry(self.field.region, self.field[0].values.shape[0])
         F = self.results.kinematics[0]
         nq, nc = F.shape[-2:]
         _, detF, C, H = self._volumetric(F)
         wp = (self.results.state.p[:, None] * self.field.region.dV.T / detF)[:, :, None]
         kv = (self.bulk / self.V)[:, None, None]
-        values = np.empty((nc, Gt.shape[1], 3, 3, Gn.shape[-1]))
+        values = np.empty((nc, Gt.shape[1], 3, 3, Gn.shape[-1])) if out is None else out
         for sl, A in self.umat.cell_tangents(F, CHUNK_CELLS):
             out = integrate_cells(Gt[sl], A, Gn[sl], out=values[sl])
             Cs = C[sl].reshape(-1, nq, H.shape[1])
@@ -144,5 +158,4 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
                            np.concatenate([Cs, Hs], 1))
             out += MR.reshape(-1, 3, 8, 3, 8).transpose(0, 2, 1, 3, 4)
             out -= M.reshape(-1, 3, 8, 3, 8).transpose(0, 2, 3, 1, 4)
-        self.results.stiffness = K = pattern.matrix(values)
-        return K
+        return values
