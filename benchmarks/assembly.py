@@ -10,7 +10,9 @@ process on the same field and state: with FElupe's body (the old path,
 :class:`~footfe.solve.compressible.CompressibleBody`). Prints one JSON object: per size
 and body the cells, CPU seconds per call (``time.process_time``, min of ``--repeat``) and
 wall seconds of each path, summed over the bodies, their ratios, and the largest
-difference of the matrices and residuals relative to their largest entry. The load
+difference of the matrices and residuals relative to their largest entry; and the same
+for the solver's ``Assembler`` over all bodies (``assembler``: the new path scatters all
+bodies' element matrices at once). The load
 average is recorded (the machine may be shared).
 
 ``--solve-sizes`` also solves the MRI scenario at those sizes with both paths (FElupe's
@@ -73,6 +75,7 @@ def measure(mesh, scenario: str = "mri", repeat: int = 3) -> dict:
     tot = {"old_matrix_cpu_s": 0.0, "new_matrix_cpu_s": 0.0, "old_matrix_wall_s": 0.0, "new_matrix_wall_s": 0.0,
            "old_vector_cpu_s": 0.0, "new_vector_cpu_s": 0.0}
     dK, dr = 0.0, 0.0
+    olds, news = [], []
     for name, body in tb.bodies.items():
         field = body.field
         field.link(tb.field)
@@ -83,6 +86,8 @@ def measure(mesh, scenario: str = "mri", repeat: int = 3) -> dict:
             old, new = fem.SolidBody(body.umat, field), CompressibleBody(body.umat, field)
         else:
             continue
+        olds.append(old)
+        news.append(new)
         row = {"kind": type(new).__name__, "cells": int(field.region.mesh.ncells)}
         for tag, b in (("old", old), ("new", new)):
             # the residual as the Assembler gets it: FElupe's mean-dilatation body needs a
@@ -111,10 +116,31 @@ def measure(mesh, scenario: str = "mri", repeat: int = 3) -> dict:
         dK, dr = max(dK, row["matrix_rel_diff"]), max(dr, row["vector_rel_diff"])
         out["bodies"][name] = row
     out.update(tot)
+    out["assembler"] = _assemblers(tb.field, olds, news, repeat)
     out["matrix_ratio_old_over_new_cpu"] = tot["old_matrix_cpu_s"] / tot["new_matrix_cpu_s"]
     out["matrix_ratio_old_over_new_wall"] = tot["old_matrix_wall_s"] / tot["new_matrix_wall_s"]
     out["vector_ratio_old_over_new_cpu"] = tot["old_vector_cpu_s"] / tot["new_vector_cpu_s"]
     out["matrix_rel_diff"], out["vector_rel_diff"] = dK, dr
+    return out
+
+
+def _assemblers(field, olds, news, repeat: int) -> dict:
+    """The solver's Assembler over all old bodies vs over all new ones (the new one
+    scatters every body's element matrices at once): CPU s per residual and per tangent."""
+    from footfe.solve.assembly import Assembler
+
+    out = {}
+    mats = {}
+    for tag, items in (("old", olds), ("new", news)):
+        a = Assembler(field, items)
+        out[f"{tag}_vector_cpu_s"], _, r = _timed(a.assemble_vector, repeat)
+        a.assemble_matrix()
+        out[f"{tag}_matrix_cpu_s"], out[f"{tag}_matrix_wall_s"], mats[tag] = _timed(a.assemble_matrix, repeat)
+        mats[tag + "_r"] = r
+    out["matrix_ratio_old_over_new_cpu"] = out["old_matrix_cpu_s"] / out["new_matrix_cpu_s"]
+    out["vector_ratio_old_over_new_cpu"] = out["old_vector_cpu_s"] / out["new_vector_cpu_s"]
+    out["matrix_rel_diff"] = float(abs(mats["new"] - mats["old"]).max() / abs(mats["old"]).max())
+    out["vector_rel_diff"] = float(np.abs(mats["new_r"] - mats["old_r"]).max() / np.abs(mats["old_r"]).max())
     return out
 
 
