@@ -211,12 +211,12 @@ def main(argv=None) -> int:
         return 2
     warnings.simplefilter("ignore")
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from scaling import _mesh  # the same cached phantom meshes as the scaling benchmark
+    from scaling import cached_mesh  # the same cached phantom meshes as the scaling benchmark
 
     result = {"load_before": os.getloadavg()[0], "repeat": args.repeat, "points": []}
     for n in sizes:
-        result["points"].append(measure(_mesh(n, args.mesh_cache), args.scenario, repeat=args.repeat))
-    result["solves"] = [solve_both(_mesh(n, args.mesh_cache)) for n in solve_sizes]
+        result["points"].append(measure(cached_mesh(n, args.mesh_cache), args.scenario, repeat=args.repeat))
+    result["solves"] = [solve_both(cached_mesh(n, args.mesh_cache)) for n in solve_sizes]
     result["load_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=1))
     return 0

@@ -30,7 +30,7 @@ import warnings
 SCENARIOS = ("mri", "barefoot")
 
 
-def _mesh(n_cells: int, cache: str | None):
+def cached_mesh(n_cells: int, cache: str | None):
     """The default phantom at ``n_cells`` hexahedra, from ``cache`` (a folder of pickled
     meshes, made on first use) when given: meshing is not what is measured, and at 26k it
     costs minutes on a loaded machine."""
@@ -60,7 +60,7 @@ def _point(scenario: str, n_cells: int, cache: str | None = None) -> dict:
     from footfe.studies.benchmark import peak_rss_mb
     out = {"scenario": scenario, "n_cells_requested": n_cells, "load_before": os.getloadavg()[0]}
     t0 = time.perf_counter()
-    mesh = _mesh(n_cells, cache)
+    mesh = cached_mesh(n_cells, cache)
     out["mesh_s"] = time.perf_counter() - t0
     model = mri_experiment_model(mesh) if scenario == "mri" else gait_instant_model(mesh)
     t0 = time.perf_counter()
