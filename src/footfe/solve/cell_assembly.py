@@ -94,10 +94,11 @@ class CellPattern:
         itype = np.int32 if small else np.int64
         self.shape = (dim * n_points, dim * n_points)
         self.indptr, self.indices = indptr.astype(itype), indices.astype(itype)
-        self.position = position.ravel().astype(itype)
+        # kept as intp: numpy.bincount converts narrower indices on every call (1.6x slower)
+        self.position = position.ravel().astype(np.intp)
         self.nnz = int(indices.size)
         #: dof of each value of (c, a, i) element vectors
-        self.dofs = (dim * cells[:, :, None] + i).ravel().astype(itype)
+        self.dofs = (dim * cells[:, :, None] + i).ravel().astype(np.intp)
 
     def matrix(self, values) -> sp.csr_matrix:
         """The csr matrix of element matrices ``values`` (c, a, i, k, b), duplicates summed."""
