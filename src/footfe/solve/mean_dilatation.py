@@ -1,9 +1,11 @@
-"""Nearly incompressible solid body with a cell-by-cell tangent assembly (units mm, N, MPa).
+"""Nearly incompressible solid body with a cell-by-cell assembly (units mm, N, MPa).
 
 :class:`MeanDilatationBody` is FElupe's ``SolidBodyNearlyIncompressible`` (mean dilatation
-Q1/P0, statically condensed; state, residual, checkpoints and results unchanged) whose
-tangent matrix is assembled without FElupe's intermediate arrays, for the hand-written
-:class:`~footfe.solve.kernels.PrincipalStretchMaterial` on hexahedra. The element matrix
+Q1/P0, statically condensed; checkpoints and results as FElupe's) whose residual and
+tangent are assembled without FElupe's intermediate arrays, for the hand-written
+:class:`~footfe.solve.kernels.PrincipalStretchMaterial` on hexahedra, and whose state
+update is exact in one step (``Jbar = v / V``; FElupe linearizes it, and the Assembler
+made that exact by a second update). The element matrix
 
     K_e[(a,i),(b,k)] = sum_q dN_a/dX_J (A_iJkL + p d2J/dF_iJ dF_kL) dN_b/dX_L dV_q
                        + K / V h_ai h_bk,        h_ai = int dN_a/dX_J cof_iJ dV
@@ -25,8 +27,9 @@ is the one FElupe builds, evaluated for chunks of cells in turn:
   ``numpy.bincount``; made once per region and shared by the bodies of
   ``TissueBodies.with_materials``).
 
-It gives FElupe's matrix to round-off (the order of additions differs); other materials,
-dimensions and regions fall back to FElupe's assembly. Measured numbers: docs/solve.md.
+The residual is ``Gt @ (P + p cof F)`` per cell plus the condensed constraint term. Both
+are FElupe's to round-off (the order of additions differs); other materials, dimensions
+and regions fall back to FElupe's assembly. Measured numbers: docs/solve.md.
 
 Example
 -------
