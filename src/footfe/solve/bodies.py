@@ -5,7 +5,8 @@ FElupe items sharing one global displacement field:
 
 * :class:`~footfe.materials.Ogden` / :class:`~footfe.materials.NeoHooke` ->
   ``felupe.SolidBodyNearlyIncompressible`` (mean dilatation Q1/P0, statically condensed,
-  does not lock) with the hand-written isochoric kernel
+  does not lock; as :class:`~footfe.solve.mean_dilatation.MeanDilatationBody`, whose
+  tangent assembly is cell-chunked) with the hand-written isochoric kernel
   (:class:`~footfe.solve.kernels.PrincipalStretchMaterial`) and
   ``bulk = K = 2 / D_1``. FElupe's volumetric energy is ``K/2 (Jbar - 1)^2``, which
   equals Abaqus's ``(J - 1)^2 / D_1`` exactly. Only the quadratic volumetric term is
@@ -13,7 +14,8 @@ FElupe items sharing one global displacement field:
   is run as nearly incompressible with ``K = incompressible_ratio * mu0`` (default
   ``1e4``, i.e. nu ~ 0.49995); this is recorded in :attr:`TissueBodies.notes`.
 * :class:`~footfe.materials.Hyperfoam` -> ``felupe.SolidBody`` (displacement-only,
-  compressible) with the complete hand-written hyperfoam energy.
+  compressible; as :class:`~footfe.solve.compressible.CompressibleBody`, cell-chunked
+  assembly) with the complete hand-written hyperfoam energy.
 * :class:`~footfe.materials.Rigid` cells: ``rigid="exclude"`` (default) adds no body;
   their nodes must then be constrained by another item (rigid-bone multi-point
   constraints of :mod:`footfe.model`), otherwise the solver stops with a clear
@@ -62,12 +64,14 @@ def make_umat(material: Material, incompressible_ratio: float = 1e4):
 
 def make_body(material: Material, field, incompressible_ratio: float = 1e4):
     """A FElupe solid body for ``material`` on the field container ``field``."""
-    import felupe as fem
+    # imported here: the bodies subclass FElupe's, and importing footfe.solve stays free of FElupe
+    from .compressible import CompressibleBody
+    from .mean_dilatation import MeanDilatationBody
 
     umat, bulk = make_umat(material, incompressible_ratio)
     if bulk is None:
-        return fem.SolidBody(umat, field)
-    return fem.SolidBodyNearlyIncompressible(umat, field, bulk=bulk)
+        return CompressibleBody(umat, field)
+    return MeanDilatationBody(umat, field, bulk=bulk)
 
 
 class TissueBodies:
