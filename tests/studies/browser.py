@@ -55,7 +55,9 @@ class _Page:
 
 def inspect(html: Path, screenshot: Path, width: int = 1280, height: int = 4000) -> dict:
     """Load ``html`` (file URL) and return ``{"console": [...], "exceptions": [...],
-    "failed": [...], "images": [(alt, naturalWidth, naturalHeight)], "h2": [...]}``;
+    "failed": [...], "images": [(alt, naturalWidth, naturalHeight)], "h2": [...], "page_width": px,
+    "view_width": px, "wide": [(tag, caption, right edge px)] of every table, figure or pre
+    block reaching past the window's width or scrolling inside}``;
     writes a screenshot of the top ``height`` pixels."""
     exe = chromium()
     udd = tempfile.mkdtemp(prefix="footfe-chromium-")
@@ -78,10 +80,15 @@ def inspect(html: Path, screenshot: Path, width: int = 1280, height: int = 4000)
             page.call(f"{domain}.enable")
         page.call("Page.navigate", url=html.resolve().as_uri())
         page.wait_event("Page.loadEventFired")
-        js = ("JSON.stringify({images: Array.from(document.images).map(i => [i.alt, i.naturalWidth, i.naturalHeight,"
-              " i.complete]), h2: Array.from(document.querySelectorAll('h2')).map(h => h.textContent)})")
-        got = json.loads(page.call("Runtime.evaluate", expression=js, returnByValue=True)["result"]["value"])
         page.call("Emulation.setDeviceMetricsOverride", width=width, height=height, deviceScaleFactor=1, mobile=False)
+        js = ("JSON.stringify({images: Array.from(document.images).map(i => [i.alt, i.naturalWidth, i.naturalHeight,"
+              " i.complete]), h2: Array.from(document.querySelectorAll('h2')).map(h => h.textContent),"
+              " page_width: document.documentElement.scrollWidth, view_width: window.innerWidth,"
+              " wide: Array.from(document.querySelectorAll('table, figure, pre')).filter("
+              "e => e.getBoundingClientRect().right > window.innerWidth || e.scrollWidth > e.clientWidth + 1)"
+              ".map(e => [e.tagName, (e.querySelector('caption, figcaption') || e).textContent.slice(0, 80),"
+              " Math.round(e.getBoundingClientRect().right)])})")
+        got = json.loads(page.call("Runtime.evaluate", expression=js, returnByValue=True)["result"]["value"])
         shot = page.call("Page.captureScreenshot", format="png")
         screenshot.write_bytes(base64.b64decode(shot["data"]))
         ev = page.events

@@ -308,6 +308,7 @@ def test_report_opens_in_headless_chromium(tiny_run, tmp_path):
     shot = tmp_path / "report.png"
     got = inspect(out / "report.html", shot)
     assert got["console"] == [] and got["exceptions"] == [] and got["failed"] == []
+    assert got["wide"] == [] and got["page_width"] <= got["view_width"], got["wide"]  # nothing scrolls sideways
     assert [h.split(". ", 1)[1] for h in got["h2"]] == HEADINGS
     assert len(got["images"]) >= 8 and all(w > 100 and h > 100 and ok for _, w, h, ok in got["images"])
     assert shot.stat().st_size > 50_000

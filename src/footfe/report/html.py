@@ -30,16 +30,18 @@ import json
 import os
 from pathlib import Path
 
-__all__ = ["build_report", "section_html"]
+__all__ = ["MAX_COLUMNS", "build_report", "column_parts", "section_html"]
 
 _CSS = """
 body{font-family:system-ui,-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;max-width:1180px;margin:0 auto;
 padding:1.2em 2em;color:#222;line-height:1.45}
 h1{font-size:1.7em;margin-bottom:.2em}h2{border-bottom:2px solid #4c72b0;padding-bottom:.2em;margin-top:2em}
-nav ol{columns:2;font-size:.95em}figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}
+nav ol{columns:2;font-size:.95em}figure{margin:1em 0}
+figure img{max-width:100%;box-sizing:border-box;border:1px solid #ddd}
 figcaption,caption{font-size:.9em;color:#555;text-align:left;padding:.3em 0}
-table{border-collapse:collapse;margin:.8em 0;font-size:.9em}td,th{border:1px solid #ccc;padding:.25em .6em;text-align:right}
-th{background:#eef2f8}td:first-child,th:first-child{text-align:left}
+table{border-collapse:collapse;margin:.8em 0;font-size:.85em;max-width:100%}
+td,th{border:1px solid #ccc;padding:.2em .45em;text-align:right;overflow-wrap:break-word}
+th{background:#eef2f8;font-weight:600}td:first-child,th:first-child,td.t{text-align:left}
 .note{background:#fff8e1;border-left:4px solid #f0b400;padding:.5em .9em}
 .na{background:#f3f3f3;border-left:4px solid #999;padding:.6em .9em;color:#444}
 .failed{background:#fdecea;border-left:4px solid #c62828;padding:.6em .9em;font-weight:bold}
@@ -50,13 +52,72 @@ _STATUS = {"done": "computed", "cached": "from the cache", "not available": "not
            "disabled": "switched off", "failed": "FAILED"}
 
 
+#: Most columns of one printed table: wider CSV tables are split into parts of at most this
+#: many columns, each repeating the first (label) column, so that every part fits a 1280 px
+#: page at the report's table font without scrolling.
+MAX_COLUMNS = 9
+
+
+def column_parts(header: list, max_columns: int = MAX_COLUMNS) -> list[list[int]]:
+    """Column indices of each printed part of a table with ``header``: column 0 (the label)
+    in every part, the others in order, at most ``max_columns`` per part. A column whose
+    header starts with an earlier header and ``":"`` (``"skin +10 %: change %"`` after
+    ``"skin +10 %"``) stays in that column's part.
+
+    Example
+    -------
+    >>> column_parts(["variable", "base", "a", "a: change %", "b", "b: change %"], max_columns=4)
+    [[0, 1, 2, 3], [0, 4, 5]]
+    """
+    if max_columns < 2:
+        raise ValueError(f"a table part needs at least 2 columns (the label and one more), got {max_columns}")
+    groups = []
+    for i, name in enumerate(header[1:], start=1):
+        if groups and str(name).startswith(str(header[groups[-1][0]]) + ":"):
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    parts, cur = [], [0]
+    for g in groups:
+        if len(cur) > 1 and len(cur) + len(g) > max_columns:
+            parts.append(cur)
+            cur = [0]
+        cur = cur + g
+    parts.append(cur)
+    return parts
+
+
 def _table(out: Path, path: str, caption: str) -> str:
     with open(out / path, newline="") as fh:
         rows = list(csv.reader(fh))
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in rows[0]) if rows else ""
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_short(c))}</td>" for c in r) + "</tr>" for r in rows[1:])
-    return (f"<table><caption>{html.escape(caption)} <span class=files>(<a href=\"{html.escape(path)}\">CSV</a>)"
-            f"</span></caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+    if not rows:
+        rows = [[]]
+    width = max(len(r) for r in rows)
+    rows = [r + [""] * (width - len(r)) for r in rows]
+    parts = column_parts(rows[0]) if width > 1 else [list(range(width))]
+    html_parts = []
+    for k, cols in enumerate(parts, start=1):
+        head = "".join(f"<th>{html.escape(rows[0][c])}</th>" for c in cols)
+        body = "".join("<tr>" + "".join(_cell(r[c]) for c in cols) + "</tr>" for r in rows[1:])
+        # a continued part names the table briefly; the first carries the whole caption
+        cap = html.escape(caption if k == 1 or len(caption) <= 60 else caption[:60] + "...")
+        if len(parts) > 1:
+            span = f"{cols[1] + 1}" if len(cols) == 2 else f"{cols[1] + 1}-{cols[-1] + 1}"
+            cap += f" (part {k} of {len(parts)}: columns {span} of {width}, each with column 1)"
+        link = f" <span class=files>(<a href=\"{html.escape(path)}\">CSV</a>)</span>" if k == 1 else ""
+        html_parts.append(f"<table><caption>{cap}{link}</caption><thead><tr>{head}</tr></thead>"
+                          f"<tbody>{body}</tbody></table>")
+    return "\n".join(html_parts)
+
+
+def _cell(cell: str) -> str:
+    """A table cell: numbers right-aligned (shortened), words left-aligned."""
+    text = _short(cell)
+    try:
+        float(cell)
+    except ValueError:
+        return f"<td class=t>{html.escape(text)}</td>" if cell.strip() else "<td></td>"
+    return f"<td>{html.escape(text)}</td>"
 
 
 def _short(cell: str) -> str:
