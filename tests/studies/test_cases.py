@@ -142,3 +142,18 @@ def test_json_round_trip_keeps_a_missing_value_as_nan(serial):
     name = doc["cases"][1]["case"]
     assert math.isnan(back.value(name, SKIN_UNDER_PEAK))
     assert back.table()  # the table still renders
+
+
+def test_posture_table_gives_the_settled_angles_against_the_base(serial):
+    post = serial.posture()
+    bare, free = serial.case("barefoot")["joints"], serial.case("flat_mat" + MOMENTS_SUFFIX)["joints"]
+    table = serial.posture_table()
+    rows = {r.split(" | ")[0][2:]: r for r in table.splitlines() if r.startswith("| ") and "---" not in r}
+    assert set(rows) == {"joint", "TMT2", "MTP2"}
+    for j in ("TMT2", "MTP2"):
+        a0, af = math.degrees(bare["angle_rad"][j]), math.degrees(free["angle_rad"][j])
+        assert post["flat_mat" + MOMENTS_SUFFIX][j] == pytest.approx((af, free["moment_Nmm"][j]))
+        # the row's last cell: the moment case's angle, its change against barefoot, its moment
+        assert rows[j].rstrip(" |").endswith(f"{af:+.2f} ({af - a0:+.2f}), {free['moment_Nmm'][j]:.0f}")
+        held = rows[j].split(" | ")[2]  # the held mat: barefoot's angle, no change
+        assert held.startswith(f"{a0:+.2f} (") and abs(float(held.split("(")[1].split(")")[0])) == 0.0

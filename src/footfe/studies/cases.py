@@ -180,6 +180,37 @@ class CaseComparison:
         return change_table(f"Barefoot vs interventions (Table 4.5): change against {self.base}", self.names,
                             self.variables(), self.entry, self.change)
 
+    def posture(self) -> dict:
+        """Per case ``{joint: (angle deg, moment N mm)}`` of its last step (positive
+        dorsiflexes): a held joint's angle is the prescribed one and its moment the reaction
+        that holds it; a moment-controlled joint's angle is where the foot settled."""
+        out = {}
+        for c in self.cases:
+            j = c.get("joints", {})
+            ang, mom = j.get("angle_rad", {}), j.get("moment_Nmm", {})
+            out[c["case"]] = {k: (float(np.degrees(ang[k])), float(mom.get(k, float("nan")))) for k in ang}
+        return out
+
+    def posture_table(self) -> str:
+        """Markdown: per joint and case the angle (deg), its change against the base case
+        (deg) and the joint moment (N mm); empty when the cases have no joints."""
+        post = self.posture()
+        joints = list(post.get(self.base, {}))
+        if not joints:
+            return ""
+        head = ["joint", f"{self.base}: angle deg, moment N mm"] + [f"{n}: angle deg (change), moment N mm"
+                                                                    for n in self.names[1:]]
+        lines = [f"Joint angles and moments (positive dorsiflexes; change against {self.base})", "",
+                 "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for k in joints:
+            a0, m0 = post[self.base][k]
+            cells = [k, f"{a0:+.2f}, {m0:.0f}"]
+            for n in self.names[1:]:
+                a, m = post[n].get(k, (float("nan"), float("nan")))
+                cells.append(f"{a:+.2f} ({a - a0:+.2f}), {m:.0f}")
+            lines.append("| " + " | ".join(cells) + " |")
+        return "\n".join(lines)
+
     def rows(self) -> tuple[list, list]:
         """(header, rows) of the table as plain values (for CSV): variable, unit, base
         value and location, per case value, change % and location."""
