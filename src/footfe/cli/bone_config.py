@@ -18,6 +18,7 @@ from typing import Optional
 import typer
 
 from . import app
+from .options import pitch_option, pressure_format_option, side_option
 
 CMD = "bone-config"
 
@@ -40,9 +41,9 @@ def _angles(text: str) -> dict:
 @app.command(CMD)
 def bone_config_cmd(
     pressure: Optional[Path] = typer.Option(None, "--pressure", "-p", help="Measured pressure recording (kPa)."),
-    pressure_format: str = typer.Option("auto", help="auto, pedar, emed, array or mun104."),
-    side: str = typer.Option("right", help="Foot side in the file: right or left (MUN104 template, pedar insole)."),
-    pitch: Optional[float] = typer.Option(None, help="Sensor pitch (mm) of array / MUN104 files."),
+    pressure_format: str = pressure_format_option(),
+    side: str = side_option(),
+    pitch: Optional[float] = pitch_option(),
     frame: Optional[int] = typer.Option(None, help="0-based frame to fit; default the frame of peak MTH pressure."),
     scheme: Optional[Path] = typer.Option(None, help="Loading scheme JSON (footfe gait --out): its mean GRF."),
     grf: str = typer.Option("11,13,485", help="GRF medio-lateral, antero-posterior, vertical (N) without --scheme."),

@@ -193,6 +193,47 @@ def executor_option(executor: str, workers, scheduler) -> None:
         raise ValueError(f"--executor {executor}: {exc}") from None
 
 
+def study_options(executor: str, workers, scheduler, angles, out) -> dict | None:
+    """The options the phantom study commands share, checked before any heavy work
+    (``ValueError`` naming the option): the executor, ``--angles FILE`` and the ``--out``
+    folder; returns the joint angles (rad) or None."""
+    executor_option(executor, workers, scheduler)
+    joint_angles = angles_option(angles)
+    if out is not None:
+        output_folder(out, "--out")
+    return joint_angles
+
+
+def phantom_at_angles(command: str, element_size: float, spacing: float, angles: dict | None):
+    """The phantom meshed for ``footfe <command>`` (announced on stderr, see
+    :func:`phantom_mesh`), the command ended with one line when ``angles`` name a joint it
+    lacks (:func:`angles_in_mesh`)."""
+    mesh = phantom_mesh(command, element_size, spacing=spacing, announce=True)
+    angles_in_mesh(command, angles, mesh)
+    return mesh
+
+
+def progress(command: str):
+    """``say(message)``: one progress line ``footfe <command>: message`` on stderr."""
+    def say(message: str) -> None:
+        typer.echo(f"footfe {command}: {message}", err=True)
+
+    return say
+
+
+def json_with_cells(result, mesh):
+    """``write(path)`` for :func:`write_files`: ``result.to_json()`` with the mesh's cell
+    count added as ``mesh_cells``."""
+    import json
+
+    def write(path: Path) -> None:
+        doc = json.loads(result.to_json())
+        doc["mesh_cells"] = int(mesh.n_cells)
+        path.write_text(json.dumps(doc, indent=1))
+
+    return write
+
+
 def write_files(out: Path, writers: dict) -> None:
     """Write a set of output files into ``out``: ``writers`` maps file name -> ``write(path)``;
     all are written into a temporary folder inside ``out`` first and moved in the given

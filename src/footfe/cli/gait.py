@@ -9,6 +9,7 @@ from typing import Optional
 import typer
 
 from . import app
+from .options import PRESSURE_FORMATS, pitch_option, pressure_format_option, side_option
 from .checks import timed
 
 
@@ -45,9 +46,9 @@ def _trial_table(subject: str, results) -> "object":
 def gait(
     trial_files: list[Path] = typer.Argument(..., metavar="TRIAL.c3d...", help="C3D force-plate trials of one subject (first steps)."),
     pressure: Optional[list[Path]] = typer.Option(None, "--pressure", "-p", help="Pressure file per trial, in trial order (repeat the option)."),
-    pressure_format: str = typer.Option("auto", help="auto, pedar, emed, array or mun104."),
+    pressure_format: str = pressure_format_option(),
     layout: Optional[Path] = typer.Option(None, help="Sensor layout CSV (sensor,x_mm,y_mm,area_mm2) for pedar insoles."),
-    side: str = typer.Option("right", help="Foot side: right or left (also the pedar insole used)."),
+    side: str = side_option(),
     plate: Optional[int] = typer.Option(None, help="1-based force plate; default: largest vertical impulse."),
     foot_angle: Optional[float] = typer.Option(None, help="Foot axis (heel -> 2nd toe) angle in the lab x-y plane from +x towards +y (deg); default: footprint or COP path."),
     pressure_angle: float = typer.Option(0.0, help="Angle (deg) of the pressure plate's row axis from lab +x towards +y."),
@@ -55,7 +56,7 @@ def gait(
     stance_from: str = typer.Option("plate", help="Stance (and % of stance) from the plate's Fz or the pressure sum: plate or pressure."),
     sync: str = typer.Option("auto", help="auto, time (shared clock) or xcorr (align pressure sum with Fz); auto = time if the pressure covers the stance."),
     inclination: Optional[list[float]] = typer.Option(None, help="Sagittal GRF inclination from video (deg), one or one per trial."),
-    pitch: Optional[float] = typer.Option(None, help="Sensor pitch (mm) for array pressure files."),
+    pitch: Optional[float] = pitch_option(),
     rate: Optional[float] = typer.Option(None, help="Frame rate (Hz) for array pressure files."),
     subject: str = typer.Option("subject", help="Subject name in the scheme."),
     device_pressure: Optional[Path] = typer.Option(None, help="In-device pressure recording, for the Table 2.3 comparison."),
@@ -114,7 +115,7 @@ def gait(
         positive(threshold, "--threshold", "N")
         positive(pitch, "--pitch", "mm")
         positive(rate, "--rate", "Hz")
-        for value, option, choices in ((pressure_format, "--pressure-format", ("auto", "pedar", "emed", "array", "mun104")),
+        for value, option, choices in ((pressure_format, "--pressure-format", PRESSURE_FORMATS),
                                        (stance_from, "--stance-from", ("plate", "pressure")),
                                        (sync, "--sync", ("auto", "time", "xcorr"))):
             if value not in choices:

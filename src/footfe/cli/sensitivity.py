@@ -19,8 +19,8 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import (angles_in_mesh, angles_option, executor_option, fail, numbers, output_folder, phantom_mesh,
-                     positive, solve_errors, write_files)
+from .checks import (fail, json_with_cells, numbers, phantom_at_angles, positive, progress, solve_errors,
+                     study_options, write_files)
 
 SCENARIOS = ("gait-instant", "mri-experiment")
 
@@ -63,29 +63,21 @@ def sensitivity_cmd(
         forces = numbers(loads, "--loads", "plate forces in N separated by commas, e.g. 75,150,225,300")
         if any(not f > 0 for f in forces):
             raise ValueError(f"--loads: plate forces must be positive, got {loads!r}")
-        executor_option(executor, workers, scheduler)
-        joint_angles = angles_option(angles)
+        joint_angles = study_options(executor, workers, scheduler, angles, out)
         if joint_angles is not None and scenario != "gait-instant":
             raise ValueError("--angles is for --scenario gait-instant (the MRI experiment holds the bones in the cast)")
-        if out is not None:
-            output_folder(out, "--out")
     except ValueError as exc:
         fail(cmd, exc)
-
-    import json
 
     from ..studies import gait_instant_model, mri_experiment_model
     from ..studies.sensitivity import sensitivity
 
     t0 = time.perf_counter()
-    mesh = phantom_mesh(cmd, element_size, spacing=spacing, announce=True)
-    angles_in_mesh(cmd, joint_angles, mesh)
+    mesh = phantom_at_angles(cmd, element_size, spacing, joint_angles)
     model = (gait_instant_model(mesh, joint_angles=joint_angles) if scenario == "gait-instant"
              else mri_experiment_model(mesh, loads_N=forces))
-    typer.echo(f"footfe {cmd}: {mesh.n_cells} cells; solving the base case and 4 cases ({executor})", err=True)
-    def say(message: str) -> None:
-        typer.echo(f"footfe {cmd}: {message}", err=True)
-
+    say = progress(cmd)
+    say(f"{mesh.n_cells} cells; solving the base case and 4 cases ({executor})")
     try:
         study = sensitivity(model, factor=1.0 + increase / 100.0, executor=executor, workers=workers,
                             scheduler=scheduler, scenario=scenario.replace("-", " "), plugins=[_Increments(say)],
@@ -99,13 +91,8 @@ def sensitivity_cmd(
         typer.echo(f"check {r['output']}, {r['case']}: exact {r['exact']:+.4f}, finite difference "
                    f"{r['finite_difference']:+.4f} (difference {r['difference']:+.4f})")
     if out is not None:
-        def json_file(path):
-            doc = json.loads(study.to_json())
-            doc["mesh_cells"] = int(mesh.n_cells)
-            path.write_text(json.dumps(doc, indent=1))
-
         write_files(out, {"table_4_3.md": lambda p: p.write_text(study.table() + "\n\n" + study.elasticity_table()
                                                                  + "\n"),
-                          "sensitivity.png": study.plot, "sensitivity.json": json_file})
+                          "sensitivity.png": study.plot, "sensitivity.json": json_with_cells(study, mesh)})
     typer.echo(f"footfe {cmd}: {study.solves} solves in {study.wall_s:.1f} s; total "
                f"{time.perf_counter() - t0:.1f} s" + (f"; files in {out}" if out is not None else ""))
