@@ -20,6 +20,8 @@ import typer
 from . import app
 from .checks import (fail, json_with_cells, numbers, phantom_at_angles, positive, progress, solve_errors,
                      study_options, timed, write_files)
+from .options import (angles_option_file, element_size_option, executor_kind_option, scheduler_option,
+                      spacing_option, workers_option)
 
 
 @app.command("interventions")
@@ -27,18 +29,17 @@ from .checks import (fail, json_with_cells, numbers, phantom_at_angles, positive
 def interventions_cmd(
     cases: str = typer.Option("flat_mat", help="Cases compared with barefoot, comma separated: flat_mat, "
                               "metatarsal_pad, soft_plug, total_contact."),
-    element_size: float = typer.Option(6.0, help="Phantom element size (mm): 6 is ~1.3k cells, 4 ~4k, 2 ~26k."),
-    spacing: float = typer.Option(0.5, help="Voxel size (mm) of the phantom's labels before meshing."),
+    element_size: float = element_size_option(),
+    spacing: float = spacing_option(),
     grf: str = typer.Option("11,13,485", help="GRF on the midfoot (N): medio-lateral, antero-posterior, vertical."),
     mat: str = typer.Option("poron", help="The mat's hyperfoam set: poron (printed) or poron_beta3_0.030."),
     plug_under: str = typer.Option("MTH2", help="The metatarsal head over the soft plug (MTH1..MTH5)."),
     moments: bool = typer.Option(False, "--moments/--no-moments", help="Also solve each case with the joints "
                                  "moment-controlled at the barefoot moments (the foot adapts its posture)."),
-    angles: Path = typer.Option(None, "--angles", help="Joint angles: the bone_config.json of footfe bone-config "
-                                "(default: the mesh's pose)."),
-    executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
-    workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
-    scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
+    angles: Path = angles_option_file(),
+    executor: str = executor_kind_option(),
+    workers: int = workers_option(),
+    scheduler: str = scheduler_option(),
     out: Path = typer.Option(None, "--out", "-o", help="Output folder: table_4_5.md, interventions.png, JSON."),
 ) -> None:
     """Barefoot vs the foam mat and the interventions: Table 4.5 with % changes."""

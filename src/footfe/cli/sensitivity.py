@@ -21,6 +21,8 @@ import typer
 from . import app
 from .checks import (fail, json_with_cells, numbers, phantom_at_angles, positive, progress, solve_errors,
                      study_options, write_files)
+from .options import (angles_option_file, element_size_option, executor_kind_option, scheduler_option,
+                      spacing_option, workers_option)
 
 SCENARIOS = ("gait-instant", "mri-experiment")
 
@@ -41,14 +43,13 @@ class _Increments:
 def sensitivity_cmd(
     scenario: str = typer.Option("gait-instant", help="gait-instant or mri-experiment."),
     increase: float = typer.Option(10.0, help="Increase of mu and alpha in each case, %."),
-    element_size: float = typer.Option(6.0, help="Phantom element size (mm): 6 is ~1.3k cells, 4 ~4k, 2 ~26k."),
-    spacing: float = typer.Option(0.5, help="Voxel size (mm) of the phantom's labels before meshing."),
+    element_size: float = element_size_option(),
+    spacing: float = spacing_option(),
     loads: str = typer.Option("75,150,225,300", help="MRI experiment plate forces (N), comma separated."),
-    angles: Path = typer.Option(None, "--angles", help="Gait instant's joint angles: the bone_config.json of footfe "
-                                "bone-config (default: the mesh's pose)."),
-    executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
-    workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
-    scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
+    angles: Path = angles_option_file(),
+    executor: str = executor_kind_option(),
+    workers: int = workers_option(),
+    scheduler: str = scheduler_option(),
     out: Path = typer.Option(None, "--out", "-o", help="Output folder: sensitivity.json, table_4_3.md, PNG."),
 ) -> None:
     """Material sensitivity: +10 % of mu and alpha per tissue, Table 4.3 and elasticities."""
