@@ -157,3 +157,15 @@ def test_posture_table_gives_the_settled_angles_against_the_base(serial):
         assert rows[j].rstrip(" |").endswith(f"{af:+.2f} ({af - a0:+.2f}), {free['moment_Nmm'][j]:.0f}")
         held = rows[j].split(" | ")[2]  # the held mat: barefoot's angle, no change
         assert held.startswith(f"{a0:+.2f} (") and abs(float(held.split("(")[1].split(")")[0])) == 0.0
+
+
+def test_a_case_with_progress_reports_each_increment_on_stderr(capsys):
+    from footfe.studies.cases import ModelCase, solve_model_case
+
+    out = solve_model_case(ModelCase("barefoot", _models()["barefoot"], progress=True))
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("barefoot, step ")]
+    assert len(lines) >= 2, lines  # the model ramps in 2 increments (more with cutbacks)
+    assert all(ln.endswith(" Newton iterations") for ln in lines)
+    assert "load fraction 1.00" in lines[-1] and out["plantar_pressure"]["contact"] == "floor"
+    solve_model_case(ModelCase("barefoot", _models()["barefoot"]))
+    assert "barefoot, step" not in capsys.readouterr().err  # silent without progress

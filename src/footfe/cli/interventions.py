@@ -78,7 +78,7 @@ def interventions_cmd(
     say(f"{mesh.n_cells} cells")
     try:
         comp = compare_cases({n: every[n] for n in ["barefoot"] + names}, executor=executor, workers=workers,
-                             scheduler=scheduler, moment_controlled=tuple(names) if moments else (), log=say)
+                             scheduler=scheduler, moment_controlled=tuple(names) if moments else (), log=say, progress=True)
     except solve_errors() as exc:
         fail(cmd, f"a solve failed: {exc}", code=1)
     typer.echo(comp.table())

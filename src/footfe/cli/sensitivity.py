@@ -27,18 +27,6 @@ from .options import (angles_option_file, element_size_option, executor_kind_opt
 SCENARIOS = ("gait-instant", "mri-experiment")
 
 
-class _Increments:
-    """Job plugin of the base case: one line per converged increment (the command is never
-    silent for long)."""
-
-    def __init__(self, say):
-        self.say = say
-
-    def increment(self, job, index: int, entry: dict) -> None:
-        self.say(f"base case, step {entry.get('step', index)}: load fraction {float(entry.get('t', 0.0)):.2f}, "
-                 f"{entry.get('iterations')} Newton iterations")
-
-
 @app.command("sensitivity")
 def sensitivity_cmd(
     scenario: str = typer.Option("gait-instant", help="gait-instant or mri-experiment."),
@@ -71,6 +59,7 @@ def sensitivity_cmd(
         fail(cmd, exc)
 
     from ..studies import gait_instant_model, mri_experiment_model
+    from ..studies.cases import CaseIncrements
     from ..studies.sensitivity import sensitivity
 
     t0 = time.perf_counter()
@@ -81,7 +70,7 @@ def sensitivity_cmd(
     say(f"{mesh.n_cells} cells; solving the base case and 4 cases ({executor})")
     try:
         study = sensitivity(model, factor=1.0 + increase / 100.0, executor=executor, workers=workers,
-                            scheduler=scheduler, scenario=scenario.replace("-", " "), plugins=[_Increments(say)],
+                            scheduler=scheduler, scenario=scenario.replace("-", " "), plugins=[CaseIncrements("base case", say)],
                             log=say)
     except solve_errors() as exc:
         fail(cmd, f"a solve failed: {exc}", code=1)

@@ -31,6 +31,7 @@ Example
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field, replace
 
@@ -42,26 +43,47 @@ from ..analysis.executor import check_executor, make_executor
 from ..model.spec import Model, lateral_y
 from .sensitivity_result import PRESSURE, SKIN_UNDER_PEAK, case_entry, change_bars, change_table, json_text, unit
 
-__all__ = ["MOMENTS_SUFFIX", "ModelCase", "solve_model_case", "with_joint_moments", "compare_cases", "CaseComparison"]
+__all__ = ["MOMENTS_SUFFIX", "CaseIncrements", "ModelCase", "solve_model_case", "with_joint_moments", "compare_cases", "CaseComparison"]
 
 #: Suffix of a case solved again with its joints moment-controlled at the base case's moments.
 MOMENTS_SUFFIX = " (base moments)"
 
 
+class CaseIncrements:
+    """Job plugin: one line ``<name>, step S: load fraction T, N Newton iterations`` per
+    converged increment, through ``say(line)`` (default: stderr, so that a case solved in a
+    worker process still reports; picklable without ``say``)."""
+
+    def __init__(self, name: str, say=None):
+        self.name = name
+        self.say = say
+
+    def increment(self, job, index: int, entry: dict) -> None:
+        line = (f"{self.name}, step {entry.get('step', index)}: load fraction {float(entry.get('t', 0.0)):.2f}, "
+                f"{entry.get('iterations')} Newton iterations")
+        if self.say is None:
+            print(line, file=sys.stderr, flush=True)
+        else:
+            self.say(line)
+
+
 @dataclass
 class ModelCase:
-    """One named case to solve anywhere (picklable): its ``model`` and solver ``options``."""
+    """One named case to solve anywhere (picklable): its ``model``, solver ``options`` and
+    whether its increments are reported on stderr (``progress``, :class:`CaseIncrements`)."""
 
     name: str
     model: Model
     options: dict = field(default_factory=dict)
+    progress: bool = False
 
 
 def solve_model_case(task: ModelCase) -> dict:
     """Compile and solve one case; its :func:`~footfe.analysis.case_outputs.case_outputs` on
     the model's support, plus the applied GRF of the last step (N)."""
     problem = compile(task.model)
-    res = Job(problem, [FieldCollector()], options=task.options).run()
+    plugins = [FieldCollector()] + ([CaseIncrements(task.name)] if task.progress else [])
+    res = Job(problem, plugins, options=task.options).run()
     out = case_outputs(problem, res, task.model.support().name)
     grf = task.model.steps[-1].grf_xyz(lateral_y(task.model.mesh))
     out["grf_N"] = [float(v) for v in grf]
@@ -82,7 +104,8 @@ def with_joint_moments(model: Model, moments: dict) -> Model:
 
 
 def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "serial", workers: int | None = None,
-                  scheduler: str | None = None, options=None, moment_controlled=(), log=None) -> "CaseComparison":
+                  scheduler: str | None = None, options=None, moment_controlled=(), log=None,
+                  progress: bool = False) -> "CaseComparison":
     """Solve every model of ``models`` (``{name: Model}``) and compare them with ``base``.
 
     Parameters
@@ -96,6 +119,7 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
         the base case's joint moments (N mm), named ``name + MOMENTS_SUFFIX`` (after the
         base is solved: a second round on the executor)
     log : ``log(message)`` when the cases start and when they are done
+    progress : each case reports its converged increments on stderr (:class:`CaseIncrements`)
     """
     check_executor(executor, workers, scheduler)
     if base not in models:
@@ -108,7 +132,7 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
     if bad:
         raise ValueError(f"moment-controlled cases must be cases other than the base, got {bad}")
     names = [base] + [n for n in models if n != base]
-    tasks = [ModelCase(n, models[n], dict(options or {})) for n in names]
+    tasks = [ModelCase(n, models[n], dict(options or {}), progress) for n in names]
     t0 = time.perf_counter()
     if log is not None:
         log(f"{len(tasks)} cases ({', '.join(names)}) on the {executor} executor")
@@ -116,8 +140,8 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
         outs = ex.map(solve_model_case, tasks)
         if moment_controlled:
             moments = outs[0]["joints"]["moment_Nmm"]
-            extra = [ModelCase(n + MOMENTS_SUFFIX, with_joint_moments(models[n], moments), dict(options or {}))
-                     for n in moment_controlled]
+            extra = [ModelCase(n + MOMENTS_SUFFIX, with_joint_moments(models[n], moments), dict(options or {}),
+                               progress) for n in moment_controlled]
             if log is not None:
                 log(f"{len(extra)} cases with the joints at the {base} moments")
             outs += ex.map(solve_model_case, extra)
