@@ -142,3 +142,30 @@ def test_json_round_trip_keeps_a_missing_value_as_nan(serial):
     name = doc["cases"][1]["case"]
     assert math.isnan(back.value(name, SKIN_UNDER_PEAK))
     assert back.table()  # the table still renders
+
+
+def test_posture_table_gives_the_settled_angles_against_the_base(serial):
+    post = serial.posture()
+    bare, free = serial.case("barefoot")["joints"], serial.case("flat_mat" + MOMENTS_SUFFIX)["joints"]
+    table = serial.posture_table()
+    rows = {r.split(" | ")[0][2:]: r for r in table.splitlines() if r.startswith("| ") and "---" not in r}
+    assert set(rows) == {"joint", "TMT2", "MTP2"}
+    for j in ("TMT2", "MTP2"):
+        a0, af = math.degrees(bare["angle_rad"][j]), math.degrees(free["angle_rad"][j])
+        assert post["flat_mat" + MOMENTS_SUFFIX][j] == pytest.approx((af, free["moment_Nmm"][j]))
+        # the row's last cell: the moment case's angle, its change against barefoot, its moment
+        assert rows[j].rstrip(" |").endswith(f"{af:+.2f} ({af - a0:+.2f}), {free['moment_Nmm'][j]:.0f}")
+        held = rows[j].split(" | ")[2]  # the held mat: barefoot's angle, no change
+        assert held.startswith(f"{a0:+.2f} (") and abs(float(held.split("(")[1].split(")")[0])) == 0.0
+
+
+def test_a_case_with_progress_reports_each_increment_on_stderr(capsys):
+    from footfe.studies.cases import ModelCase, solve_model_case
+
+    out = solve_model_case(ModelCase("barefoot", _models()["barefoot"], progress=True))
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("barefoot, step ")]
+    assert len(lines) >= 2, lines  # the model ramps in 2 increments (more with cutbacks)
+    assert all(ln.endswith(" Newton iterations") for ln in lines)
+    assert "load fraction 1.00" in lines[-1] and out["plantar_pressure"]["contact"] == "floor"
+    solve_model_case(ModelCase("barefoot", _models()["barefoot"]))
+    assert "barefoot, step" not in capsys.readouterr().err  # silent without progress

@@ -18,8 +18,10 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import (angles_in_mesh, angles_option, executor_option, fail, numbers, output_folder, phantom_mesh,
-                     positive, solve_errors, timed, write_files)
+from .checks import (fail, json_with_cells, numbers, phantom_at_angles, positive, progress, solve_errors,
+                     study_options, timed, write_files)
+from .options import (angles_option_file, element_size_option, executor_kind_option, scheduler_option,
+                      spacing_option, workers_option)
 
 
 @app.command("interventions")
@@ -27,18 +29,17 @@ from .checks import (angles_in_mesh, angles_option, executor_option, fail, numbe
 def interventions_cmd(
     cases: str = typer.Option("flat_mat", help="Cases compared with barefoot, comma separated: flat_mat, "
                               "metatarsal_pad, soft_plug, total_contact."),
-    element_size: float = typer.Option(6.0, help="Phantom element size (mm): 6 is ~1.3k cells, 4 ~4k, 2 ~26k."),
-    spacing: float = typer.Option(0.5, help="Voxel size (mm) of the phantom's labels before meshing."),
+    element_size: float = element_size_option(),
+    spacing: float = spacing_option(),
     grf: str = typer.Option("11,13,485", help="GRF on the midfoot (N): medio-lateral, antero-posterior, vertical."),
     mat: str = typer.Option("poron", help="The mat's hyperfoam set: poron (printed) or poron_beta3_0.030."),
     plug_under: str = typer.Option("MTH2", help="The metatarsal head over the soft plug (MTH1..MTH5)."),
     moments: bool = typer.Option(False, "--moments/--no-moments", help="Also solve each case with the joints "
                                  "moment-controlled at the barefoot moments (the foot adapts its posture)."),
-    angles: Path = typer.Option(None, "--angles", help="Joint angles: the bone_config.json of footfe bone-config "
-                                "(default: the mesh's pose)."),
-    executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
-    workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
-    scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
+    angles: Path = angles_option_file(),
+    executor: str = executor_kind_option(),
+    workers: int = workers_option(),
+    scheduler: str = scheduler_option(),
     out: Path = typer.Option(None, "--out", "-o", help="Output folder: table_4_5.md, interventions.png, JSON."),
 ) -> None:
     """Barefoot vs the foam mat and the interventions: Table 4.5 with % changes."""
@@ -60,44 +61,33 @@ def interventions_cmd(
             raise ValueError(f"--mat must be one of {', '.join(MAT_SETS)}, got {mat!r}")
         if plug_under not in MTH_NAMES:
             raise ValueError(f"--plug-under must be one of {', '.join(MTH_NAMES)}, got {plug_under!r}")
-        executor_option(executor, workers, scheduler)
-        joint_angles = angles_option(angles)
-        if out is not None:
-            output_folder(out, "--out")
+        joint_angles = study_options(executor, workers, scheduler, angles, out)
     except ValueError as exc:
         fail(cmd, exc)
-
-    import json
 
     from ..model import FoamMat
     from ..studies.cases import compare_cases
     from ..studies.interventions import intervention_cases
 
     t0 = time.perf_counter()
-    mesh = phantom_mesh(cmd, element_size, spacing=spacing, announce=True)
-    angles_in_mesh(cmd, joint_angles, mesh)
+    mesh = phantom_at_angles(cmd, element_size, spacing, joint_angles)
     every = intervention_cases(mesh, grf_N=tuple(force), joint_angles=joint_angles, mat=FoamMat(material=mat),
                                plug=plug_under if "soft_plug" in names else None)
 
-    def say(message: str) -> None:
-        typer.echo(f"footfe {cmd}: {message}", err=True)
-
+    say = progress(cmd)
     say(f"{mesh.n_cells} cells")
     try:
         comp = compare_cases({n: every[n] for n in ["barefoot"] + names}, executor=executor, workers=workers,
-                             scheduler=scheduler, moment_controlled=tuple(names) if moments else (), log=say)
+                             scheduler=scheduler, moment_controlled=tuple(names) if moments else (), log=say, progress=True)
     except solve_errors() as exc:
         fail(cmd, f"a solve failed: {exc}", code=1)
     typer.echo(comp.table())
+    typer.echo("")
+    typer.echo(comp.posture_table())
     for name, rel in comp.load_balance().items():
         say(f"{name}: the support carries the GRF to {100 * rel:.2g} %")
     if out is not None:
-        def json_file(path):
-            doc = json.loads(comp.to_json())
-            doc["mesh_cells"] = int(mesh.n_cells)
-            path.write_text(json.dumps(doc, indent=1))
-
-        write_files(out, {"table_4_5.md": lambda p: p.write_text(comp.table() + "\n"),
-                          "interventions.png": comp.plot, "interventions.json": json_file})
+        write_files(out, {"table_4_5.md": lambda p: p.write_text(comp.table() + "\n\n" + comp.posture_table() + "\n"),
+                          "interventions.png": comp.plot, "interventions.json": json_with_cells(comp, mesh)})
     say(f"{len(comp.cases)} solves in {comp.wall_s:.1f} s; total {time.perf_counter() - t0:.1f} s"
         + (f"; files in {out}" if out is not None else ""))

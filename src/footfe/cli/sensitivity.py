@@ -19,36 +19,25 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import (angles_in_mesh, angles_option, executor_option, fail, numbers, output_folder, phantom_mesh,
-                     positive, solve_errors, write_files)
+from .checks import (fail, json_with_cells, numbers, phantom_at_angles, positive, progress, solve_errors,
+                     study_options, write_files)
+from .options import (angles_option_file, element_size_option, executor_kind_option, scheduler_option,
+                      spacing_option, workers_option)
 
 SCENARIOS = ("gait-instant", "mri-experiment")
-
-
-class _Increments:
-    """Job plugin of the base case: one line per converged increment (the command is never
-    silent for long)."""
-
-    def __init__(self, say):
-        self.say = say
-
-    def increment(self, job, index: int, entry: dict) -> None:
-        self.say(f"base case, step {entry.get('step', index)}: load fraction {float(entry.get('t', 0.0)):.2f}, "
-                 f"{entry.get('iterations')} Newton iterations")
 
 
 @app.command("sensitivity")
 def sensitivity_cmd(
     scenario: str = typer.Option("gait-instant", help="gait-instant or mri-experiment."),
     increase: float = typer.Option(10.0, help="Increase of mu and alpha in each case, %."),
-    element_size: float = typer.Option(6.0, help="Phantom element size (mm): 6 is ~1.3k cells, 4 ~4k, 2 ~26k."),
-    spacing: float = typer.Option(0.5, help="Voxel size (mm) of the phantom's labels before meshing."),
+    element_size: float = element_size_option(),
+    spacing: float = spacing_option(),
     loads: str = typer.Option("75,150,225,300", help="MRI experiment plate forces (N), comma separated."),
-    angles: Path = typer.Option(None, "--angles", help="Gait instant's joint angles: the bone_config.json of footfe "
-                                "bone-config (default: the mesh's pose)."),
-    executor: str = typer.Option("serial", help="Where the cases run: serial, processes or dask."),
-    workers: int = typer.Option(None, help="Local processes (processes, or dask without --scheduler)."),
-    scheduler: str = typer.Option(None, help="Address of a running dask scheduler, e.g. tcp://host:8786."),
+    angles: Path = angles_option_file(),
+    executor: str = executor_kind_option(),
+    workers: int = workers_option(),
+    scheduler: str = scheduler_option(),
     out: Path = typer.Option(None, "--out", "-o", help="Output folder: sensitivity.json, table_4_3.md, PNG."),
 ) -> None:
     """Material sensitivity: +10 % of mu and alpha per tissue, Table 4.3 and elasticities."""
@@ -63,32 +52,25 @@ def sensitivity_cmd(
         forces = numbers(loads, "--loads", "plate forces in N separated by commas, e.g. 75,150,225,300")
         if any(not f > 0 for f in forces):
             raise ValueError(f"--loads: plate forces must be positive, got {loads!r}")
-        executor_option(executor, workers, scheduler)
-        joint_angles = angles_option(angles)
+        joint_angles = study_options(executor, workers, scheduler, angles, out)
         if joint_angles is not None and scenario != "gait-instant":
             raise ValueError("--angles is for --scenario gait-instant (the MRI experiment holds the bones in the cast)")
-        if out is not None:
-            output_folder(out, "--out")
     except ValueError as exc:
         fail(cmd, exc)
 
-    import json
-
     from ..studies import gait_instant_model, mri_experiment_model
+    from ..studies.cases import CaseIncrements
     from ..studies.sensitivity import sensitivity
 
     t0 = time.perf_counter()
-    mesh = phantom_mesh(cmd, element_size, spacing=spacing, announce=True)
-    angles_in_mesh(cmd, joint_angles, mesh)
+    mesh = phantom_at_angles(cmd, element_size, spacing, joint_angles)
     model = (gait_instant_model(mesh, joint_angles=joint_angles) if scenario == "gait-instant"
              else mri_experiment_model(mesh, loads_N=forces))
-    typer.echo(f"footfe {cmd}: {mesh.n_cells} cells; solving the base case and 4 cases ({executor})", err=True)
-    def say(message: str) -> None:
-        typer.echo(f"footfe {cmd}: {message}", err=True)
-
+    say = progress(cmd)
+    say(f"{mesh.n_cells} cells; solving the base case and 4 cases ({executor})")
     try:
         study = sensitivity(model, factor=1.0 + increase / 100.0, executor=executor, workers=workers,
-                            scheduler=scheduler, scenario=scenario.replace("-", " "), plugins=[_Increments(say)],
+                            scheduler=scheduler, scenario=scenario.replace("-", " "), plugins=[CaseIncrements("base case", say)],
                             log=say)
     except solve_errors() as exc:
         fail(cmd, f"a solve failed: {exc}", code=1)
@@ -99,13 +81,8 @@ def sensitivity_cmd(
         typer.echo(f"check {r['output']}, {r['case']}: exact {r['exact']:+.4f}, finite difference "
                    f"{r['finite_difference']:+.4f} (difference {r['difference']:+.4f})")
     if out is not None:
-        def json_file(path):
-            doc = json.loads(study.to_json())
-            doc["mesh_cells"] = int(mesh.n_cells)
-            path.write_text(json.dumps(doc, indent=1))
-
         write_files(out, {"table_4_3.md": lambda p: p.write_text(study.table() + "\n\n" + study.elasticity_table()
                                                                  + "\n"),
-                          "sensitivity.png": study.plot, "sensitivity.json": json_file})
+                          "sensitivity.png": study.plot, "sensitivity.json": json_with_cells(study, mesh)})
     typer.echo(f"footfe {cmd}: {study.solves} solves in {study.wall_s:.1f} s; total "
                f"{time.perf_counter() - t0:.1f} s" + (f"; files in {out}" if out is not None else ""))
