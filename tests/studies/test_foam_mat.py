@@ -87,9 +87,10 @@ def test_phantom_on_the_mat_converges_on_the_default_settings(material, incremen
     _check_conservation(problem, model, result, r, rtol=1e-5)
 
 
-def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
-    """The cap is the Job's, not one scenario's: a model built by hand gets it too, a model
-    on the rigid floor does not, and the model's own solver options win."""
+def test_every_model_on_a_mat_gets_the_newton_step_cap_and_no_extrapolation(foot):
+    """The cap and the predictor are the Job's, not one scenario's: a model built by hand
+    gets them too, a model on the rigid floor does not, and the model's own solver
+    options win."""
     import dataclasses
 
     from footfe.analysis.job import FOAM_MAT_OPTIONS
@@ -100,4 +101,34 @@ def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
     own = dataclasses.replace(on_mat, solver={"max_step": 3.0})
     assert Job(compile(by_hand)).options["max_step"] == FOAM_MAT_OPTIONS["max_step"]
     assert "max_step" not in Job(compile(floor)).options
+    # no extrapolated predictor on the mat (docs/model.md); the floor keeps the Solver's default
+    assert Job(compile(by_hand)).options["extrapolate"] is False
+    assert "extrapolate" not in Job(compile(floor)).options
     assert Job(compile(own)).options["max_step"] == 3.0
+
+
+@pytest.mark.parametrize("material", SETS)
+def test_travel_approach_on_the_mat_reaches_the_force_path_state(foot, material):
+    """``FoamMat.approach="travel"`` (the default: the midfoot pressed down by a prescribed
+    travel, then the rest of the GRF as force) ends where the force ramp from zero ends:
+    on the small foot at 30 N the paths differ too little for friction to tell them apart
+    (measured: midfoot height 3e-6 / 8e-6 mm, peak nodal pressure 1e-5 / 8e-4 apart with
+    the printed / corrected set), so the travel path's state is checked against the force
+    path's, not only against the GRF."""
+    kw = dict(grf=(0.7, 0.8, 30.0), materials=dict(MATERIALS), thickness=6.0, layers=3, margin=3.0)
+    runs = {a: _solve(foot, material, 3, approach=a, **kw) for a in ("force", "travel")}
+    for problem, model, result, r in runs.values():
+        _check_conservation(problem, model, result, r, rtol=1e-5)
+    (pf, _, rf, _), (pt, _, rt, _) = runs["force"], runs["travel"]
+    assert pt.steps[0].approach is not None and pf.steps[0].approach is None
+    assert pt.steps[0].approach.max_travel == pytest.approx(0.25 * 6.0)
+    mid = pf.points["midfoot"]
+    assert rf.steps[0].u[mid, 2] < -0.5  # the foot sinks into the mat (mm)
+    assert rt.steps[0].u[mid, 2] == pytest.approx(rf.steps[0].u[mid, 2], abs=1e-4)
+    peak = [r.steps[0].summary["contacts"]["mat"]["peak_pressure_MPa"] for r in (rf, rt)]
+    assert peak[1] == pytest.approx(peak[0], rel=2e-3)
+
+
+def test_mat_approach_is_checked():
+    with pytest.raises(ValueError, match="approach"):
+        FoamMat(approach="drop")

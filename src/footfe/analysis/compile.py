@@ -324,6 +324,13 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
     if model.midfoot == "free":
         parts.loads["midfoot"] = fem.PointLoad(field_, [ref])
         parts.items.append(parts.loads["midfoot"])
+        mat = next((c for c in model.contacts if isinstance(c, FoamMat)), None)
+        if mat is not None and mat.approach == "travel":
+            # the footprint on the soft mat forms by travel (FoamMat.approach); the foot
+            # sinks by a fraction of the thickness, so a quarter of it bounds the probe
+            parts.approaches[mat.name] = TravelApproach(
+                fem.Boundary(u0, mask=idx == ref, skip=(1, 1, 0)), parts.loads["midfoot"], 3 * ref + 2, axis=2,
+                max_travel=0.25 * mat.thickness)
         if _sliding_unresisted(model):
             # on a frictionless flat floor with no horizontal load nothing resists the foot's
             # sideways translation: a zero-stiffness mode, exactly singular once the bones are

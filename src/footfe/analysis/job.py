@@ -46,13 +46,16 @@ __all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "Job", "Plugin"]
 DEFAULT_OPTIONS = {"rtol_force": 1e-6}
 #: Added for a model with a foam mat: on the soft mat the first Newton iterations of an
 #: increment would move single skin and mat nodes at the rim of the footprint by tens of
-#: mm and invert elements (cutbacks); a 1 mm cap on a Newton step keeps them admissible
-#: (docs/model.md). Here, not in one scenario, so every model on a mat gets it. Newton
+#: mm and invert elements (cutbacks); a 0.5 mm cap on a Newton step keeps them admissible
+#: (docs/model.md; 0.5 mm took fewer iterations than 1 or 2 mm on the phantom). Here,
+#: not in one scenario, so every model on a mat gets it. Newton
 #: on the foam creeps (line-searched steps while the active set is fixed) for 15-30
 #: iterations near the end of an increment, so 50 iterations before a cutback: a cutback
-#: there restarts the increment and ended the demo's flat mat at 97 % of the load with
-#: |r| = 8e-3 N (25 iterations); with 50 it converged (80 iterations in all).
-FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
+#: there restarts the increment. No extrapolated predictor: the extrapolated sinking of
+#: the foot into the softening foam starts an increment far from balance (10x the
+#: residual of the unextrapolated start), and the capped steps then crawl back
+#: (measured in docs/model.md, "Fewer Newton iterations on the mat").
+FOAM_MAT_OPTIONS = {"max_step": 0.5, "max_iter": 50, "extrapolate": False}
 
 
 class Plugin:

@@ -197,6 +197,14 @@ class FoamMat:
     plug : SoftPlug or None, a softer region under one metatarsal head
     contour : TotalContact or None, the top shaped to the unloaded plantar surface
         (a total-contact insole); see :mod:`footfe.model.interventions`
+    approach : "travel" or "force"
+        How a free midfoot starts the first step on the mat: ``"travel"`` prescribes
+        its vertical travel for one probe increment (sized so that the linearized start
+        carries half the load, at most a quarter of the mat's thickness), then applies
+        the rest of the GRF as force (:mod:`footfe.solve.approach`, as
+        :class:`Plate`'s; fewer Newton iterations while the footprint forms,
+        docs/model.md); ``"force"`` ramps the GRF from zero in the step's increments.
+        With friction the two paths end in slightly different states.
     name : str
     """
 
@@ -212,8 +220,11 @@ class FoamMat:
     pad: MetatarsalPad | None = None
     plug: SoftPlug | None = None
     contour: TotalContact | None = None
+    approach: str = "travel"
 
     def __post_init__(self):
+        if self.approach not in ("travel", "force"):
+            raise ValueError(f"FoamMat.approach must be 'travel' or 'force', got {self.approach!r}")
         for field_name, kind in (("pad", MetatarsalPad), ("plug", SoftPlug), ("contour", TotalContact)):
             value = getattr(self, field_name)
             if value is not None and not isinstance(value, kind):

@@ -123,9 +123,10 @@ class TravelApproach:
             k0 = float(K[self.dof, self.dof]) - dot(Kpf, solver.linear.solve(K[f][:, [self.dof]].toarray().ravel()))
             c = float(r[self.dof]) - dot(Kpf, solver.linear.solve(r[f])) + lam0
             want = self.share * (target - c)
-            if not (want > 0 and k0 > 0):
+            if not (want * (target - lam0) > 0 and k0 > 0):
                 return [], lam0  # the start already carries the load: force control
-            travel = min(want / k0, self.max_travel)
+            # a load along -axis (the foot pressed down onto a mat) travels the other way
+            travel = float(np.sign(want)) * min(abs(want) / k0, self.max_travel)
             for _ in range(solver.max_cutbacks + 1):
                 cp = solver.checkpoint()
                 self.boundary.update(float(x0[self.dof]) + travel)
