@@ -7,9 +7,9 @@ as in session 5 (``FoamMat(approach="force")``: the GRF ramped from zero; solver
 ``{"max_step": 1.0, "max_iter": 50}`` with the extrapolated predictor) and ``after``
 with the defaults (``FoamMat()``: the travel approach; the Job's
 :data:`footfe.analysis.job.FOAM_MAT_OPTIONS`). Prints a JSON list, one object per size
-and set: per run Newton iterations per increment, factorizations, PARDISO analyses,
-step-capped iterations, line searches, CPU (``time.process_time``) and wall seconds, the
-load average, GRF balance and peak nodal mat pressure; and ``ratio`` (after / before)
+and set: per run Newton iterations (per force increment, and of the travel probe),
+factorizations, PARDISO analyses, step-capped iterations, line searches, CPU
+(``time.process_time``) and wall seconds, the load average, GRF balance and peak nodal mat pressure; and ``ratio`` (after / before)
 of iterations, CPU and wall, with the relative change of the peak pressure (friction
 makes the result depend on the load path).
 
