@@ -1,15 +1,16 @@
-"""Benchmark: the gait instant on the 12.7 mm foam mat, today's mat options against the
-previous ones in the same process (issue 12, units mm, N, MPa, s).
+"""Benchmark: the gait instant on the 12.7 mm foam mat, the travel probe against the force
+ramp in the same process (issue 12, units mm, N, MPa, s).
 
 For each element size and Poron set the scenario (study GRF 11/13/485 N, joint chain,
 first increment ``1 / --increments``) is solved twice, one after the other: ``before``
-as in session 5 (``FoamMat(approach="force")``: the GRF ramped from zero; solver options
-``{"max_step": 1.0, "max_iter": 50}`` with the extrapolated predictor) and ``after``
-with the defaults (``FoamMat()``: the travel approach; the Job's
-:data:`footfe.analysis.job.FOAM_MAT_OPTIONS`). Prints a JSON list, one object per size
-and set: per run Newton iterations (per force increment, and of the travel probe),
-factorizations, PARDISO analyses, step-capped iterations, line searches, CPU
-(``time.process_time``) and wall seconds, the load average, GRF balance and peak nodal mat pressure; and ``ratio`` (after / before)
+with the default ``FoamMat()`` (the GRF ramped from zero; the Job's
+:data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: 1 mm cap, extrapolated predictor, as in
+session 5) and ``after`` with ``FoamMat(approach="travel")`` (the travel probe; the Job's
+:data:`~footfe.analysis.job.FOAM_MAT_TRAVEL_OPTIONS`: 0.5 mm cap, no predictor).
+Prints a JSON list, one object per size and set: per run Newton iterations (per force
+increment, and of the travel probe), factorizations, PARDISO analyses, step-capped
+iterations, line searches, CPU (``time.process_time``) and wall seconds, the load
+average, GRF balance and peak nodal mat pressure; and ``ratio`` (after / before)
 of iterations, CPU and wall, with the relative change of the peak pressure (friction
 makes the result depend on the load path).
 
@@ -25,14 +26,11 @@ import os
 import time
 import warnings
 
-#: The mat's start and solver options of session 5 (main 9d3feda), the ``before`` of the ratio.
-PREVIOUS_APPROACH = "force"
-PREVIOUS = {"max_step": 1.0, "max_iter": 50, "extrapolate": True}
 
 
-def solve(mesh, material: str, increments: int, options: dict | None, approach: str = "travel") -> dict:
+def solve(mesh, material: str, increments: int, approach: str) -> dict:
     """One solve of the gait instant on a FoamMat of ``material`` started by ``approach``
-    with the solver ``options`` over the Job's; its counters."""
+    with the Job's options; its counters."""
     from footfe.analysis import Job, Plugin, compile
     from footfe.model import FoamMat
     from footfe.studies import gait_instant_model
@@ -46,7 +44,7 @@ def solve(mesh, material: str, increments: int, options: dict | None, approach: 
 
     problem = compile(gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach), increments=increments))
     log = Increments()
-    job = Job(problem, [log], options=options)
+    job = Job(problem, [log])
     out = {"options": {k: v for k, v in job.options.items() if isinstance(v, (int, float, str, bool, type(None)))},
            "load_before": os.getloadavg()[0]}
     t0, c0 = time.perf_counter(), time.process_time()
@@ -82,8 +80,8 @@ def main(argv=None) -> int:
     for size in sizes:
         mesh = default_mesh(element_size=size)
         for material in args.materials.split(","):
-            before = solve(mesh, material, args.increments, PREVIOUS, PREVIOUS_APPROACH)
-            after = solve(mesh, material, args.increments, None)
+            before = solve(mesh, material, args.increments, "force")
+            after = solve(mesh, material, args.increments, "travel")
             out = {"benchmark": "foam_mat", "element_size_mm": size, "n_cells": int(mesh.n_cells),
                    "material": material, "first_increment": 1 / args.increments, "before": before, "after": after}
             if before.get("converged") and after.get("converged"):

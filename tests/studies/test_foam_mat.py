@@ -2,6 +2,8 @@
 several increment sizes and both Poron sets, and the mat carries exactly the applied
 GRF (the contact force on the skin and the reaction at the mat's bonded bottom)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from small_foot import MATERIALS
@@ -14,9 +16,11 @@ from footfe.studies import gait_instant_model
 SETS = ("poron", "poron_beta3_0.030")  # the printed set and the corrected beta3 = -0.030
 
 
-def _solve(mesh, material, increments, grf, materials=None, perturb=None, **mat):
+def _solve(mesh, material, increments, grf, materials=None, perturb=None, solver=None, **mat):
     model = gait_instant_model(mesh, grf_N=grf, materials=materials, increments=increments,
                                mat=FoamMat(material=material, **mat))
+    if solver is not None:
+        model = dataclasses.replace(model, solver=solver)
     problem = compile(model)
     if perturb is not None:
         perturb_round_off(problem.linear_solver("auto"), seed=perturb)
@@ -87,13 +91,11 @@ def test_phantom_on_the_mat_converges_on_the_default_settings(material, incremen
     _check_conservation(problem, model, result, r, rtol=1e-5)
 
 
-def test_every_model_on_a_mat_gets_the_newton_step_cap_and_no_extrapolation(foot):
-    """The cap and the predictor are the Job's, not one scenario's: a model built by hand
-    gets them too, a model on the rigid floor does not, and the model's own solver
-    options win."""
-    import dataclasses
-
-    from footfe.analysis.job import FOAM_MAT_OPTIONS
+def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
+    """The cap is the Job's, not one scenario's: a model built by hand gets it too (the
+    travel probe's mat its own set), a model on the rigid floor does not, and the model's
+    own solver options win."""
+    from footfe.analysis.job import FOAM_MAT_OPTIONS, FOAM_MAT_TRAVEL_OPTIONS
 
     on_mat = gait_instant_model(foot, grf_N=(0.7, 0.8, 30.0), materials=dict(MATERIALS), mat=FoamMat(thickness=6.0))
     by_hand = dataclasses.replace(on_mat, solver={})
@@ -101,21 +103,26 @@ def test_every_model_on_a_mat_gets_the_newton_step_cap_and_no_extrapolation(foot
     own = dataclasses.replace(on_mat, solver={"max_step": 3.0})
     assert Job(compile(by_hand)).options["max_step"] == FOAM_MAT_OPTIONS["max_step"]
     assert "max_step" not in Job(compile(floor)).options
-    # no extrapolated predictor on the mat (docs/model.md); the floor keeps the Solver's default
-    assert Job(compile(by_hand)).options["extrapolate"] is False
-    assert "extrapolate" not in Job(compile(floor)).options
+    # the travel probe's mat gets its own set (no predictor, 0.5 mm); the floor neither
+    travel = dataclasses.replace(by_hand, contacts=[FoamMat(thickness=6.0, approach="travel")])
+    assert {k: Job(compile(travel)).options[k] for k in FOAM_MAT_TRAVEL_OPTIONS} == FOAM_MAT_TRAVEL_OPTIONS
+    assert "extrapolate" not in Job(compile(by_hand)).options and "extrapolate" not in Job(compile(floor)).options
     assert Job(compile(own)).options["max_step"] == 3.0
 
 
 @pytest.mark.parametrize("material", SETS)
 def test_travel_approach_on_the_mat_reaches_the_force_path_state(foot, material):
-    """``FoamMat.approach="travel"`` (the default: the midfoot pressed down by a prescribed
+    """``FoamMat.approach="travel"`` (opt-in: the midfoot pressed down by a prescribed
     travel, then the rest of the GRF as force) ends where the force ramp from zero ends:
     on the small foot at 30 N the paths differ too little for friction to tell them apart
     (measured: midfoot height 3e-6 / 8e-6 mm, peak nodal pressure 1e-5 / 8e-4 apart with
     the printed / corrected set), so the travel path's state is checked against the force
-    path's, not only against the GRF."""
-    kw = dict(grf=(0.7, 0.8, 30.0), materials=dict(MATERIALS), thickness=6.0, layers=3, margin=3.0)
+    path's, not only against the GRF. Both with the travel set's solver options, as
+    measured."""
+    from footfe.analysis.job import FOAM_MAT_TRAVEL_OPTIONS
+
+    kw = dict(grf=(0.7, 0.8, 30.0), materials=dict(MATERIALS), thickness=6.0, layers=3, margin=3.0,
+              solver=dict(FOAM_MAT_TRAVEL_OPTIONS))
     runs = {a: _solve(foot, material, 3, approach=a, **kw) for a in ("force", "travel")}
     for problem, model, result, r in runs.values():
         _check_conservation(problem, model, result, r, rtol=1e-5)

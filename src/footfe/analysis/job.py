@@ -38,7 +38,7 @@ from .problem import Problem
 from .results import RunResult, StepRecord
 from .summary import step_summary
 
-__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "Job", "Plugin"]
+__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "Plugin"]
 
 #: Solver options of every Job unless the model's ``solver`` dict or the Job override
 #: them: a force tolerance of 1e-6 of the reaction norm balances forces to ~1e-6 (the
@@ -46,16 +46,17 @@ __all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "Job", "Plugin"]
 DEFAULT_OPTIONS = {"rtol_force": 1e-6}
 #: Added for a model with a foam mat: on the soft mat the first Newton iterations of an
 #: increment would move single skin and mat nodes at the rim of the footprint by tens of
-#: mm and invert elements (cutbacks); a 0.5 mm cap on a Newton step keeps them admissible
-#: (docs/model.md; 0.5 mm took fewer iterations than 1 or 2 mm on the phantom). Here,
-#: not in one scenario, so every model on a mat gets it. Newton
+#: mm and invert elements (cutbacks); a 1 mm cap on a Newton step keeps them admissible
+#: (docs/model.md). Here, not in one scenario, so every model on a mat gets it. Newton
 #: on the foam creeps (line-searched steps while the active set is fixed) for 15-30
 #: iterations near the end of an increment, so 50 iterations before a cutback: a cutback
-#: there restarts the increment. No extrapolated predictor: the extrapolated sinking of
-#: the foot into the softening foam starts an increment far from balance (10x the
-#: residual of the unextrapolated start), and the capped steps then crawl back
-#: (measured in docs/model.md, "Fewer Newton iterations on the mat").
-FOAM_MAT_OPTIONS = {"max_step": 0.5, "max_iter": 50, "extrapolate": False}
+#: there restarts the increment.
+FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
+#: Instead, for a mat started by the travel probe (``FoamMat(approach="travel")``): no
+#: extrapolated predictor (the extrapolated sinking into the softening foam starts an
+#: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
+#: phantom); measured in docs/model.md, "Fewer Newton iterations on the mat".
+FOAM_MAT_TRAVEL_OPTIONS = {"max_step": 0.5, "max_iter": 50, "extrapolate": False}
 
 
 class Plugin:
@@ -96,7 +97,7 @@ class Job:
         Solver options (:class:`footfe.solve.Solver` keywords, plus ``linear_solver``,
         ``precision`` and ``threads``: the BLAS / MKL threads of the solve, PARDISO's
         included, None leaves them as they are; PARDISO's threaded factorisation adds in a
-        run-dependent order, so only ``threads=1`` repeats a solve to the last bit) over :data:`DEFAULT_OPTIONS` (and :data:`FOAM_MAT_OPTIONS` on a mat) and the model's ``solver`` dict.
+        run-dependent order, so only ``threads=1`` repeats a solve to the last bit) over :data:`DEFAULT_OPTIONS` (and :data:`FOAM_MAT_OPTIONS` or :data:`FOAM_MAT_TRAVEL_OPTIONS` on a mat) and the model's ``solver`` dict.
     verbose : bool
         One line per increment on stdout.
 
@@ -111,7 +112,8 @@ class Job:
             raise ValueError(f"Job needs a footfe.analysis.Problem (see footfe.analysis.compile), got {type(problem).__name__}")
         self.problem = problem
         self.plugins = list(plugins)
-        mat = FOAM_MAT_OPTIONS if any(isinstance(c, FoamMat) for c in problem.model.contacts) else {}
+        mats = [c for c in problem.model.contacts if isinstance(c, FoamMat)]
+        mat = {} if not mats else FOAM_MAT_TRAVEL_OPTIONS if mats[0].approach == "travel" else FOAM_MAT_OPTIONS
         self.options = {**DEFAULT_OPTIONS, **mat, **dict(problem.model.solver), **dict(options or {})}
         self.verbose = bool(verbose)
         self.solver = None

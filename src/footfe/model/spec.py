@@ -197,14 +197,15 @@ class FoamMat:
     plug : SoftPlug or None, a softer region under one metatarsal head
     contour : TotalContact or None, the top shaped to the unloaded plantar surface
         (a total-contact insole); see :mod:`footfe.model.interventions`
-    approach : "travel" or "force"
-        How a free midfoot starts the first step on the mat: ``"travel"`` prescribes
-        its vertical travel for one probe increment (sized so that the linearized start
+    approach : "force" or "travel"
+        How a free midfoot starts the first step on the mat: ``"force"`` (default) ramps
+        the GRF from zero in the step's increments; ``"travel"`` (opt-in) prescribes its
+        vertical travel for one probe increment (sized so that the linearized start
         carries half the load, at most a quarter of the mat's thickness), then applies
         the rest of the GRF as force (:mod:`footfe.solve.approach`, as
-        :class:`Plate`'s; fewer Newton iterations while the footprint forms,
-        docs/model.md); ``"force"`` ramps the GRF from zero in the step's increments.
-        With friction the two paths end in slightly different states.
+        :class:`Plate`'s), with the Job's ``FOAM_MAT_TRAVEL_OPTIONS``: on the phantom
+        a third to a half of the Newton iterations, but on the small test foot at 60 N
+        it failed (docs/model.md). With friction the two paths end in different states.
     name : str
     """
 
@@ -220,7 +221,7 @@ class FoamMat:
     pad: MetatarsalPad | None = None
     plug: SoftPlug | None = None
     contour: TotalContact | None = None
-    approach: str = "travel"
+    approach: str = "force"
 
     def __post_init__(self):
         if self.approach not in ("travel", "force"):
