@@ -205,7 +205,8 @@ class FoamMat:
         the rest of the GRF as force (:mod:`footfe.solve.approach`, as
         :class:`Plate`'s), with the Job's ``FOAM_MAT_TRAVEL_OPTIONS``: on the phantom
         a third to a half of the Newton iterations, but on the small test foot at 60 N
-        it failed (docs/model.md). With friction the two paths end in different states.
+        it failed, and with friction it ends in a different state (peak nodal mat
+        pressure 23-38 % lower on the 4 mm phantom; docs/model.md).
     name : str
     """
 
