@@ -197,6 +197,16 @@ class FoamMat:
     plug : SoftPlug or None, a softer region under one metatarsal head
     contour : TotalContact or None, the top shaped to the unloaded plantar surface
         (a total-contact insole); see :mod:`footfe.model.interventions`
+    approach : "force" or "travel"
+        How a free midfoot starts the first step on the mat: ``"force"`` (default) ramps
+        the GRF from zero in the step's increments; ``"travel"`` (opt-in) prescribes its
+        vertical travel for one probe increment (sized so that the linearized start
+        carries half the load, at most a quarter of the mat's thickness), then applies
+        the rest of the GRF as force (:mod:`footfe.solve.approach`, as
+        :class:`Plate`'s), with the Job's ``FOAM_MAT_TRAVEL_OPTIONS``: on the phantom
+        a third to a half of the Newton iterations, but on the small test foot at 60 N
+        it failed, and with friction it ends in a different state (peak nodal mat
+        pressure 23-38 % lower on the 4 mm phantom; docs/model.md).
     name : str
     """
 
@@ -212,8 +222,11 @@ class FoamMat:
     pad: MetatarsalPad | None = None
     plug: SoftPlug | None = None
     contour: TotalContact | None = None
+    approach: str = "force"
 
     def __post_init__(self):
+        if self.approach not in ("travel", "force"):
+            raise ValueError(f"FoamMat.approach must be 'travel' or 'force', got {self.approach!r}")
         for field_name, kind in (("pad", MetatarsalPad), ("plug", SoftPlug), ("contour", TotalContact)):
             value = getattr(self, field_name)
             if value is not None and not isinstance(value, kind):

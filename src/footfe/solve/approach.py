@@ -124,10 +124,11 @@ class TravelApproach:
             x0 = float(solver.values()[self.dof])
             c, k0 = self._linearized_load(solver, lam0)
             want = self.share * (target - c)
-            if not (want > 0 and k0 > 0):
+            if not (want * (target - lam0) > 0 and k0 > 0):
                 return [], lam0  # the start already carries the load: force control
-            info, travel = self._probe(solver, probe, step, starts, x0, min(want / k0, self.max_travel), history,
-                                       accept)
+            # a load along -axis (the foot pressed down onto a mat) travels the other way
+            travel = float(np.sign(want)) * min(abs(want) / k0, self.max_travel)
+            info, travel = self._probe(solver, probe, step, starts, x0, travel, history, accept)
             if info is None:
                 return [], lam0
             solver.accept_increment()
