@@ -177,3 +177,20 @@ class CellSum:
         for b, o0, o1 in zip(bodies, self._offsets[:-1], self._offsets[1:]):
             b.cell_matrices(out=values[o0:o1])
         return self._pattern.matrix(values)
+
+
+class CellPathBody:
+    """Mixin of the cell-path bodies (:class:`~footfe.solve.mean_dilatation.MeanDilatationBody`,
+    :class:`~footfe.solve.compressible.CompressibleBody`): their cached cell geometry and
+    pattern, looked up from the body's field (one place, as both bodies share it)."""
+
+    def cell_arrays(self):
+        """``(Gt, Gn, F)``: the cached cell-major shape-gradient arrays of
+        :func:`cell_geometry` and the deformation gradient of the last kinematics."""
+        Gt, Gn, _ = cell_geometry(self.field.region, self.field[0].values.shape[0])
+        return Gt, Gn, self.results.kinematics[0]
+
+    def cell_pattern(self):
+        """The :class:`~footfe.solve.cell_assembly.CellPattern` of this body's cells."""
+        return cell_geometry(self.field.region, self.field[0].values.shape[0])[2]
+

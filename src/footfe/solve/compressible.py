@@ -27,12 +27,12 @@ import numpy as np
 from felupe import SolidBody
 from scipy.sparse import csr_matrix
 
-from .cell_assembly import CHUNK_CELLS, cell_geometry, cell_path_possible, integrate_cells
+from .cell_assembly import CHUNK_CELLS, CellPathBody, cell_geometry, cell_path_possible, integrate_cells
 
 __all__ = ["CompressibleBody"]
 
 
-class CompressibleBody(SolidBody):
+class CompressibleBody(CellPathBody, SolidBody):
     """``felupe.SolidBody`` with the cell-chunked residual and tangent of the module
     docstring (parameters as FElupe's). ``results.stress`` / ``force`` / ``stiffness`` are
     filled as by FElupe; ``results.elasticity`` / ``stiffness_values`` are not."""
@@ -81,15 +81,10 @@ class CompressibleBody(SolidBody):
         """Whether the tangent is assembled by the cell path (:meth:`cell_matrices`)."""
         return self._fast_possible(None, None)
 
-    def cell_pattern(self):
-        """The :class:`~footfe.solve.cell_assembly.CellPattern` of this body's cells."""
-        return cell_geometry(self.field.region, self.field[0].values.shape[0])[2]
-
     def cell_matrices(self, out=None) -> np.ndarray:
         """Element tangent matrices (N/mm) at the last kinematics, ``(c, a, i, k, b)``
         (written into ``out`` when given), the cell path's values before the scatter."""
-        Gt, Gn, _ = cell_geometry(self.field.region, self.field[0].values.shape[0])
-        F = self.results.kinematics[0]
+        Gt, Gn, F = self.cell_arrays()
         values = np.empty((F.shape[-1], Gt.shape[1], 3, 3, Gn.shape[-1])) if out is None else out
         for sl, A in self.umat.cell_tangents(F, CHUNK_CELLS):
             integrate_cells(Gt[sl], A, Gn[sl], out=values[sl])

@@ -52,12 +52,12 @@ import numpy as np
 from felupe import SolidBodyNearlyIncompressible
 from scipy.sparse import csr_matrix
 
-from .cell_assembly import CHUNK_CELLS, cell_geometry, cell_path_possible, integrate_cells
+from .cell_assembly import CHUNK_CELLS, CellPathBody, cell_geometry, cell_path_possible, integrate_cells
 from .kernels import cofactor
 
 __all__ = ["MeanDilatationBody"]
 
-class MeanDilatationBody(SolidBodyNearlyIncompressible):
+class MeanDilatationBody(CellPathBody, SolidBodyNearlyIncompressible):
     """``felupe.SolidBodyNearlyIncompressible`` with the cell-chunked tangent assembly of
     the module docstring (same parameters: ``umat``, ``field``, ``bulk`` in MPa).
 
@@ -136,15 +136,10 @@ class MeanDilatationBody(SolidBodyNearlyIncompressible):
         self.results.stiffness = K = self.cell_pattern().matrix(self.cell_matrices())
         return K
 
-    def cell_pattern(self):
-        """The :class:`~footfe.solve.cell_assembly.CellPattern` of this body's cells."""
-        return cell_geometry(self.field.region, self.field[0].values.shape[0])[2]
-
     def cell_matrices(self, out=None) -> np.ndarray:
         """Element tangent matrices (N/mm) at the last kinematics, ``(c, a, i, k, b)``
         (written into ``out`` when given), the cell path's values before the scatter."""
-        Gt, Gn, _ = cell_geometry(self.field.region, self.field[0].values.shape[0])
-        F = self.results.kinematics[0]
+        Gt, Gn, F = self.cell_arrays()
         nq, nc = F.shape[-2:]
         _, detF, C, H = self._volumetric(F)
         wp = (self.results.state.p[:, None] * self.field.region.dV.T / detF)[:, :, None]
