@@ -327,10 +327,12 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
         mat = next((c for c in model.contacts if isinstance(c, FoamMat)), None)
         if mat is not None and mat.approach == "travel":
             # the footprint on the soft mat forms by travel (FoamMat.approach); the foot
-            # sinks by a fraction of the thickness, so a quarter of it bounds the probe
+            # sinks by a fraction of the thickness, so a quarter of it bounds the probe. The
+            # probe is converged fully (tolerance None): on the mat's friction a probe stopped
+            # at 1 % of the load ends the step 0.07 mm lower (small foot, 30 N), a path effect
             parts.approaches[mat.name] = TravelApproach(
                 fem.Boundary(u0, mask=idx == ref, skip=(1, 1, 0)), parts.loads["midfoot"], 3 * ref + 2, axis=2,
-                max_travel=0.25 * mat.thickness)
+                max_travel=0.25 * mat.thickness, tolerance=None)
         if _sliding_unresisted(model):
             # on a frictionless flat floor with no horizontal load nothing resists the foot's
             # sideways translation: a zero-stiffness mode, exactly singular once the bones are
