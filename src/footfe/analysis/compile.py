@@ -239,7 +239,7 @@ def _penalties(model: Model, geo: _Geometry, bodies: TissueBodies, cast_nodes: d
         nodes = cast_nodes[c.name] if isinstance(c, Cast) else geo.plantar
         contacts[c.name] = c.penalty * _mean_stiffness(diag, nodes, c.name)
     bones = None
-    if model.bones == "joints" and model.rigid_bones == "penalty":
+    if model.bones == "joints" and model.rigid_method() == "penalty":
         bones = model.bone_penalty * _mean_stiffness(diag, np.concatenate(list(rigid.values())), "bones")
     return Penalties(contacts, bones)
 
@@ -342,7 +342,7 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
             parts.notes.append("midfoot: horizontal translation held (frictionless floor, no horizontal GRF: "
                                "nothing else resists it; its reaction is zero at equilibrium)")
     jp = [geo.points[f"joint:{j.name}"] for j in geo.joints]
-    if model.rigid_bones == "penalty":
+    if model.rigid_method() == "penalty":
         if penalties.bones is None:
             raise ValueError("rigid_bones='penalty' needs a bone penalty; the given penalties have none "
                              "(they come from a model with eliminated bones)")

@@ -342,11 +342,14 @@ class Model:
         every joint of the chain (those a coarse mesh leaves out included), e.g. all
         joints free at zero moment (:func:`footfe.studies.scenarios.mri_experiment_model`
         with ``bones="free"``); test a joint with :meth:`moment_controls`
-    rigid_bones : "eliminate" or "penalty" (``bones="joints"``): how the bones' nodes
-        follow the joint chain -- exactly, by master-slave elimination (the default,
-        :class:`footfe.solve.reduction.RigidElimination`: rigid to round-off, a smaller
+    rigid_bones : "auto", "eliminate" or "penalty" (``bones="joints"``): how the bones'
+        nodes follow the joint chain -- exactly, by master-slave elimination
+        (:class:`footfe.solve.reduction.RigidElimination`: rigid to round-off, a smaller
         system, no penalty in the conditioning), or by the penalty ``bone_penalty``
-        (measured against each other in docs/model.md)
+        (measured against each other in docs/model.md). "auto" (the default, resolved by
+        :meth:`rigid_method`): elimination, except for a foot on a :class:`FoamMat`, which
+        keeps the penalty chain: with elimination the demo's flat mat stalled at 98.75 % of
+        the load (the foam's Newton creep takes another path; docs/model.md)
     bone_penalty : rigid-bone penalty factor times the mean nodal stiffness of the bone
         nodes with the compile-time materials (then fixed; bone rigidity it gives is
         measured in docs/model.md); used with ``rigid_bones="penalty"`` only
@@ -366,15 +369,15 @@ class Model:
     bone_penalty: float = 1e7
     steps: list = field(default_factory=list)
     solver: dict = field(default_factory=dict)
-    rigid_bones: str = "eliminate"
+    rigid_bones: str = "auto"
 
     def __post_init__(self):
         if self.midfoot not in ("fixed", "free"):
             raise ValueError(f"Model.midfoot must be 'fixed' or 'free', got {self.midfoot!r}")
         if self.bones not in ("poses", "joints"):
             raise ValueError(f"Model.bones must be 'poses' or 'joints', got {self.bones!r}")
-        if self.rigid_bones not in ("eliminate", "penalty"):
-            raise ValueError(f"Model.rigid_bones must be 'eliminate' or 'penalty', got {self.rigid_bones!r}")
+        if self.rigid_bones not in ("auto", "eliminate", "penalty"):
+            raise ValueError(f"Model.rigid_bones must be 'auto', 'eliminate' or 'penalty', got {self.rigid_bones!r}")
         if isinstance(self.moment_controlled, str) and self.moment_controlled != "all":
             raise ValueError(f"Model.moment_controlled must be joint names or 'all', got {self.moment_controlled!r}")
         for j in () if self.moment_controlled == "all" else self.moment_controlled:
@@ -396,6 +399,17 @@ class Model:
         True
         """
         return self.moment_controlled == "all" or joint in self.moment_controlled
+
+    def rigid_method(self) -> str:
+        """How the joint chain's bones are held: ``rigid_bones`` resolved ("auto": the
+        penalty on a foam mat, elimination otherwise).
+
+        >>> Model(mesh=None, materials={}).rigid_method(), Model(mesh=None, materials={}, contacts=[FoamMat()]).rigid_method()
+        ('eliminate', 'penalty')
+        """
+        if self.rigid_bones != "auto":
+            return self.rigid_bones
+        return "penalty" if any(isinstance(c, FoamMat) for c in self.contacts) else "eliminate"
 
     def support(self):
         """The contact that carries the foot: its one :class:`Plate`, :class:`Floor` or
