@@ -573,10 +573,8 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
     return Image(out.reshape(grid.shape), grid.spacing, grid.origin, grid.direction.copy())
 
 
-def warp_series(images: dict[str, Image], fields, label_keys=("labels",), order: int = 1,
-                **kw) -> list[dict[str, Image]]:
+def warp_series(images: dict[str, Image], fields, label_keys=("labels",), **kw) -> list[dict[str, Image]]:
     """Warp a set of reference images (e.g. ``{"mri": ..., "labels": ...}``) by each field of
-    ``fields`` (one per load level); keys in ``label_keys`` are warped with nearest sampling,
-    the others with ``order`` (1 trilinear, 3 cubic)."""
-    return [{k: warp_image(img, f, order=0 if k in label_keys else order, **kw) for k, img in images.items()}
+    ``fields`` (one per load level); keys in ``label_keys`` are warped with nearest sampling."""
+    return [{k: warp_image(img, f, order=0 if k in label_keys else 1, **kw) for k, img in images.items()}
             for f in fields]

@@ -54,16 +54,14 @@ def phantom_images(phantom: Forefoot, spacing=STUDY_SPACING, seed: int = 0, subv
 
 
 def loaded_images(images: dict[str, Image], mesh, displacements, spacing: float = 1.0, margin: float = 10.0,
-                  label_keys=("labels",), grid: Image | None = None, smooth: bool = False,
-                  order: int = 1) -> list[dict[str, Image]]:
+                  label_keys=("labels",), grid: Image | None = None, smooth: bool = False) -> list[dict[str, Image]]:
     """The image set under load: ``images`` warped by each nodal displacement set (mm).
 
     Parameters
     ----------
     images : dict of Image
         Reference images, e.g. :func:`phantom_images` output; keys in ``label_keys`` are
-        warped with nearest sampling, the others with ``order`` (1 trilinear, 3 cubic
-        B-spline: a bone's interior then moves without the trilinear blur, docs/inverse.md).
+        warped with nearest sampling, the others trilinearly.
     mesh : FootMesh or (n, 3) array
         The hexahedral mesh (finite-element interpolation of the displacements), or bare
         reference node coordinates (mm).
@@ -95,8 +93,8 @@ def loaded_images(images: dict[str, Image], mesh, displacements, spacing: float 
         if grid is not None:
             raise ValueError("loaded_images: give grid or smooth, not both")
         fields = DisplacementField.smooth_series_from_nodes(points, displacements, spacing=spacing, margin=margin)
-        return warp_series(images, fields, label_keys=label_keys, order=order)
+        return warp_series(images, fields, label_keys=label_keys)
     fields = DisplacementField.series_from_mesh(points, displacements, cells=cells, grid=grid, spacing=spacing, margin=margin)
     if cells is not None:  # exact inverse of the FE map inside the mesh; the grid field outside
         fields = [MeshDeformation(points, u, cells, f) for u, f in zip(displacements, fields)]
-    return warp_series(images, fields, label_keys=label_keys, order=order)
+    return warp_series(images, fields, label_keys=label_keys)

@@ -6,7 +6,8 @@ scenario is solved with the truth, the bones at rest (``bones="poses"``, identit
 or, with ``bones="free"``, on the joint chain at zero joint moments so that they turn as a
 real foot's would and the foot is pressed into the cast (``mri_experiment_model(...,
 bones="free")``; the truth's bone poses are then :func:`solved_poses`). The phantom's images are warped by
-those displacements to every load level (:func:`footfe.phantom.images.loaded_images`),
+those displacements to every load level (cubic B-spline rendering through the spline
+itself, :class:`footfe.imaging.warp.SplineDeformation`),
 the bone poses are registered from the warped label images, refined on the objective
 images inside each bone, as footfe would from real scans (:func:`footfe.inverse.scenario_poses`;
 never taken from the truth), and the
