@@ -15,13 +15,20 @@ for the solver's ``Assembler`` over all bodies (``assembler``: the new path scat
 bodies' element matrices at once). The load
 average is recorded (the machine may be shared).
 
+``threads`` (per size): the same new-path Assembler serially (``using_threads(1)``) and
+on ``--threads`` threads (default: the cores of this process), in the same process on
+the same state: CPU and wall seconds per tangent and per residual (min of ``--repeat``),
+the serial / threaded wall ratios and whether the two tangents and residuals are
+bitwise equal. On a machine shared with other users the wall ratio is hidden by the
+load: compare CPU and wall, and the load averages recorded.
+
 ``--solve-sizes`` also solves the MRI scenario at those sizes with both paths (FElupe's
 bodies put in place of footfe's for the old one) and reports the Newton iterations per
 level, the CPU seconds of each run and the largest differences of the nodal displacements
 and of the peak plantar pressure.
 
 Usage: python benchmarks/assembly.py [--scenario mri|mat] [--sizes 4000,26000] [--repeat 3]
-       [--solve-sizes 1300] [--mesh-cache DIR]
+       [--solve-sizes 1300] [--mesh-cache DIR] [--threads N] [--threads-only]
 """
 
 from __future__ import annotations
@@ -124,6 +131,39 @@ def measure(mesh, scenario: str = "mri", repeat: int = 3) -> dict:
     return out
 
 
+def threads_column(mesh, scenario: str = "mri", repeat: int = 3, threads: int | None = None) -> dict:
+    """The solver's Assembler over the scenario's (new-path) solid bodies, serial vs on
+    ``threads`` threads, in this process on one state (see the module docstring)."""
+    from footfe.analysis import compile
+    from footfe.model import FoamMat
+    from footfe.solve.assembly import Assembler
+    from footfe.solve.cell_assembly import available_cores, using_threads
+    from footfe.studies import gait_instant_model, mri_experiment_model
+
+    model = mri_experiment_model(mesh) if scenario == "mri" else gait_instant_model(mesh, mat=FoamMat())
+    tb = compile(model).bodies
+    tb.field[0].values[:] = smooth_deformation(tb.fmesh.points)
+    threads = threads or available_cores()
+    out = {"threads": threads, "n_cells": int(tb.mesh.n_cells), "load_before": os.getloadavg()[0]}
+    got = {}
+    for tag, n in (("serial", 1), ("threaded", threads)):
+        a = Assembler(tb.field, list(tb.items))
+        with using_threads(n):
+            out[f"{tag}_vector_cpu_s"], out[f"{tag}_vector_wall_s"], r = _timed(a.assemble_vector, repeat)
+            a.assemble_matrix()  # the first call makes the geometry and the pattern
+            out[f"{tag}_matrix_cpu_s"], out[f"{tag}_matrix_wall_s"], K = _timed(a.assemble_matrix, repeat)
+        got[tag] = (r.copy(), K)
+    (r0, K0), (r1, K1) = got["serial"], got["threaded"]
+    out["matrix_bitwise_equal"] = bool(np.array_equal(K0.indptr, K1.indptr) and np.array_equal(K0.indices, K1.indices)
+                                       and np.array_equal(K0.data, K1.data))
+    out["vector_bitwise_equal"] = bool(np.array_equal(r0, r1))
+    for kind in ("matrix", "vector"):
+        out[f"{kind}_ratio_serial_over_threaded_wall"] = out[f"serial_{kind}_wall_s"] / out[f"threaded_{kind}_wall_s"]
+        out[f"{kind}_ratio_serial_over_threaded_cpu"] = out[f"serial_{kind}_cpu_s"] / out[f"threaded_{kind}_cpu_s"]
+    out["load_after"] = os.getloadavg()[0]
+    return out
+
+
 def _assemblers(field, olds, news, repeat: int) -> dict:
     """The solver's Assembler over all old bodies vs over all new ones (the new one
     scatters every body's element matrices at once): CPU s per residual and per tangent."""
@@ -195,6 +235,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="calls per path and body (the minimum is kept)")
     ap.add_argument("--solve-sizes", default="", help="also solve the MRI scenario at these sizes, both paths")
     ap.add_argument("--mesh-cache", default=None, help="folder of pickled phantom meshes (made on first use)")
+    ap.add_argument("--threads", type=int, default=None, help="threads of the threaded column (default: the cores)")
+    ap.add_argument("--threads-only", action="store_true", help="only the serial vs threaded column")
     args = ap.parse_args(argv)
     try:
         sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
@@ -209,13 +251,19 @@ def main(argv=None) -> int:
     if not sizes or min(sizes + solve_sizes) < 100 or args.repeat < 1:
         print("--sizes and --solve-sizes must be at least 100 hexahedra and --repeat at least 1", file=sys.stderr)
         return 2
+    if args.threads is not None and args.threads < 1:
+        print(f"--threads must be at least 1, got {args.threads}", file=sys.stderr)
+        return 2
     warnings.simplefilter("ignore")
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from scaling import cached_mesh  # the same cached phantom meshes as the scaling benchmark
 
     result = {"load_before": os.getloadavg()[0], "repeat": args.repeat, "points": []}
     for n in sizes:
-        result["points"].append(measure(cached_mesh(n, args.mesh_cache), args.scenario, repeat=args.repeat))
+        mesh = cached_mesh(n, args.mesh_cache)
+        point = {} if args.threads_only else measure(mesh, args.scenario, repeat=args.repeat)
+        point["threads"] = threads_column(mesh, args.scenario, repeat=args.repeat, threads=args.threads)
+        result["points"].append(point)
     result["solves"] = [solve_both(cached_mesh(n, args.mesh_cache)) for n in solve_sizes]
     result["load_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=1))

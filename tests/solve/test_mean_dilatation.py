@@ -11,7 +11,8 @@ from footfe.mesh.core import FootMesh
 from footfe.solve.bodies import TissueBodies
 from footfe.solve.compressible import CompressibleBody
 from footfe.solve.kernels import PrincipalStretchMaterial
-from footfe.solve.mean_dilatation import CHUNK_CELLS, MeanDilatationBody
+from footfe.solve.cell_assembly import CHUNK_CELLS
+from footfe.solve.mean_dilatation import MeanDilatationBody
 
 
 def _distorted_block(n=(5, 4, 3), seed=0):

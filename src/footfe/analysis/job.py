@@ -30,9 +30,11 @@ Example
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 from ..model.spec import FoamMat
+from ..solve.cell_assembly import using_threads
 from ..solve.stepping import Solver
 from .problem import Problem
 from .results import RunResult, StepRecord
@@ -95,8 +97,10 @@ class Job:
     plugins : sequence of plugin objects
     options : dict
         Solver options (:class:`footfe.solve.Solver` keywords, plus ``linear_solver``,
-        ``precision`` and ``threads``: the BLAS / MKL threads of the solve, PARDISO's
-        included, None leaves them as they are; PARDISO's threaded factorisation adds in a
+        ``precision`` and ``threads``: the threads of the solve, the BLAS / MKL pools
+        (PARDISO's included; None leaves them as they are) and the solid bodies'
+        assembly (None: the cores of the process; the assembly's result does not depend
+        on it); PARDISO's threaded factorisation adds in a
         run-dependent order, so only ``threads=1`` repeats a solve to the last bit) over :data:`DEFAULT_OPTIONS` (and :data:`FOAM_MAT_OPTIONS` or :data:`FOAM_MAT_TRAVEL_OPTIONS` on a mat) and the model's ``solver`` dict.
     verbose : bool
         One line per increment on stdout.
@@ -195,16 +199,20 @@ class Job:
 
 
 def _thread_limit(threads):
-    """Context limiting the BLAS / MKL thread pools to ``threads`` (None: unchanged)."""
+    """Context running the solve on ``threads`` threads: the BLAS / MKL thread pools and
+    the solid bodies' cell-chunk assembly (:func:`footfe.solve.cell_assembly.using_threads`;
+    bitwise the serial result at any count). None: BLAS unchanged, the assembly on the
+    cores of the process."""
     if threads is None:
-        import contextlib
-
-        return contextlib.nullcontext()
+        return using_threads(None)
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ValueError(f"solver option threads must be a positive whole number or None, got {threads!r}")
     from threadpoolctl import threadpool_limits
 
-    return threadpool_limits(threads, user_api="blas")
+    stack = contextlib.ExitStack()
+    stack.enter_context(threadpool_limits(threads, user_api="blas"))
+    stack.enter_context(using_threads(threads))
+    return stack
 
 
 class _SolverHooks:

@@ -10,22 +10,112 @@
 * :func:`cell_geometry`: the cell-major shape-function gradients and the pattern of a
   FElupe region, cached per region;
 * :class:`CellSum`: the tangent of several such bodies as one scatter of all their
-  element matrices into the pattern of all their cells (no per-body matrix, no sum).
+  element matrices into the pattern of all their cells (no per-body matrix, no sum);
+* :func:`map_chunks`: the chunks of cells on a small thread pool (numpy's batched
+  products release the GIL), each chunk writing its own slice, so the result is bitwise
+  the serial one; :func:`assembly_threads` / :func:`using_threads` set how many threads
+  (default: the cores this process may run on, ``os.sched_getaffinity``).
 
 Used by :mod:`footfe.solve.mean_dilatation` and :mod:`footfe.solve.compressible`.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import threading
 import weakref
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["CHUNK_CELLS", "CellPattern", "CellSum", "cell_geometry", "cell_path_possible", "integrate_cells"]
+__all__ = ["CHUNK_CELLS", "CellPattern", "CellSum", "assembly_threads", "available_cores", "cell_geometry",
+           "cell_path_possible", "cell_slices", "integrate_cells", "map_chunks", "using_threads"]
 
 #: cells per chunk of the element integration (~5 MB of temporaries for hexahedra)
 CHUNK_CELLS = 512
+
+_THREADS = {"n": None}  # None: available_cores()
+_POOLS: dict = {}  # (process id, threads) -> ThreadPoolExecutor
+_POOL_LOCK = threading.Lock()
+
+
+def available_cores() -> int:
+    """The cores this process may run on (``os.sched_getaffinity``; ``os.cpu_count`` where
+    that does not exist): the default number of assembly threads."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def assembly_threads() -> int:
+    """Threads the cell chunks are assembled on now (:func:`using_threads`; default
+    :func:`available_cores`)."""
+    return _THREADS["n"] or available_cores()
+
+
+@contextlib.contextmanager
+def using_threads(threads):
+    """Context in which the cell chunks are assembled on ``threads`` threads (a positive
+    whole number; None: :func:`available_cores`; 1: serially in the calling thread). The
+    result does not depend on it, to the bit.
+
+    >>> with using_threads(1):
+    ...     assembly_threads()
+    1
+    """
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+                                or threads < 1):
+        raise ValueError(f"threads must be a positive whole number or None, got {threads!r}")
+    before = _THREADS["n"]
+    _THREADS["n"] = None if threads is None else int(threads)
+    try:
+        yield
+    finally:
+        _THREADS["n"] = before
+
+
+def cell_slices(n_cells: int, chunk: int = CHUNK_CELLS) -> list:
+    """Consecutive slices of at most ``chunk`` cells covering ``n_cells`` (the chunks of
+    the kernel's :meth:`~footfe.solve.kernels.PrincipalStretchMaterial.cell_tangents`).
+
+    >>> cell_slices(5, 2)
+    [slice(0, 2, None), slice(2, 4, None), slice(4, 5, None)]
+    """
+    return [slice(s, min(s + chunk, n_cells)) for s in range(0, n_cells, chunk)]
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    # per process: a pool inherited through fork has no threads behind it
+    key = (os.getpid(), threads)
+    with _POOL_LOCK:
+        if key not in _POOLS:
+            _POOLS[key] = ThreadPoolExecutor(threads, thread_name_prefix="footfe-cells")
+        return _POOLS[key]
+
+
+def map_chunks(fn, slices) -> list:
+    """``[fn(s) for s in slices]``, on :func:`assembly_threads` threads when there is more
+    than one slice (or any other item). ``fn`` must write only what belongs to its slice
+    (then the result is the serial one, bitwise). Every call has finished when this
+    returns or raises (the first failure in slice order is raised).
+
+    >>> import numpy as np
+    >>> out = np.zeros(5)
+    >>> def square(sl):
+    ...     out[sl] = np.arange(5)[sl] ** 2
+    >>> _ = map_chunks(square, cell_slices(5, 2)); out.tolist()
+    [0.0, 1.0, 4.0, 9.0, 16.0]
+    """
+    slices = list(slices)
+    threads = min(assembly_threads(), len(slices))
+    if threads <= 1 or threading.current_thread().name.startswith("footfe-cells"):
+        return [fn(s) for s in slices]
+    futures = [_pool(threads).submit(fn, s) for s in slices]
+    wait(futures)
+    return [f.result() for f in futures]
 
 
 def integrate_cells(Gt, A, Gn, out=None) -> np.ndarray:
@@ -174,15 +264,27 @@ class CellSum:
             self._key = regions
         na = regions[0].mesh.cells.shape[1]
         values = np.empty((self._offsets[-1], na, 3, 3, na))
+        tasks = []  # the chunks of all bodies on one pool (a small body is one chunk)
         for b, o0, o1 in zip(bodies, self._offsets[:-1], self._offsets[1:]):
-            b.cell_matrices(out=values[o0:o1])
+            _, chunk = b.cell_matrix_chunks(out=values[o0:o1])
+            tasks += [(chunk, sl) for sl in cell_slices(o1 - o0)]
+        map_chunks(lambda task: task[0](task[1]), tasks)
         return self._pattern.matrix(values)
 
 
 class CellPathBody:
     """Mixin of the cell-path bodies (:class:`~footfe.solve.mean_dilatation.MeanDilatationBody`,
     :class:`~footfe.solve.compressible.CompressibleBody`): their cached cell geometry and
-    pattern, looked up from the body's field (one place, as both bodies share it)."""
+    pattern, looked up from the body's field (one place, as both bodies share it), and
+    their element matrices from the body's ``cell_matrix_chunks`` on the thread pool."""
+
+    def cell_matrices(self, out=None) -> np.ndarray:
+        """Element tangent matrices (N/mm) at the last kinematics, ``(c, a, i, k, b)``
+        (written into ``out`` when given), the cell path's values before the scatter;
+        the chunks of cells on :func:`map_chunks` (bitwise the serial result)."""
+        values, chunk = self.cell_matrix_chunks(out)
+        map_chunks(chunk, cell_slices(len(values)))
+        return values
 
     def cell_arrays(self):
         """``(Gt, Gn, F)``: the cached cell-major shape-gradient arrays of

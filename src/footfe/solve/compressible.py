@@ -27,7 +27,7 @@ import numpy as np
 from felupe import SolidBody
 from scipy.sparse import csr_matrix
 
-from .cell_assembly import CHUNK_CELLS, CellPathBody, cell_geometry, cell_path_possible, integrate_cells
+from .cell_assembly import CellPathBody, cell_geometry, cell_path_possible, integrate_cells
 
 __all__ = ["CompressibleBody"]
 
@@ -81,11 +81,16 @@ class CompressibleBody(CellPathBody, SolidBody):
         """Whether the tangent is assembled by the cell path (:meth:`cell_matrices`)."""
         return self._fast_possible(None, None)
 
-    def cell_matrices(self, out=None) -> np.ndarray:
-        """Element tangent matrices (N/mm) at the last kinematics, ``(c, a, i, k, b)``
-        (written into ``out`` when given), the cell path's values before the scatter."""
+    def cell_matrix_chunks(self, out=None):
+        """``(values, chunk)``: the buffer of the element tangent matrices (N/mm) at the
+        last kinematics, ``(c, a, i, k, b)`` (``out`` when given), and the function that
+        fills ``values[sl]`` for a slice of cells (it writes nothing else, so chunks may
+        run on parallel threads)."""
         Gt, Gn, F = self.cell_arrays()
         values = np.empty((F.shape[-1], Gt.shape[1], 3, 3, Gn.shape[-1])) if out is None else out
-        for sl, A in self.umat.cell_tangents(F, CHUNK_CELLS):
-            integrate_cells(Gt[sl], A, Gn[sl], out=values[sl])
-        return values
+        tangent = self.umat.cell_tangent_function(F)
+
+        def chunk(sl):
+            integrate_cells(Gt[sl], tangent(sl), Gn[sl], out=values[sl])
+
+        return values, chunk

@@ -349,14 +349,34 @@ class PrincipalStretchMaterial:
         >>> bool(np.allclose(At[1].transpose(0, 2, 1, 3, 4), np.moveaxis(A[..., 1], -1, 0), rtol=0, atol=1e-15))
         True
         """
-        lam, N, m, _ = self._principal(F)
-        nq, nc = F.shape[-2], F.shape[-1]
+        tangent = self.cell_tangent_function(F)
+        nc = F.shape[-1]
         for s0 in range(0, nc, chunk):
             sl = slice(s0, min(s0 + chunk, nc))
+            yield sl, tangent(sl)
+
+    def cell_tangent_function(self, F):
+        """A function of a slice of cells (the last axis of ``F``) giving their tangent as
+        :meth:`cell_tangents` does (``[c, q, J, i, k, L]``, MPa). The principal stretches
+        of ``F`` are computed (or taken from the cache) here, once; the function reads
+        them only, so calls for disjoint slices may run in parallel threads.
+
+        >>> import numpy as np
+        >>> umat = PrincipalStretchMaterial.ogden(mu=0.0143, alpha=7.3)
+        >>> F = (np.eye(3)[:, :, None, None] + 0.1 * np.random.default_rng(0).random((3, 3, 8, 3)))
+        >>> bool(np.array_equal(umat.cell_tangent_function(F)(slice(2, 3)), list(umat.cell_tangents(F, 2))[1][1]))
+        True
+        """
+        lam, N, m, _ = self._principal(F)
+        nq, nc = F.shape[-2], F.shape[-1]
+
+        def tangent(sl: slice) -> np.ndarray:
             idx = (np.arange(sl.start, sl.stop)[:, None] + nc * np.arange(nq)[None, :]).ravel()  # (c, q) order
             li, Ni, mi = lam[idx], N[idx], m[idx]
             tau, h, g = self._coefficients(li, need_tangent=True)
-            yield sl, self._tangent_chunk(li, Ni, mi, tau, h, g, rows_ji=True).reshape(-1, nq, 3, 3, 3, 3)
+            return self._tangent_chunk(li, Ni, mi, tau, h, g, rows_ji=True).reshape(-1, nq, 3, 3, 3, 3)
+
+        return tangent
 
     @staticmethod
     def _tangent_chunk(lam, N, m, tau, h, g, rows_ji: bool = False):

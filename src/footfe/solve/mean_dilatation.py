@@ -52,7 +52,7 @@ import numpy as np
 from felupe import SolidBodyNearlyIncompressible
 from scipy.sparse import csr_matrix
 
-from .cell_assembly import CHUNK_CELLS, CellPathBody, cell_geometry, cell_path_possible, integrate_cells
+from .cell_assembly import CellPathBody, cell_geometry, cell_path_possible, integrate_cells
 from .kernels import cofactor
 
 __all__ = ["MeanDilatationBody"]
@@ -136,17 +136,21 @@ class MeanDilatationBody(CellPathBody, SolidBodyNearlyIncompressible):
         self.results.stiffness = K = self.cell_pattern().matrix(self.cell_matrices())
         return K
 
-    def cell_matrices(self, out=None) -> np.ndarray:
-        """Element tangent matrices (N/mm) at the last kinematics, ``(c, a, i, k, b)``
-        (written into ``out`` when given), the cell path's values before the scatter."""
+    def cell_matrix_chunks(self, out=None):
+        """``(values, chunk)``: the buffer of the element tangent matrices (N/mm) at the
+        last kinematics, ``(c, a, i, k, b)`` (``out`` when given), and the function that
+        fills ``values[sl]`` for a slice of cells (the chunks of :func:`cell_slices`;
+        it writes nothing else, so chunks may run on parallel threads)."""
         Gt, Gn, F = self.cell_arrays()
         nq, nc = F.shape[-2:]
         _, detF, C, H = self._volumetric(F)
         wp = (self.results.state.p[:, None] * self.field.region.dV.T / detF)[:, :, None]
         kv = (self.bulk / self.V)[:, None, None]
         values = np.empty((nc, Gt.shape[1], 3, 3, Gn.shape[-1])) if out is None else out
-        for sl, A in self.umat.cell_tangents(F, CHUNK_CELLS):
-            out = integrate_cells(Gt[sl], A, Gn[sl], out=values[sl])
+        tangent = self.umat.cell_tangent_function(F)
+
+        def chunk(sl):
+            out = integrate_cells(Gt[sl], tangent(sl), Gn[sl], out=values[sl])
             Cs = C[sl].reshape(-1, nq, H.shape[1])
             Hs = H[sl, None, :]
             # p / J (cof_iJ cof_kL - cof_iL cof_kJ) integrated: M[(i,a),(k,b)] - M[(k,a),(i,b)],
@@ -156,4 +160,5 @@ class MeanDilatationBody(CellPathBody, SolidBodyNearlyIncompressible):
                            np.concatenate([Cs, Hs], 1))
             out += MR.reshape(-1, 3, 8, 3, 8).transpose(0, 2, 1, 3, 4)
             out -= M.reshape(-1, 3, 8, 3, 8).transpose(0, 2, 3, 1, 4)
-        return values
+
+        return values, chunk
