@@ -27,7 +27,7 @@ bodies put in place of footfe's for the old one) and reports the Newton iteratio
 level, the CPU seconds of each run and the largest differences of the nodal displacements
 and of the peak plantar pressure.
 
-Usage: python benchmarks/assembly.py [--scenario mri|mat] [--sizes 4000,26000] [--repeat 3]
+Usage: python benchmarks/assembly.py [--scenario mri|mat|gait] [--sizes 4000,26000] [--repeat 3]
        [--solve-sizes 1300] [--mesh-cache DIR] [--threads N] [--threads-only]
 """
 
@@ -69,13 +69,10 @@ def measure(mesh, scenario: str = "mri", repeat: int = 3) -> dict:
     import felupe as fem
 
     from footfe.analysis import compile
-    from footfe.model import FoamMat
     from footfe.solve.compressible import CompressibleBody
     from footfe.solve.mean_dilatation import MeanDilatationBody
-    from footfe.studies import gait_instant_model, mri_experiment_model
 
-    model = mri_experiment_model(mesh) if scenario == "mri" else gait_instant_model(mesh, mat=FoamMat())
-    problem = compile(model)
+    problem = compile(scenario_model(mesh, scenario))
     tb = problem.bodies
     tb.field[0].values[:] = smooth_deformation(tb.fmesh.points)
     out = {"scenario": scenario, "n_cells": int(tb.mesh.n_cells), "n_points": int(tb.mesh.n_points), "bodies": {}}
@@ -135,13 +132,11 @@ def threads_column(mesh, scenario: str = "mri", repeat: int = 3, threads: int | 
     """The solver's Assembler over the scenario's (new-path) solid bodies, serial vs on
     ``threads`` threads, in this process on one state (see the module docstring)."""
     from footfe.analysis import compile
-    from footfe.model import FoamMat
     from footfe.solve.assembly import Assembler
     from footfe.solve.cell_assembly import available_cores, using_threads
-    from footfe.studies import gait_instant_model, mri_experiment_model
 
-    model = mri_experiment_model(mesh) if scenario == "mri" else gait_instant_model(mesh, mat=FoamMat())
-    tb = compile(model).bodies
+    problem = compile(scenario_model(mesh, scenario))
+    tb = problem.bodies
     tb.field[0].values[:] = smooth_deformation(tb.fmesh.points)
     threads = threads or available_cores()
     out = {"threads": threads, "n_cells": int(tb.mesh.n_cells), "load_before": os.getloadavg()[0]}
@@ -160,8 +155,37 @@ def threads_column(mesh, scenario: str = "mri", repeat: int = 3, threads: int | 
     for kind in ("matrix", "vector"):
         out[f"{kind}_ratio_serial_over_threaded_wall"] = out[f"serial_{kind}_wall_s"] / out[f"threaded_{kind}_wall_s"]
         out[f"{kind}_ratio_serial_over_threaded_cpu"] = out[f"serial_{kind}_cpu_s"] / out[f"threaded_{kind}_cpu_s"]
+    if problem.reduction is not None:
+        # the eliminated bones' T^T K T + G of the full tangent and residual at that state
+        # (the bones are not placed on their rigid motion: it would invert the cells next
+        # to them under the synthetic deformation; the reduction's cost is the same)
+        a = Assembler(problem.field, list(problem.items), reduction=None)
+        r = a.assemble_vector()
+        K = a.assemble_matrix()
+        red = {}
+        for tag, n in (("serial", 1), ("threaded", threads)):
+            with using_threads(n):
+                out[f"{tag}_reduction_cpu_s"], out[f"{tag}_reduction_wall_s"], red[tag] = _timed(
+                    lambda: problem.reduction.reduce_matrix(K, r), repeat)
+        R0, R1 = red["serial"], red["threaded"]
+        out["reduction_bitwise_equal"] = bool(np.array_equal(R0.indptr, R1.indptr) and np.array_equal(
+            R0.indices, R1.indices) and np.array_equal(R0.data, R1.data))
+        out["reduction_ratio_serial_over_threaded_wall"] = (out["serial_reduction_wall_s"]
+                                                            / out["threaded_reduction_wall_s"])
+        out["full_nnz"] = int(K.nnz)
     out["load_after"] = os.getloadavg()[0]
     return out
+
+
+def scenario_model(mesh, scenario: str):
+    """The Model of ``scenario`` on ``mesh``: ``mri``, ``mat`` (gait instant on the foam
+    mat) or ``gait`` (gait instant barefoot, rigid bones eliminated)."""
+    from footfe.model import FoamMat
+    from footfe.studies import gait_instant_model, mri_experiment_model
+
+    if scenario == "mri":
+        return mri_experiment_model(mesh)
+    return gait_instant_model(mesh, mat=FoamMat()) if scenario == "mat" else gait_instant_model(mesh)
 
 
 def _assemblers(field, olds, news, repeat: int) -> dict:
@@ -230,7 +254,8 @@ def sp_csr(K):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="mri", help="mri (the MRI scenario) or mat (gait instant on the foam mat)")
+    ap.add_argument("--scenario", default="mri", help="mri (the MRI scenario), mat (gait instant on the foam mat) or gait (barefoot, "
+                    "bones eliminated: adds the reduction T^T K T to the threads column)")
     ap.add_argument("--sizes", default="4000,26000", help="phantom sizes in hexahedra, comma-separated")
     ap.add_argument("--repeat", type=int, default=3, help="calls per path and body (the minimum is kept)")
     ap.add_argument("--solve-sizes", default="", help="also solve the MRI scenario at these sizes, both paths")
@@ -245,8 +270,8 @@ def main(argv=None) -> int:
         print(f"--sizes and --solve-sizes must be whole numbers of hexahedra, got {args.sizes!r}, "
               f"{args.solve_sizes!r}", file=sys.stderr)
         return 2
-    if args.scenario not in ("mri", "mat"):
-        print(f"--scenario must be mri or mat, got {args.scenario!r}", file=sys.stderr)
+    if args.scenario not in ("mri", "mat", "gait"):
+        print(f"--scenario must be mri, mat or gait, got {args.scenario!r}", file=sys.stderr)
         return 2
     if not sizes or min(sizes + solve_sizes) < 100 or args.repeat < 1:
         print("--sizes and --solve-sizes must be at least 100 hexahedra and --repeat at least 1", file=sys.stderr)

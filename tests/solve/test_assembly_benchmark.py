@@ -31,7 +31,17 @@ def test_tiny_foot_same_matrices(scenario):
     assert out["new_matrix_cpu_s"] > 0 and out["old_matrix_cpu_s"] > 0
 
 
-@pytest.mark.parametrize("argv", [["--sizes", "4k"], ["--sizes", "10"], ["--scenario", "floor"], ["--repeat", "0"]])
+def test_tiny_foot_threads_column():
+    """The serial vs threaded column: bitwise equal tangent, residual and (bones
+    eliminated) reduced tangent, with CPU and wall times."""
+    out = _load().threads_column(small_foot(), "gait", repeat=1, threads=2)
+    assert out["threads"] == 2
+    assert out["matrix_bitwise_equal"] and out["vector_bitwise_equal"] and out["reduction_bitwise_equal"]
+    assert out["serial_matrix_cpu_s"] > 0 and out["threaded_reduction_wall_s"] > 0
+
+
+@pytest.mark.parametrize("argv", [["--sizes", "4k"], ["--sizes", "10"], ["--scenario", "floor"], ["--repeat", "0"],
+                                  ["--threads", "0"]])
 def test_bad_arguments(argv, capsys):
     assert _load().main(argv) == 2
     err = capsys.readouterr().err.strip()

@@ -174,3 +174,55 @@ def test_job_threads_option_reaches_the_assembly():
         assert np.abs(a.u - b.u).max() <= 1e-8 * np.abs(a.u).max()
     assert abs(runs[1].steps[-1].summary["contacts"]["plate"]["normal_force_N"] - 150.0) < 1e-3
     assert np.abs(runs[1].steps[-1].u).max() > 0.5  # mm: the plate pressed the foot
+
+
+def _eliminated_block():
+    """A 5 x 2 x 2 mm neo-Hookean block of 3,072 dofs whose nodes at x = 1 are a rigid bone
+    on a hinge (eliminated), at a random deformation with the bone turned by 0.2 rad:
+    ``(elimination, full tangent, full residual)``."""
+    from footfe.model.joints import RevoluteJoint
+    from footfe.solve.items import RigidChain
+    from footfe.solve.reduction import RigidElimination
+
+    box = fem.Cube(a=(0, 0, 0), b=(5, 2, 2), n=(16, 8, 8))
+    X = box.points
+    mesh = fem.Mesh(np.vstack([X, [[0, 1, 1], [1, 1, 1]]]), box.cells, "hexahedron")
+    ref, jp = len(X), len(X) + 1
+    mesh.points_without_cells = np.array([ref, jp])
+    field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
+    solid = fem.SolidBody(fem.NeoHooke(mu=1.0, bulk=5.0), field)
+    chain = RigidChain(field, {"MT": np.flatnonzero(np.isclose(X[:, 0], 1))},
+                       [RevoluteJoint("TMT", "MT", pivot=(1, 1, 1), axis=(0.1, 1, 0.2))], ref, [jp], multiplier=None)
+    elim = RigidElimination(chain)
+    asm = Assembler(field, [solid, chain], reduction=None)
+    x = 0.03 * np.random.default_rng(4).normal(size=asm.ndof)
+    x[3 * jp] = 0.2
+    asm.set_values(x)
+    elim.place(field)
+    r = asm.assemble_vector()
+    return elim, asm.assemble_matrix(), r
+
+
+def test_reduced_tangent_threaded_is_bitwise_serial():
+    """T^T K T + G with the row blocks of K T on two threads equals the serial one to the
+    bit; a tangent of another pattern (the cached slave mask made anew) equals a fresh
+    elimination's."""
+    from footfe.solve.reduction import RigidElimination
+
+    elim, K, r = _eliminated_block()
+    assert K.shape[0] > 2000 and np.abs(r).max() > 0
+    out = []
+    for threads in (1, 2):
+        with using_threads(threads):
+            out.append(elim.reduce_matrix(K, r))
+    assert _bitwise(*out) and abs(out[0]).max() > 0
+    # another pattern: one more coupling between two free dofs far from the bone
+    import scipy.sparse as sp
+
+    far = 3 * 1023  # the opposite corner of the block
+    K2 = (K + sp.csr_matrix(([1.0, 1.0], ([0, far], [far, 0])), shape=K.shape)).tocsr()
+    assert K2.nnz > K.nnz
+    fresh = RigidElimination(elim.chain)
+    assert _bitwise(elim.reduce_matrix(K2, r), fresh.reduce_matrix(K2, r))
+    # and back to the first pattern
+    assert _bitwise(elim.reduce_matrix(K, r), out[0])

@@ -60,7 +60,36 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["RigidElimination"]
+from .cell_assembly import assembly_threads, map_chunks
+
+__all__ = ["RigidElimination", "row_blocks_product"]
+
+
+def row_blocks_product(A, B) -> sp.csr_matrix:
+    """``A @ B`` (csr) computed in blocks of ``A``'s rows on :func:`~footfe.solve.cell_assembly.assembly_threads`
+    threads (scipy's sparse product releases the GIL); each row of the product is computed
+    as in one product, so the result is bitwise the serial one.
+
+    >>> import numpy as np, scipy.sparse as sp
+    >>> A = sp.random(50, 40, density=0.2, format="csr", random_state=1)
+    >>> B = sp.random(40, 5, density=0.3, format="csr", random_state=2)
+    >>> P, Q = row_blocks_product(A, B), (A @ B).tocsr()
+    >>> bool(np.array_equal(P.indptr, Q.indptr) and np.array_equal(P.indices, Q.indices) and np.array_equal(P.data, Q.data))
+    True
+    """
+    A, B = sp.csr_matrix(A), sp.csr_matrix(B)
+    n = min(assembly_threads(), max(1, A.shape[0] // 1000))
+    if n <= 1:
+        return (A @ B).tocsr()
+    edges = np.linspace(0, A.shape[0], n + 1).astype(int)
+
+    def block(sl):  # the rows of A as views of its arrays (A[sl] would copy them)
+        i0, i1 = A.indptr[sl.start], A.indptr[sl.stop]
+        rows = sp.csr_matrix((A.data[i0:i1], A.indices[i0:i1], A.indptr[sl.start:sl.stop + 1] - i0),
+                             shape=(sl.stop - sl.start, A.shape[1]), copy=False)
+        return (rows @ B).tocsr()
+
+    return sp.vstack(map_chunks(block, [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]), format="csr")
 
 
 class RigidElimination:
@@ -137,13 +166,19 @@ class RigidElimination:
         return sp.csr_matrix((B.data, self.masters[B.indices], B.indptr), shape=(B.shape[0], self.ndof))
 
     def _masked(self, A) -> sp.csr_matrix:
-        """``A`` (csr) without its entries in slave rows and columns."""
+        """``A`` (csr) without its entries in slave rows and columns (the selection is
+        kept for the next matrix of the same pattern: a tangent's pattern changes only
+        with the contacts' active sets)."""
         A = sp.csr_matrix(A)
-        rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
-        ok = self._keep[rows] & self._keep[A.indices]
-        counts = np.bincount(rows[ok], minlength=A.shape[0])
-        indptr = np.concatenate([[0], np.cumsum(counts)])
-        return sp.csr_matrix((A.data[ok], A.indices[ok], indptr), shape=A.shape)
+        cached = getattr(self, "_mask_cache", None)
+        if cached is None or not (np.array_equal(cached[0], A.indptr) and np.array_equal(cached[1], A.indices)):
+            rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+            ok = np.flatnonzero(self._keep[rows] & self._keep[A.indices])
+            counts = np.bincount(rows[ok], minlength=A.shape[0])
+            indptr = np.concatenate([[0], np.cumsum(counts)])
+            cached = self._mask_cache = (A.indptr.copy(), A.indices.copy(), ok, A.indices[ok], indptr)
+        _, _, ok, indices, indptr = cached
+        return sp.csr_matrix((A.data[ok], indices.copy(), indptr.copy()), shape=A.shape)
 
     # ---------------------------------------------------------------- reduction
     def reduce_vector(self, r, record: bool = False) -> np.ndarray:
@@ -166,9 +201,10 @@ class RigidElimination:
         _, _, w, _, per_body = ch.kinematics()
         K = sp.csr_matrix(K)
         Tc = self._tc(per_body)
-        right = (K @ Tc).tocoo()  # K T on the master columns, (ndof, nm)
-        left = (Tc.T @ K).tocoo()  # T^T K on the master rows (a frictional K is unsymmetric)
-        C = Tc.T @ right.tocsr()  # T^T K T of the masters, (nm, nm)
+        TcT = Tc.T.tocsr()  # csr: scipy would otherwise convert the whole K to csc for T^T K
+        right = row_blocks_product(K, Tc).tocoo()  # K T on the master columns, (ndof, nm)
+        left = (TcT @ K).tocoo()  # T^T K on the master rows (a frictional K is unsymmetric)
+        C = TcT @ right.tocsr()  # T^T K T of the masters, (nm, nm)
         C = C.toarray()
         nj = len(ch.joints)
         r = np.asarray(r, dtype=float)
