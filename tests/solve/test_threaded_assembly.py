@@ -226,3 +226,32 @@ def test_reduced_tangent_threaded_is_bitwise_serial():
     assert _bitwise(elim.reduce_matrix(K2, r), fresh.reduce_matrix(K2, r))
     # and back to the first pattern
     assert _bitwise(elim.reduce_matrix(K, r), out[0])
+
+
+def test_solve_on_one_or_two_assembly_threads_is_bitwise_the_same():
+    """The small foot's gait instant (rigid bones eliminated: the threaded K T too) with
+    every BLAS / MKL pool on one thread, the assembly on one and on two threads: the same
+    solution to the bit."""
+    import sys
+    from pathlib import Path
+
+    from threadpoolctl import threadpool_limits
+
+    from footfe.analysis import Job, compile
+    from footfe.solve.linear import LinearSolver
+    from footfe.studies import gait_instant_model
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
+    from small_foot import small_foot
+
+    LinearSolver("auto")  # loads MKL (where there is PARDISO) before its threads are limited
+    model = gait_instant_model(small_foot())
+    assert model.rigid_method() == "eliminate"
+    runs = []
+    with threadpool_limits(1):
+        for threads in (1, 2):
+            with using_threads(threads):
+                runs.append(Job(compile(model)).run())
+    for a, b in zip(*(r.steps for r in runs)):
+        assert np.array_equal(a.u, b.u) and a.summary["newton_iterations"] == b.summary["newton_iterations"]
+    assert np.abs(runs[0].steps[-1].u).max() > 0.1  # mm

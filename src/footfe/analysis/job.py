@@ -98,9 +98,9 @@ class Job:
     options : dict
         Solver options (:class:`footfe.solve.Solver` keywords, plus ``linear_solver``,
         ``precision`` and ``threads``: the threads of the solve, the BLAS / MKL pools
-        (PARDISO's included; None leaves them as they are) and the solid bodies'
-        assembly (None: the cores of the process; the assembly's result does not depend
-        on it); PARDISO's threaded factorisation adds in a
+        (PARDISO's included) and the solid bodies' assembly (its result does not depend
+        on it); None leaves both as they are (the assembly's default: the cores of the
+        process); PARDISO's threaded factorisation adds in a
         run-dependent order, so only ``threads=1`` repeats a solve to the last bit) over :data:`DEFAULT_OPTIONS` (and :data:`FOAM_MAT_OPTIONS` or :data:`FOAM_MAT_TRAVEL_OPTIONS` on a mat) and the model's ``solver`` dict.
     verbose : bool
         One line per increment on stdout.
@@ -201,10 +201,10 @@ class Job:
 def _thread_limit(threads):
     """Context running the solve on ``threads`` threads: the BLAS / MKL thread pools and
     the solid bodies' cell-chunk assembly (:func:`footfe.solve.cell_assembly.using_threads`;
-    bitwise the serial result at any count). None: BLAS unchanged, the assembly on the
-    cores of the process."""
+    bitwise the serial result at any count). None: both as they are (the assembly's
+    default: the cores of the process)."""
     if threads is None:
-        return using_threads(None)
+        return contextlib.nullcontext()
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ValueError(f"solver option threads must be a positive whole number or None, got {threads!r}")
     from threadpoolctl import threadpool_limits
