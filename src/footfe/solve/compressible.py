@@ -2,7 +2,8 @@
 
 :class:`CompressibleBody` is ``felupe.SolidBody`` (the hyperfoam of the mat) whose residual
 ``int P : grad dN dV`` and tangent ``int grad dN : A : grad dN dV`` are integrated a chunk
-of cells at a time from the kernel's cell-major arrays and scattered into a fixed CSR
+of cells at a time (the tangent's chunks on the assembly's thread pool,
+:func:`~footfe.solve.cell_assembly.map_chunks`) from the kernel's cell-major arrays and scattered into a fixed CSR
 pattern (:mod:`footfe.solve.cell_assembly`), without FElupe's einsum, its tangent's
 transposition and its full-size 4th-order buffers. It gives FElupe's vector and matrix to
 round-off; other materials, fields, ``apply`` / ``grad`` options fall back to FElupe's.

@@ -10,10 +10,11 @@ made that exact by a second update). The element matrix
     K_e[(a,i),(b,k)] = sum_q dN_a/dX_J (A_iJkL + p d2J/dF_iJ dF_kL) dN_b/dX_L dV_q
                        + K / V h_ai h_bk,        h_ai = int dN_a/dX_J cof_iJ dV
 
-is the one FElupe builds, evaluated for chunks of cells in turn:
+is the one FElupe builds, evaluated for chunks of cells (on the assembly's thread pool,
+:func:`~footfe.solve.cell_assembly.map_chunks`, bitwise the serial result):
 
 * the material tangent comes from the kernel in cell-major order, a chunk of cells at a
-  time (:meth:`PrincipalStretchMaterial.cell_tangents`): its transposition to FElupe's
+  time (:meth:`PrincipalStretchMaterial.cell_tangent_function`): its transposition to FElupe's
   layout and the full-size 4th-order buffers are not made;
 * the pressure's geometric term ``p d2J/dFdF`` (FElupe: a second 81-value array per
   point) is integrated from the spatial gradients ``c_ai = cof_iJ dN_a/dX_J`` as
