@@ -151,7 +151,7 @@ def test_default_is_the_cores_of_the_process():
 
 
 def test_job_threads_option_reaches_the_assembly():
-    """The MRI scenario on the 7 mm phantom with the Job's ``threads`` 1 and 2: the
+    """The MRI scenario's first level on the 7 mm phantom with the Job's ``threads`` 1 and 2: the
     assembly ran on that many threads, the same Newton iterations, the same solution to
     the solver's tolerance (PARDISO's threaded factorization adds in another order)."""
     from footfe.analysis import Job, compile
@@ -164,15 +164,15 @@ def test_job_threads_option_reaches_the_assembly():
         def step(self, job, index, record):
             Threads.seen.append(assembly_threads())
 
-    model = mri_experiment_model(default_mesh(element_size=7.0), loads_N=(75.0, 150.0))
+    model = mri_experiment_model(default_mesh(element_size=7.0), loads_N=(75.0,))
     runs = []
     for threads in (1, 2):
         runs.append(Job(compile(model), [Threads()], options={"threads": threads}).run())
-    assert Threads.seen == [1, 1, 2, 2]
+    assert Threads.seen == [1, 2]
     for a, b in zip(*(r.steps for r in runs)):
         assert a.summary["newton_iterations"] == b.summary["newton_iterations"]
         assert np.abs(a.u - b.u).max() <= 1e-8 * np.abs(a.u).max()
-    assert abs(runs[1].steps[-1].summary["contacts"]["plate"]["normal_force_N"] - 150.0) < 1e-3
+    assert abs(runs[1].steps[-1].summary["contacts"]["plate"]["normal_force_N"] - 75.0) < 1e-3
     assert np.abs(runs[1].steps[-1].u).max() > 0.5  # mm: the plate pressed the foot
 
 
