@@ -255,3 +255,24 @@ def test_solve_on_one_or_two_assembly_threads_is_bitwise_the_same():
     for a, b in zip(*(r.steps for r in runs)):
         assert np.array_equal(a.u, b.u) and a.summary["newton_iterations"] == b.summary["newton_iterations"]
     assert np.abs(runs[0].steps[-1].u).max() > 0.1  # mm
+
+
+def _squares_on_two_threads(n):
+    out = np.zeros(n)
+
+    def fill(sl):
+        out[sl] = np.arange(n)[sl] ** 2
+
+    with using_threads(2):
+        map_chunks(fill, cell_slices(n, 3))
+    return out.tolist()
+
+
+def test_a_forked_process_makes_its_own_pool():
+    """A pool made before a fork has no threads in the child: the child's map_chunks
+    makes its own (it would wait forever on the inherited one)."""
+    import multiprocessing
+
+    assert _squares_on_two_threads(7) == [float(i * i) for i in range(7)]  # the parent's pool exists now
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.apply(_squares_on_two_threads, (7,)) == [float(i * i) for i in range(7)]
