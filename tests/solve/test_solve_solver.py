@@ -348,3 +348,34 @@ def test_pardiso_keeps_one_analysis_per_matrix_size(precision):
     lin.release()
     with pytest.raises(RuntimeError, match="before factorize"):
         lin.solve(np.ones(60))
+
+
+@pytest.mark.parametrize("precision", ["double", "single"])
+def test_pardiso_without_matching_solves_an_unsymmetric_system(precision):
+    """Matching and scaling off (``iparm(11) = iparm(13) = 0``) on an unsymmetric matrix
+    with a weak diagonal (a frictional tangent's coupling): the solution still matches
+    SuperLU's; the settings are those asked for."""
+    if not pardiso_available():
+        pytest.skip("PARDISO not available")
+    from scipy.sparse.linalg import spsolve
+
+    from footfe.solve import asymmetry
+
+    rng = np.random.default_rng(5)
+    n = 80
+    A = sp.random(n, n, density=0.08, random_state=rng) + sp.eye(n) * 2.0
+    A = sp.csr_matrix(A + 0.5 * sp.random(n, n, density=0.02, random_state=rng).T)
+    assert asymmetry(A) > 0.1
+    b = rng.standard_normal(n)
+    exact = spsolve(A.tocsc(), b)
+    for matching in (False, True, None):
+        lin = LinearSolver("pardiso", symmetric=False, precision=precision, matching=matching)
+        lin.factorize(A)
+        x = lin.solve(b)
+        assert np.linalg.norm(x - exact) < 1e-10 * np.linalg.norm(exact), (matching, lin.name)
+        ip = lin.iparm()
+        if matching is None:
+            assert ("matching" not in lin.name) and ip.get(12, None) in (None, 1)
+        else:
+            assert ip[10] == ip[12] == int(matching) and ("no matching" in lin.name) == (not matching)
+        lin.release()

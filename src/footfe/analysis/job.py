@@ -38,7 +38,7 @@ from .problem import Problem
 from .results import RunResult, StepRecord
 from .summary import step_summary
 
-__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "Plugin"]
+__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "Plugin", "default_precision"]
 
 #: Solver options of every Job unless the model's ``solver`` dict or the Job override
 #: them: a force tolerance of 1e-6 of the reaction norm balances forces to ~1e-6 (the
@@ -57,6 +57,25 @@ FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
 #: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
 #: phantom); measured in docs/model.md, "Fewer Newton iterations on the mat".
 FOAM_MAT_TRAVEL_OPTIONS = {"max_step": 0.5, "max_iter": 50, "extrapolate": False}
+
+
+def default_precision(model) -> str:
+    """The PARDISO factorization precision of a Job on ``model`` unless its ``solver`` dict
+    or the Job's options say otherwise: ``"single"`` (float32 factors, 2 refinement steps
+    against the double matrix; Newton's convergence is judged on the double residual), but
+    ``"double"`` for a joint chain held by the bone penalty, whose stiff penalty springs
+    make the system too ill-conditioned for float32 factors. On the scenarios with
+    eliminated or posed bones single precision takes the same Newton iterations to the
+    same state (1e-14 mm) with cheaper factorizations (docs/solve.md, "Precision and
+    matrix type").
+
+    >>> from footfe.model import FoamMat, Model
+    >>> default_precision(Model(mesh=None, materials={}, bones="joints"))
+    'single'
+    >>> default_precision(Model(mesh=None, materials={}, bones="joints", contacts=[FoamMat()]))
+    'double'
+    """
+    return "double" if model.bones == "joints" and model.rigid_method() == "penalty" else "single"
 
 
 class Plugin:
@@ -95,7 +114,7 @@ class Job:
     plugins : sequence of plugin objects
     options : dict
         Solver options (:class:`footfe.solve.Solver` keywords, plus ``linear_solver``,
-        ``precision`` and ``threads``: the BLAS / MKL threads of the solve, PARDISO's
+        ``precision`` (default :func:`default_precision`) and ``threads``: the BLAS / MKL threads of the solve, PARDISO's
         included, None leaves them as they are; PARDISO's threaded factorisation adds in a
         run-dependent order, so only ``threads=1`` repeats a solve to the last bit) over :data:`DEFAULT_OPTIONS` (and :data:`FOAM_MAT_OPTIONS` or :data:`FOAM_MAT_TRAVEL_OPTIONS` on a mat) and the model's ``solver`` dict.
     verbose : bool
@@ -114,7 +133,8 @@ class Job:
         self.plugins = list(plugins)
         mats = [c for c in problem.model.contacts if isinstance(c, FoamMat)]
         mat = {} if not mats else FOAM_MAT_TRAVEL_OPTIONS if mats[0].approach == "travel" else FOAM_MAT_OPTIONS
-        self.options = {**DEFAULT_OPTIONS, **mat, **dict(problem.model.solver), **dict(options or {})}
+        self.options = {**DEFAULT_OPTIONS, "precision": default_precision(problem.model), **mat,
+                        **dict(problem.model.solver), **dict(options or {})}
         self.verbose = bool(verbose)
         self.solver = None
         self.records: list[StepRecord] = []
@@ -133,7 +153,7 @@ class Job:
         opts = dict(self.options)
         linear = opts.pop("linear_solver", "auto")
         symmetric = opts.pop("symmetric", self.problem.symmetric)
-        precision = opts.pop("precision", "double")
+        precision = opts.pop("precision")
         opts.pop("threads", None)
         if isinstance(linear, str):
             linear = self.problem.linear_solver(linear, symmetric, precision)

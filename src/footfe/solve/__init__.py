@@ -10,7 +10,7 @@ scalars, VTU), :mod:`.sensitivity` (dR/d material parameter), :mod:`.verificatio
 """
 
 from .kernels import PrincipalStretchMaterial
-from .linear import LinearSolver, pardiso_available
+from .linear import LinearSolver, asymmetry, pardiso_available
 from .bodies import TissueBodies, make_body, make_umat
 from .results import FieldResults, evaluate, write_vtu
 from .sensitivity import residual_sensitivity
@@ -20,6 +20,7 @@ __all__ = [
     "TissueBodies",
     "FieldResults",
     "LinearSolver",
+    "asymmetry",
     "make_body",
     "make_umat",
     "PrincipalStretchMaterial",

@@ -70,6 +70,22 @@ def _embed(A, P, cache=None):
     return sp.csr_matrix((data, cols.astype(np.int32), indptr), shape=A.shape), False
 
 
+def asymmetry(A) -> float:
+    """``max |A - A^T| / max |A|`` of a square sparse matrix (0 for a symmetric one, 0
+    for an all-zero one): whether a tangent may be factorized as symmetric.
+
+    >>> import scipy.sparse as sp
+    >>> asymmetry(sp.csr_matrix([[2.0, 1.0], [1.0, 3.0]])), asymmetry(sp.csr_matrix([[2.0, 1.0], [0.0, 4.0]]))
+    (0.0, 0.25)
+    """
+    A = sp.csr_matrix(A)
+    scale = abs(A).max() if A.nnz else 0.0
+    if scale == 0.0:
+        return 0.0
+    D = (A - A.T).tocsr()
+    return float(abs(D).max() / scale) if D.nnz else 0.0
+
+
 @functools.lru_cache(maxsize=1)
 def pardiso_available() -> bool:
     """True if pypardiso and its MKL runtime load (cached)."""
@@ -128,6 +144,11 @@ class LinearSolver:
         between dof partitions (a travel-controlled probe, then force control) analyses
         each once per problem, not once per switch. Each costs the memory of its
         factors.
+    matching : bool or None
+        PARDISO's weighted matching and scaling (``iparm(11)``, ``iparm(13)``); None:
+        MKL's default for the type (on for the general type, off for the symmetric one).
+        Off saves ~0.1 s of analysis and factorization at 26k; measured on frictional
+        tangents in docs/solve.md.
 
     Attributes
     ----------
@@ -141,7 +162,7 @@ class LinearSolver:
     """
 
     def __init__(self, backend: str = "auto", symmetric: bool = True, precision: str = "double", refine: int = 2,
-                 shapes: int = 2):
+                 shapes: int = 2, matching: bool | None = None):
         if precision not in ("double", "single"):
             raise ValueError(f"precision must be 'double' or 'single', got {precision!r}")
         if int(refine) < 0:
@@ -160,6 +181,7 @@ class LinearSolver:
         if int(shapes) < 1:
             raise ValueError(f"shapes must be >= 1, got {shapes}")
         self.shapes = int(shapes)
+        self.matching = None if matching is None else bool(matching)
         self._slots: dict = {}  # matrix size -> (PARDISO handle, analysed pattern), by recent use
         self._full = None
         self._pardiso = None
@@ -181,6 +203,8 @@ class LinearSolver:
     def name(self) -> str:
         if self.backend == "pardiso":
             base = "pardiso(mtype=-2, symmetric" if self.symmetric else "pardiso(mtype=11, general"
+            if self.matching is not None:
+                base += ", matching" if self.matching else ", no matching"
             if self.precision == "single":
                 return base + f", single precision + {self.refine} refinement)"
             return base + ")"
@@ -203,14 +227,8 @@ class LinearSolver:
             self._select(A.shape[0])
             if self._pardiso is None:  # one handle per kept shape (its init searches for MKL)
                 self._pardiso = pypardiso.PyPardisoSolver(mtype=-2 if self.symmetric else 11)
-                if self.precision == "single":
-                    # user-set iparm: MKL's defaults for this mtype, plus iparm(28) = 1
-                    # (factorization and solves in float32: ~3x faster, half the memory)
-                    ip = self._pardiso.iparm
-                    ip[0] = 1
-                    defaults = {1: 2, 9: 8, 10: 0, 12: 0} if self.symmetric else {1: 2, 9: 13, 10: 1, 12: 1}
-                    for k, v in {**defaults, 17: -1, 20: 1, 27: 1}.items():
-                        ip[k] = v
+                for k, v in self.iparm().items():
+                    self._pardiso.iparm[k] = v
             self._full = A if self.precision == "single" and self.refine else None
             if self.symmetric:
                 A = sp.triu(A, format="csr")
@@ -285,6 +303,29 @@ class LinearSolver:
         self.time_solve += time.perf_counter() - t0
         self.n_solve += 1
         return np.asarray(x).reshape(b.shape)
+
+    def iparm(self) -> dict:
+        """The PARDISO ``iparm`` entries (0-based index -> value) this solver sets; empty:
+        MKL's defaults for the matrix type (``iparm(1) = 0``).
+
+        Single precision or an explicit ``matching`` needs user-set values: MKL's defaults
+        for the type (nested dissection, pivot perturbation 1e-8 symmetric / 1e-13
+        general, scaling and matching on for the general type only), then
+        ``iparm(28) = 1`` (factorization and solves in float32: ~3x faster, half the
+        memory) and ``iparm(11) = iparm(13) = matching``.
+
+        >>> LinearSolver("scipy").iparm()
+        {}
+        """
+        if self.backend != "pardiso" or (self.precision == "double" and self.matching is None):
+            return {}
+        ip = {0: 1, 1: 2, 9: 8, 10: 0, 12: 0} if self.symmetric else {0: 1, 1: 2, 9: 13, 10: 1, 12: 1}
+        ip.update({17: -1, 20: 1})
+        if self.matching is not None:
+            ip[10] = ip[12] = int(bool(self.matching))
+        if self.precision == "single":
+            ip[27] = 1
+        return ip
 
     def _select(self, n: int) -> None:
         """Make the kept factorization of size ``n`` the active one (none yet: a new

@@ -108,11 +108,7 @@ def mri_experiment_model(mesh=None, loads_N=STUDY_LOADS_N, bone_poses=None, plat
         contacts=contacts,
         midfoot="fixed",
         bones="poses",
-        steps=steps,
-        # float32 factorization with 2 refinement steps (the residual stays double):
-        # the same iterations and peak pressures, cheaper factorizations (docs/model.md).
-        # Not for the joint chain, whose bone penalty is too ill-conditioned for it.
-        solver={"precision": "single"},
+        steps=steps,  # single-precision factors: the Job's default (analysis.job.default_precision)
     )
 
 
