@@ -9,7 +9,7 @@ scenario, frictional plate, posed bones).
 For each case:
 
 1. ``solves``: the scenario solved with each of ``--precisions`` (the first is the
-   reference) on the linear solver the Job would make otherwise (the compiled symmetric
+   reference; ``-nomatching``: PARDISO's matching and scaling off) on the linear solver the Job would make otherwise (the compiled symmetric
    flag): Newton iterations, increments, factorizations, symbolic analyses, CPU and wall
    seconds, the ratio of each to the reference, the largest nodal displacement difference
    (mm) and the peak contact pressures' relative difference. The reference run keeps its
@@ -45,7 +45,7 @@ import warnings
 import numpy as np
 
 
-def _recording_solver(symmetric: bool, precision: str):
+def _recording_solver(symmetric: bool, variant: str):
     """A LinearSolver that keeps its first and last factorized matrices (no copy: the
     Newton loop slices a new matrix every iteration)."""
     from footfe.solve import LinearSolver
@@ -59,7 +59,8 @@ def _recording_solver(symmetric: bool, precision: str):
             self.last = A
             super().factorize(A)
 
-    return Recording("auto", symmetric, precision=precision)
+    precision, _, off = variant.partition("-")
+    return Recording("auto", symmetric, precision=precision, matching=False if off else None)
 
 
 def _model(case: str, mesh):
@@ -80,7 +81,7 @@ def _solve(problem, precision: str) -> tuple[dict, object, np.ndarray, dict]:
 
     linear = _recording_solver(problem.symmetric, precision)
     t0, c0 = time.perf_counter(), time.process_time()
-    res = Job(problem, [], options={"linear_solver": linear, "precision": precision}).run()
+    res = Job(problem, [], options={"linear_solver": linear}).run()
     out = {"precision": precision, "linear_solver": linear.name, "wall_s": time.perf_counter() - t0,
            "cpu_s": time.process_time() - c0, "load": os.getloadavg()}
     tm = res.solver["timings"]
@@ -154,13 +155,15 @@ def main(argv=None) -> int:
     p.add_argument("--n-cells", type=int, default=26_000)
     p.add_argument("--mesh-cache", default=None, help="folder of pickled phantom meshes (benchmarks/scaling.py)")
     p.add_argument("--cases", default="gait,gait0,mri")
-    p.add_argument("--precisions", default="double,single", help="first = reference")
+    p.add_argument("--precisions", default="double,single",
+                   help="first = reference; double, single, double-nomatching, single-nomatching")
     p.add_argument("--no-solves", action="store_true", help="only the reference solve and the tangents")
     p.add_argument("--repeat", type=int, default=2)
     args = p.parse_args(argv)
     precisions = args.precisions.split(",")
-    if any(q not in ("double", "single") for q in precisions):
-        raise SystemExit("--precisions: a comma-separated list of double, single")
+    variants = ("double", "single", "double-nomatching", "single-nomatching")
+    if any(q not in variants for q in precisions):
+        raise SystemExit(f"--precisions: a comma-separated list of {', '.join(variants)}")
     warnings.simplefilter("ignore")
     from footfe.analysis import compile
     from footfe.solve import pardiso_available
