@@ -10,9 +10,17 @@ start should end if the floor is the only error (``footfe.inverse.identifiabilit
 parameter lies in a flat direction; ``floor_shift_log`` the undamped step in ln p;
 ``floor_shift_limited_pct`` the step damped to length ln 2 (the direction the floor pulls).
 
+Per run, the method's own bias at its end point (``footfe.inverse.bias``: the experiment
+simulated at the estimate with the twin's rendering, one Gauss-Newton step on it):
+``bias_pct`` (% of the end point), ``bias_corrected_error_pct`` (the end point less its
+bias, against the truth), and ``determined`` needs interval and bias within ``--rel-tol``
+(the verdict lists the parameters held back by their bias alone). Gauss-Newton and L-BFGS
+runs only; ``--no-bias`` skips it (one image rendering per start).
+
 Usage: python benchmarks/identify_twin.py [--quick] [--element-size 4] [--levels 75,150,225,300]
        [--tissues skin,fat,muscle] [--starts mean] [--methods gauss-newton,study]
        [--noise SNR] [--images recoloured|raw] [--spacing 1] [--interpolation 1|3] [--grid-warp]
+       [--rel-tol 0.1] [--no-bias]
 --quick: element size 8 mm, levels 75,150 N, fat only, study method without coordinate sweeps.
 --noise SNR: Rician noise (sigma = fat intensity / SNR) on every scan; --images raw: the
 synthetic raw T1 instead of the recoloured segmentation.
@@ -51,7 +59,12 @@ def main(argv=None) -> int:
                    help="pre-images on the spline's grid copy only (the session-5 recipe), not through the spline")
     p.add_argument("--bones", choices=("rest", "free"), default="rest",
                    help="the truth run's bones: at rest, or free on the joint chain (poses registered either way)")
+    p.add_argument("--rel-tol", type=float, default=None,
+                   help="determined: interval (and bias) within this fraction of the value (default 0.1)")
+    p.add_argument("--no-bias", action="store_true", help="do not estimate the method's bias at the end points")
     args = p.parse_args(argv)
+    if args.rel_tol is not None and not 0 < args.rel_tol < 1:
+        p.error("--rel-tol: a fraction between 0 and 1")
     try:
         extra = json.loads(args.options) if args.options else {}
     except json.JSONDecodeError as exc:
@@ -64,10 +77,14 @@ def main(argv=None) -> int:
 
     import sys
 
+    import numpy as np
+
     from footfe.inverse import EvaluationStore, FEObjective, fingerprint, identify
+    from footfe.inverse.identify import DETERMINED_REL
     from footfe.inverse.identifiability import floor_shift
     from footfe.studies.benchmark import peak_rss_mb
     from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin
+    from footfe.studies.twin_bias import twin_method_bias
 
     t0, c0 = time.perf_counter(), time.process_time()
     smooth = SMOOTH_MM if args.smooth_mm is None else args.smooth_mm
@@ -84,6 +101,11 @@ def main(argv=None) -> int:
            "setup_s": round(time.perf_counter() - t0, 1), "setup_cpu_s": round(time.process_time() - c0, 1),
            "interpolation": args.interpolation, "grid_warp": args.grid_warp,
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
+    rel_tol = DETERMINED_REL if args.rel_tol is None else args.rel_tol
+    out["rel_tol"] = rel_tol
+    bias = None if args.no_bias else twin_method_bias(
+        tw.mesh, spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind,
+        interpolation=args.interpolation, exact_spline=not args.grid_warp)
     # E of the identification model at the truth (registered poses): the floor an unbiased
     # objective would reach; an E below it means the objective's minimum lies elsewhere
     fe = FEObjective(tw.forward, tw.objective)
@@ -112,7 +134,8 @@ def main(argv=None) -> int:
         key = fingerprint("identify_twin", {k: getattr(args, k) for k in twin_args})
         store = EvaluationStore(args.store, key, list(tw.space.names)) if args.store else None
         res = identify(tw.forward, tw.objective, tw.space, method=method, start=args.starts.split(","),
-                       max_evaluations=args.max_evaluations, options=options, progress=progress, store=store)
+                       max_evaluations=args.max_evaluations, options=options, progress=progress, store=store,
+                       bias=bias if method != "study" else None, rel_tol=rel_tol)
         if store is not None:
             store.close()
         cpu = time.process_time() - c1
@@ -130,6 +153,13 @@ def main(argv=None) -> int:
                 "truth_in_interval": None if s.interval is None else dict(zip(tw.space.names, [
                     bool(a <= t <= b) for (a, b), t in zip(s.interval, tw.truth)])),
                 "message": s.message, "verdict": s.verdict})
+            if s.bias is not None:
+                run = out["runs"][-1]
+                run["bias_pct"] = {n: round(100 * float(b), 3) if np.isfinite(b) else "unbounded"
+                                   for n, b in zip(tw.space.names, s.bias)}
+                corrected = s.p / (1.0 + np.where(np.isfinite(s.bias), s.bias, np.nan))
+                run["bias_corrected_error_pct"] = {n: round(100 * (c / t - 1), 3) if np.isfinite(c) else None
+                                                   for n, c, t in zip(tw.space.names, corrected, tw.truth)}
     out["peak_rss_mb"] = peak_rss_mb()
     print(json.dumps(out, indent=2))
     return 0

@@ -47,16 +47,32 @@ def twin(loads=(4.0,)):
     n = len(foot.points)
     # I0 = F on the grid; the loaded image at x is F(X) with X + u(X) = x (the FE field
     # inverted, footfe.imaging.warp), F evaluated exactly rather than resampled
+    ref = reference()
+    obj = IntensityObjective(ref, foot.points, render(ref, [u[:n] for u in truth.u]))
+    return ForwardModel(problem, list(NAMES), options=OPTIONS), obj, SPACE
+
+
+def reference() -> Image:
+    """The unloaded image: ``F`` on :func:`grid`."""
     P = grid()
     h = P[1, 0, 0, 0] - P[0, 0, 0, 0]
-    ref = Image(field(P), (h, h, h), tuple(P[0, 0, 0]))
-    loaded = []
-    for u in truth.u:
-        X, _ = DisplacementField.from_mesh(foot.points, u[:n], foot.cells, spacing=0.5, margin=2.0).inverse_map(
-            P.reshape(-1, 3))
-        loaded.append(Image(field(X).reshape(P.shape[:3]), ref.spacing, ref.origin))
-    obj = IntensityObjective(ref, foot.points, loaded)
-    return ForwardModel(problem, list(NAMES), options=OPTIONS), obj, SPACE
+    return Image(field(P), (h, h, h), tuple(P[0, 0, 0]))
+
+
+def render(reference, displacements, points=None):
+    """The twin's loaded images for the nodal displacements (mm) of each level: ``F`` at
+    the pre-image of every voxel of ``reference``'s grid under the FE field (inverted,
+    :meth:`DisplacementField.from_mesh`), ``F`` evaluated exactly rather than resampled;
+    the render of :class:`footfe.inverse.MethodBias` for this twin (``points``: unused)."""
+    foot = small_foot()
+    n = len(foot.points)
+    P = reference.index_to_physical(np.indices(reference.shape).reshape(3, -1).T)
+    out = []
+    for u in displacements:
+        X, _ = DisplacementField.from_mesh(foot.points, np.asarray(u)[:n], foot.cells, spacing=0.5,
+                                           margin=2.0).inverse_map(P)
+        out.append(Image(field(X).reshape(reference.shape), reference.spacing, reference.origin))
+    return out
 
 
 if __name__ == "__main__":  # the resume test's writer: identify into the store given as argv[1]

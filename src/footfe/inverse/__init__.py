@@ -10,6 +10,7 @@ The FE-independent parts of the study's inverse finite-element method (docs/inve
 * :mod:`.deformable`: B-spline / demons registration giving a measured displacement field;
 * :mod:`.study_optimiser`: the study's steepest descent + one-at-a-time optimiser;
 * :mod:`.identifiability`: what the data determine at an optimum;
+* :mod:`.bias`: the method's own discretisation bias at an estimate (its experiment simulated there);
 * :mod:`.store`: a crash-safe SQLite store of evaluations;
 * :mod:`.forward`: :class:`ForwardModel`, the compiled MRI scenario re-solved per
   parameter vector (warm starts, du/dp of every level);
@@ -17,6 +18,7 @@ The FE-independent parts of the study's inverse finite-element method (docs/inve
   Jacobians, L-BFGS-B, or the study's optimiser), results in :mod:`.identify_result`.
 """
 
+from .bias import MethodBias, SplineRender, method_bias, simulated_residuals
 from .deformable import register_deformable
 from .forward import ForwardModel, ForwardSolution
 from .identify import METHODS, FEObjective, IdentificationError, identify, identify_starts, resolve_starts
@@ -39,6 +41,7 @@ __all__ = [
     "ParameterSpace", "optimise", "Evaluator", "Evaluation", "OptimiseResult", "line_search", "serial_map",
     "STARTS", "STUDY_TISSUES", "FAILED_SCORE",
     "analyse", "Identifiability", "log_scaled", "profile", "spatial_blocks",
+    "MethodBias", "SplineRender", "method_bias", "simulated_residuals",
     "EvaluationStore", "Record", "StoreError", "fingerprint",
     "ForwardModel", "ForwardSolution",
     "identify", "identify_starts", "resolve_starts", "FEObjective", "IdentificationError", "METHODS",

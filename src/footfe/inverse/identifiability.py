@@ -103,6 +103,10 @@ class Identifiability:
     model_error : (n,) float or None
         The model-error bound ``sum_g |A^-1 J_g^T r_g|`` (``groups`` given); the interval's
         half-width when :attr:`not_noise`.
+    bias : (n,) float or None
+        The method's own bias at ``p`` as a fraction of ``p`` (``p_end / p - 1`` of its
+        simulated experiment, :func:`footfe.inverse.bias.method_bias`; NaN where the step
+        is unbounded), set by :meth:`with_bias`; None: not estimated.
     """
 
     names: list
@@ -121,6 +125,16 @@ class Identifiability:
     std_error_blocks: np.ndarray | None = None
     n_groups: int = 0
     model_error: np.ndarray | None = None
+    bias: np.ndarray | None = None
+
+    def with_bias(self, bias) -> "Identifiability":
+        """A copy with the method's bias (fraction of ``p``, per parameter; non-finite =
+        unbounded) taken into the verdict: a parameter is then determined only if its
+        interval *and* its bias are within the tolerance."""
+        from dataclasses import replace
+
+        b = np.asarray(bias, dtype=float).reshape(len(self.names))
+        return replace(self, bias=b)
 
     @property
     def not_noise(self) -> bool:
@@ -132,11 +146,21 @@ class Identifiability:
         return bool(np.any(self.std_error_blocks[ok] > 2.0 * self.std_error_noise[ok]))
 
     def determined(self, rel_tol: float = 0.25) -> np.ndarray:
-        """(n,) bool: the parameters the verdict calls determined, i.e. not undetermined
-        and with an interval half-width within ``rel_tol`` of the value."""
+        """(n,) bool: the parameters the verdict calls determined, i.e. not undetermined,
+        with an interval half-width within ``rel_tol`` of the value and, where the
+        method's bias is known (:meth:`with_bias`), a bias within ``rel_tol`` too."""
         half = 0.5 * (self.interval[:, 1] - self.interval[:, 0])
         with np.errstate(invalid="ignore"):
-            return (~self.undetermined) & (np.abs(self.p) > 0) & (half <= rel_tol * np.abs(self.p))
+            ok = (~self.undetermined) & (np.abs(self.p) > 0) & (half <= rel_tol * np.abs(self.p))
+            if self.bias is not None:
+                ok &= np.isfinite(self.bias) & (np.abs(self.bias) <= rel_tol)
+        return ok
+
+    def without_bias(self) -> "Identifiability":
+        """A copy without the bias (the intervals' verdict alone)."""
+        from dataclasses import replace
+
+        return replace(self, bias=None)
 
     @property
     def condition(self) -> float:
@@ -155,13 +179,22 @@ class Identifiability:
         ``corr_tol``) and the weakest direction."""
         half = 0.5 * (self.interval[:, 1] - self.interval[:, 0])
         pct = int(round(100 * self.confidence))
-        good, loose, none = [], [], []
+        good, loose, none, biased = [], [], [], []
         ok = self.determined(rel_tol)
+        tight = self.without_bias().determined(rel_tol) if self.bias is not None else ok
+
+        def bias_words(i):
+            b = self.bias[i]
+            return f"bias {100 * b:+.2g} %" if np.isfinite(b) else "bias unbounded"
+
         for i, n in enumerate(self.names):
             if self.undetermined[i]:
                 none.append(n)
             elif ok[i]:
-                good.append(f"{n} (+/- {100 * half[i] / abs(self.p[i]):.2g} %)")
+                extra = "" if self.bias is None else f", {bias_words(i)}"
+                good.append(f"{n} (+/- {100 * half[i] / abs(self.p[i]):.2g} %{extra})")
+            elif tight[i]:
+                biased.append(f"{n} ({bias_words(i)}, +/- {100 * half[i] / abs(self.p[i]):.2g} %)")
             else:
                 loose.append(f"{n} (+/- {half[i]:.3g})")
         lines = []
@@ -173,6 +206,9 @@ class Identifiability:
                          f"all blocks pulled the same way.")
         if good:
             lines.append(f"The data determine: {', '.join(good)} ({pct} % intervals).")
+        if biased:
+            lines.append(f"Biased by the method itself beyond {100 * rel_tol:.2g} % (its experiment simulated at "
+                         f"the estimate ends this far off), so not determined: {', '.join(biased)}.")
         if loose:
             lines.append(f"Poorly determined: {', '.join(loose)}.")
         if none:

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bias import method_bias
 from .identifiability import analyse, spatial_blocks
 from .identify_result import FailedStart, IdentificationResult, StartResult, TracePoint
 from .store import EvaluationStore
@@ -99,6 +100,7 @@ class Point:
     seconds, iterations : of the solve
     warm_from : index in the forward model's history of the solve this one started from
         (None: from rest; ``"unknown"``: replayed from the store)
+    displacements : the foot nodes' displacements (mm) per level, when kept
     """
 
     p: np.ndarray
@@ -113,6 +115,7 @@ class Point:
     iterations: int = 0
     error: str = ""
     warm_from: int | str | None = "unknown"
+    displacements: tuple = ()  # the foot's nodal u (mm) per level, kept only when FEObjective.keep_displacements
 
     @property
     def used(self) -> np.ndarray:
@@ -153,6 +156,7 @@ class FEObjective:
         self._cache: dict[bytes, Point] = {}
         self.solves = 0
         self.failed = 0
+        self.keep_displacements = False  # Points keep their nodal u (the method-bias estimate needs the end's)
 
     def __call__(self, p, jacobian: bool = True) -> Point:
         p = np.asarray(p, dtype=np.float64).reshape(-1)
@@ -224,7 +228,8 @@ class FEObjective:
             # every node of every level (drdu is 0 where unused): a fixed-length Jacobian
             J = np.concatenate([np.einsum("nk,pnk->np", lv.drdu, d[:, :n]) for lv, d in zip(res.levels, sol.du)])
         pt = Point(p, True, res.energy, tuple(res.energies), tuple(res.outside), r, J, False,
-                   time.perf_counter() - t0, int(sum(sol.iterations)), warm_from=sol.warm_from)
+                   time.perf_counter() - t0, int(sum(sol.iterations)), warm_from=sol.warm_from,
+                   displacements=tuple(np.array(u[:n]) for u in sol.u) if self.keep_displacements else ())
         if self.store is not None:
             self.store.record(p, pt.energy, pt.energies, pt.outside, "ok", pt.iterations, pt.seconds,
                               jacobian=J, residuals=r)
@@ -378,8 +383,25 @@ def _study(fe: FEObjective, p0, space, max_evaluations: int, options: dict, map_
     return out.p, out.message
 
 
+def end_bias(fe: FEObjective, final: Point, bias, names) -> np.ndarray:
+    """The method's bias at ``final`` (fraction of p per parameter, NaN where unbounded):
+    :func:`~footfe.inverse.bias.method_bias` on the experiment ``bias``
+    (:class:`~footfe.inverse.bias.MethodBias`) simulates at ``final``'s displacements (one
+    more solve, without sensitivities, if the point did not keep them)."""
+    us = final.displacements
+    if not us:
+        sol = fe.forward.solve(final.p, warm_from="nearest")
+        if not sol.ok:
+            raise IdentificationError(f"the FE model does not solve again at the result for its bias: {sol.reason}")
+        n = len(fe.objective.points)
+        us = [u[:n] for u in sol.u]
+    shift = method_bias(final.jacobian, bias.residuals(fe.objective, us), final.p, names=names)
+    return np.array([np.nan if isinstance(v, str) else v / 100.0 for v in shift.pct])
+
+
 def _identify_one(forward, objective, space, label, p0, method, store, max_evaluations, options, map_fn,
-                  progress=None):
+                  progress=None, bias=None, rel_tol: float | None = None):
+    rel_tol = DETERMINED_REL if rel_tol is None else float(rel_tol)
     fm = copy.copy(forward)  # own warm-start history: a start does not depend on the others
     fm.history = []
     fe = FEObjective(fm, objective, store, None if progress is None else (lambda pt: progress(label, pt)),
@@ -403,6 +425,7 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
         message = f"{message}; returned its best evaluated point (E {best.energy:.6g}): its end point {at}"
     p = best.p.copy()
     fe.budget = None  # the result's own evaluation (with its Jacobian) is always made
+    fe.keep_displacements = bias is not None
     final = fe.with_jacobian(best)
     wall = time.perf_counter() - t0
     trace = [TracePoint(q.p.copy(), q.energy, q.cached, q.seconds) for q in fe.points]
@@ -412,7 +435,7 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
         message += (f"; its re-solve for the Jacobian read E {final.energy:.6g} ({final.energy / best.energy - 1:+.3%}):"
                     " the solve depends on its start")
     used = final.used
-    verdict, determined, interval = "", None, None
+    verdict, determined, interval, bias_frac = "", None, None, None
     if used.sum() > len(p):
         # the verdict words relative errors of p itself (analysed in p); the intervals come
         # from log p, so they stay positive and multiplicative. Rows are every node of
@@ -422,7 +445,10 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
         if len(np.unique(groups)) < 3:
             groups = None  # too small a foot for blocks: the noise model alone
         linear = analyse(final.jacobian[used], final.r[used], p=p, names=list(space.names), groups=groups)
-        verdict, determined = linear.verdict(DETERMINED_REL), linear.determined(DETERMINED_REL)
+        if bias is not None:
+            bias_frac = end_bias(fe, final, bias, list(space.names))
+            linear = linear.with_bias(bias_frac)
+        verdict, determined = linear.verdict(rel_tol), linear.determined(rel_tol)
         interval = np.exp(analyse(final.jacobian[used] * p[None, :], final.r[used], p=np.log(p),
                                   names=list(space.names), groups=groups).interval)
     at_bound = bound_active(p, space) if method != "study" else {}  # study: penalties, not hard bounds
@@ -434,7 +460,7 @@ def _identify_one(forward, objective, space, label, p0, method, store, max_evalu
             determined = determined & ~np.isin(np.asarray(space.names), list(at_bound))
     return StartResult(label, list(space.names), np.asarray(p0, float), np.asarray(p, float), float(start_pt.energy),
                        float(best.energy), len(fe.points), fe.solves, fe.failed, wall, str(message), verdict,
-                       determined, interval, trace, at_bound)
+                       determined, interval, trace, at_bound, bias_frac)
 
 
 def _check(method, max_evaluations):
@@ -446,7 +472,8 @@ def _check(method, max_evaluations):
 
 def identify(forward, objective, space: ParameterSpace, *, method: str = "gauss-newton", start="mean",
              store: EvaluationStore | None = None, map_fn=None, max_evaluations: int = 200,
-             options: dict | None = None, progress=None) -> IdentificationResult:
+             options: dict | None = None, progress=None, bias=None,
+             rel_tol: float = DETERMINED_REL) -> IdentificationResult:
     """Identify ``space.names`` of ``forward`` from ``objective``, start after start (module docstring).
 
     Parameters
@@ -472,6 +499,13 @@ def identify(forward, objective, space: ParameterSpace, *, method: str = "gauss-
         :func:`optimise` keywords such as ``max_iter`` / ``max_sweeps``).
     progress : callable ``(start_label, Point)``, optional
         Called after every evaluation (e.g. to print a progress line).
+    bias : :class:`~footfe.inverse.bias.MethodBias`, optional
+        Estimate the method's own bias at each end point (its experiment simulated there;
+        one image rendering per level) and call a parameter determined only if its bias,
+        too, is within ``rel_tol`` (``StartResult.bias``).
+    rel_tol : float
+        A parameter is called determined when its 95 % interval's half-width (and its
+        bias, with ``bias``) is within this fraction of its value.
     """
     _check(method, max_evaluations)
     if list(forward.parameters) != list(space.names):
@@ -482,7 +516,7 @@ def identify(forward, objective, space: ParameterSpace, *, method: str = "gauss-
     for label, p0 in starts:
         try:
             outcomes.append(_identify_one(forward, objective, space, label, p0, method, store, int(max_evaluations),
-                                          dict(options or {}), map_fn, progress))
+                                          dict(options or {}), map_fn, progress, bias, rel_tol))
         except IdentificationError as exc:  # this start ends; the others still run
             outcomes.append(FailedStart(label, str(exc)))
     return _gather(method, space, outcomes)

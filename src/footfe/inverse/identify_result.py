@@ -57,7 +57,8 @@ class StartResult:
     verdict : str
         :meth:`~footfe.inverse.identifiability.Identifiability.verdict` at ``p``.
     determined : (n,) bool
-        Parameters the identifiability analysis does not call undetermined.
+        Parameters the identifiability analysis calls determined (interval, and bias when
+        estimated, within the identification's ``rel_tol``; not on a bound).
     interval : (n, 2) float
         Approximate 95 % intervals of the parameters (from the log-parameter analysis).
     trace : list of TracePoint
@@ -65,6 +66,9 @@ class StartResult:
         ``{name: "lower" | "upper"}`` of the parameters that ended on a hard bound (not
         determined, whatever the linear analysis says; see
         :func:`~footfe.inverse.identify.bound_active`).
+    bias : (n,) float or None
+        The method's own bias at ``p`` (fraction of p, NaN where unbounded;
+        :mod:`footfe.inverse.bias`), when estimated.
     """
 
     start: str
@@ -83,6 +87,7 @@ class StartResult:
     interval: np.ndarray | None = None
     trace: list = field(default_factory=list)
     at_bound: dict = field(default_factory=dict)
+    bias: np.ndarray | None = None
 
     @property
     def improvement_pct(self) -> float:
@@ -101,6 +106,9 @@ class StartResult:
         if self.interval is not None:
             out["interval_95"] = {n: [float(a), float(b)] for n, (a, b) in zip(self.names, self.interval)}
         out["at_bound"] = dict(self.at_bound)
+        if self.bias is not None:
+            out["bias_pct"] = {n: (round(100.0 * float(b), 4) if np.isfinite(b) else "unbounded")
+                               for n, b in zip(self.names, self.bias)}
         out["trace"] = [{"p": [float(v) for v in t.p], "E": t.energy, "cached": bool(t.cached),
                          "seconds": round(float(t.seconds), 3)} for t in self.trace]
         return out
