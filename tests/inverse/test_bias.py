@@ -95,7 +95,8 @@ def small_twin():
 def test_on_the_small_twin_the_bias_predicts_the_error(small_twin):
     """The small twin ends +0.40 / +0.28 % off the truth noise-free (docs/inverse.md): the
     images' reading floor. Its experiment simulated at the end point, with the twin's own
-    render, predicts that error; the verdict at 2 % keeps both determined."""
+    render, predicts that error (measured: bias +0.396 / +0.277 %, end point less its bias
+    0.002 / 0.003 % off); the verdict at 2 % keeps both determined."""
     from twin_small import START, TRUTH, reference, render
 
     from footfe.inverse.identify import identify
@@ -105,7 +106,8 @@ def test_on_the_small_twin_the_bias_predicts_the_error(small_twin):
     s = res.starts[0]
     err = s.p / TRUTH - 1.0
     assert s.bias is not None and np.all(np.isfinite(s.bias))
-    assert np.all(np.abs(s.bias - err) < 0.25 * np.abs(err) + 2e-4), (s.bias, err)
+    assert np.all(np.abs(err) > 2e-3)  # a floor to predict
+    assert np.all(np.abs(s.bias - err) < 0.05 * np.abs(err)), (s.bias, err)
     assert s.determined.all(), s.verdict
     assert set(res.to_json()["starts"][0]["bias_pct"]) == set(space.names)
 

@@ -29,7 +29,10 @@ Every evaluation is recorded in an optional :class:`~footfe.inverse.store.Evalua
 iterations, wall time, error, the Jacobian ``dr/dp`` and the residuals with NaN for unused
 rows) and looked up before solving: a re-run (or ``--resume`` after a crash) replays
 cached evaluations without solving. At the end, :func:`~footfe.inverse.identifiability.analyse`
-on the used rows in log-parameters gives the identifiability verdict.
+on the used rows in log-parameters gives the identifiability verdict; with ``bias`` (a
+:class:`~footfe.inverse.bias.MethodBias`) the method's own bias at the end point, from its
+experiment simulated there, enters it too: a parameter is determined only if interval and
+bias are within ``rel_tol``.
 
 Several starts are independent tasks: :func:`identify` runs them one after the other;
 :func:`identify_starts` maps them over a :mod:`footfe.analysis.executor` (serial, local
@@ -532,14 +535,14 @@ def _gather(method, space, outcomes) -> IdentificationResult:
 
 
 def run_start(setup, label: str, p0, method: str, store_path, store_key, max_evaluations: int,
-              options: dict | None, progress=None) -> StartResult:
+              options: dict | None, progress=None, bias=None, rel_tol: float | None = None) -> StartResult:
     """One start as an executor task: ``setup() -> (forward, objective, space)`` builds the
     problem in the worker; the store is opened by its path (module-level, picklable)."""
     forward, objective, space = setup()
     store = EvaluationStore(store_path, store_key, list(space.names)) if store_path is not None else None
     try:
         return _identify_one(forward, objective, space, label, np.asarray(p0, float), method, store,
-                             int(max_evaluations), dict(options or {}), None, progress)
+                             int(max_evaluations), dict(options or {}), None, progress, bias, rel_tol)
     finally:
         if store is not None:
             store.close()
@@ -558,7 +561,8 @@ def start_task(args: tuple) -> StartResult | FailedStart:
 
 def identify_starts(setup, space: ParameterSpace, start="all", *, method: str = "gauss-newton", executor=None,
                     store_path=None, store_key: str | None = None, max_evaluations: int = 200,
-                    options: dict | None = None, progress=None) -> IdentificationResult:
+                    options: dict | None = None, progress=None, bias=None,
+                    rel_tol: float = DETERMINED_REL) -> IdentificationResult:
     """:func:`identify` with every start an independent task on ``executor``.
 
     Parameters
@@ -572,6 +576,7 @@ def identify_starts(setup, space: ParameterSpace, start="all", *, method: str = 
         Results equal the serial run's (each start has its own warm-start history).
     store_path, store_key : the store's file and fingerprint (opened by each task).
     progress : picklable callable ``(start_label, Point)``, called in the task.
+    bias, rel_tol : as :func:`identify` (``bias`` picklable).
 
     A start that fails is recorded in ``result.failed`` and the others finish; if every
     start fails, :class:`IdentificationError` names them.
@@ -580,7 +585,7 @@ def identify_starts(setup, space: ParameterSpace, start="all", *, method: str = 
 
     _check(method, max_evaluations)
     starts = resolve_starts(start, space)
-    args = [(setup, label, p0, method, store_path, store_key, max_evaluations, options, progress)
+    args = [(setup, label, p0, method, store_path, store_key, max_evaluations, options, progress, bias, rel_tol)
             for label, p0 in starts]
     if executor is None:
         with make_executor("serial") as ex:
