@@ -11,7 +11,8 @@ import pytest
                    "99.84 % (22 solves) to skin.mu +11.5 %, skin.alpha -4.7 %, muscle.mu -2.8 %, muscle.alpha +13.8 % "
                    "(fat on its bounds); asked for 2 %, the verdict determines none: intervals +/- 4.7 % (skin.alpha) "
                    "and 6.6 % (muscle.mu), the method's bias at the end -0.6 / -2.2 % (+4.9 skin.mu, +10.1 "
-                   "muscle.alpha): the clause's 'at least one determined within 2 %' fails")
+                   "muscle.alpha): the clause's 'at least one determined within 2 %' fails; a third of E(truth) "
+                   "is the posed forward model missing the truth run (up to 0.11 mm at the truth), not the method")
 def test_phantom_twin_recovers_the_determined_parameters():
     """Noise-free, 8 mm, 4 levels: E falls >= 99 %, and every parameter called determined
     within 2 % (the clause's tolerance: interval *and* the method's own bias at the end
