@@ -95,6 +95,10 @@ class NewtonSolver(Assembler):
         # linearized out-of-balance of the free dofs including the prescribed increment
         g = r[dof1] + (K[dof1][:, dof0] @ du0 if du0.size else 0.0)
         fref0 = max(float(norm(g)), self.atol_force)
+        # an increment that starts in balance (a warm start at its own equilibrium) has an
+        # initial energy at round-off: the relative energy test could then never pass
+        # while the force test does, so the force test alone decides
+        start_balanced = float(norm(g)) <= self.rtol_force * max(float(norm(r[dof0])) if dof0.size else 0.0, fref0)
         energy0 = None
         pairs: list = []
         stalled = False
@@ -141,6 +145,7 @@ class NewtonSolver(Assembler):
             ok_energy = (
                 (accept is not None and rnorm <= accept)
                 or self.rtol_energy is None
+                or start_balanced
                 or abs(dot(du1, g_new)) <= self.rtol_energy * energy0
                 or rnorm <= 1e-3 * self.rtol_force * fref
             )

@@ -37,13 +37,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..analysis import FieldCollector, Job, compile
+from ..analysis import FieldCollector, Job, WarmStart, compile
 from ..analysis.case_outputs import case_outputs
 from ..analysis.executor import check_executor, make_executor
 from ..model.spec import Model, lateral_y
 from .sensitivity_result import PRESSURE, SKIN_UNDER_PEAK, case_entry, change_bars, change_table, json_text, unit
 
-__all__ = ["MOMENTS_SUFFIX", "CaseIncrements", "ModelCase", "solve_model_case", "with_joint_moments", "compare_cases", "CaseComparison"]
+__all__ = ["MOMENTS_SUFFIX", "RELEASE_STEP", "CaseIncrements", "ModelCase", "solve_model_case", "with_joint_moments", "compare_cases", "CaseComparison"]
 
 #: Suffix of a case solved again with its joints moment-controlled at the base case's moments.
 MOMENTS_SUFFIX = " (base moments)"
@@ -69,13 +69,18 @@ class CaseIncrements:
 
 @dataclass
 class ModelCase:
-    """One named case to solve anywhere (picklable): its ``model``, solver ``options`` and
-    whether its increments are reported on stderr (``progress``, :class:`CaseIncrements`)."""
+    """One named case to solve anywhere (picklable): its ``model``, solver ``options``,
+    whether its increments are reported on stderr (``progress``, :class:`CaseIncrements`),
+    ``warm`` (nodal displacements, mm, to start each step from, None to skip one:
+    :class:`~footfe.analysis.WarmStart`) and whether the result keeps every step's
+    displacements under ``"displacements_mm"`` (``keep_displacements``, for a later warm start)."""
 
     name: str
     model: Model
     options: dict = field(default_factory=dict)
     progress: bool = False
+    warm: list | None = None
+    keep_displacements: bool = False
 
 
 def solve_model_case(task: ModelCase) -> dict:
@@ -83,6 +88,8 @@ def solve_model_case(task: ModelCase) -> dict:
     the model's support, plus the applied GRF of the last step (N)."""
     problem = compile(task.model)
     plugins = [FieldCollector()] + ([CaseIncrements(task.name)] if task.progress else [])
+    if task.warm is not None:
+        plugins.append(WarmStart(task.warm))
     res = Job(problem, plugins, options=task.options).run()
     out = case_outputs(problem, res, task.model.support().name)
     grf = task.model.steps[-1].grf_xyz(lateral_y(task.model.mesh))
@@ -90,17 +97,49 @@ def solve_model_case(task: ModelCase) -> dict:
     s = res.steps[-1].summary
     out["joints"] = {"angle_rad": {k: float(v) for k, v in s.get("joint_angle_rad", {}).items()},
                      "moment_Nmm": {k: float(v) for k, v in s.get("joint_moment_Nmm", {}).items()}}
+    if task.keep_displacements:
+        out["displacements_mm"] = [np.array(st.u) for st in res.steps]
     return out
 
 
-def with_joint_moments(model: Model, moments: dict) -> Model:
+#: Name of the step that turns the held moments into the base case's (``with_joint_moments(start=)``).
+RELEASE_STEP = "release to the base moments"
+
+
+def with_joint_moments(model: Model, moments: dict, start: dict | None = None) -> Model:
     """``model`` with every joint of ``moments`` (name -> N mm) moment-controlled at that
-    moment in every step instead of held at its angle (the foot may adapt its posture on a
-    compliant support)."""
+    moment instead of held at its angle (the foot may adapt its posture on a compliant
+    support).
+
+    Without ``start`` every step applies ``moments`` (ramped from zero with the load).
+    With ``start`` (name -> N mm: the moments that held this model's own angles, its
+    angle-controlled solve's reactions) the steps apply those, which leaves the foot where
+    the angle-held solve put it (warm-start them from it), and one more step,
+    :data:`RELEASE_STEP`, at the last step's load turns them into ``moments`` (adaptive
+    increments). Ramped from zero, the moments meet a joint whose rotational stiffness
+    grows steeply with the load (the bones shear the tissue between them, docs/cases.md):
+    at a small load the proportional moment overshoots the angle by far, and the phantom's
+    solve crawls or fails.
+
+    >>> from footfe.model import Model, LoadStep
+    >>> m = Model(mesh=None, materials={}, bones="joints", steps=[LoadStep("s", grf=(0, 0, 10.0))])
+    >>> r = with_joint_moments(m, {"TMT2": -5.0}, start={"TMT2": -3.0})
+    >>> [(st.name, st.joint_moments["TMT2"]) for st in r.steps], r.moment_controlled
+    ([('s', -3.0), ('release to the base moments', -5.0)], ('TMT2',))
+    """
     if not moments:
         raise ValueError("the base case has no joint moments (a model without TMT / MTP joints)")
     m = {k: float(v) for k, v in moments.items()}
-    return replace(model, moment_controlled=tuple(m), steps=[replace(st, joint_moments=dict(m)) for st in model.steps])
+    if start is None:
+        return replace(model, moment_controlled=tuple(m),
+                       steps=[replace(st, joint_moments=dict(m)) for st in model.steps])
+    missing = sorted(set(m) - set(start))
+    if missing:
+        raise ValueError(f"no held moment for joint(s) {missing} to start from")
+    held = {k: float(start[k]) for k in m}
+    steps = [replace(st, joint_moments=dict(held)) for st in model.steps]
+    steps.append(replace(model.steps[-1], name=RELEASE_STEP, joint_moments=dict(m), grow=True))
+    return replace(model, moment_controlled=tuple(m), steps=steps)
 
 
 def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "serial", workers: int | None = None,
@@ -132,16 +171,21 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
     if bad:
         raise ValueError(f"moment-controlled cases must be cases other than the base, got {bad}")
     names = [base] + [n for n in models if n != base]
-    tasks = [ModelCase(n, models[n], dict(options or {}), progress) for n in names]
+    tasks = [ModelCase(n, models[n], dict(options or {}), progress, keep_displacements=n in moment_controlled)
+             for n in names]
     t0 = time.perf_counter()
     if log is not None:
         log(f"{len(tasks)} cases ({', '.join(names)}) on the {executor} executor")
     with make_executor(executor, workers, scheduler) as ex:
         outs = ex.map(solve_model_case, tasks)
         if moment_controlled:
+            # each starts where its angle-held solve ended, held there by that solve's own
+            # moments, then turns them into the base's (with_joint_moments)
             moments = outs[0]["joints"]["moment_Nmm"]
-            extra = [ModelCase(n + MOMENTS_SUFFIX, with_joint_moments(models[n], moments), dict(options or {}),
-                               progress) for n in moment_controlled]
+            held = {n: o for n, o in zip(names, outs) if n in moment_controlled}
+            extra = [ModelCase(n + MOMENTS_SUFFIX, with_joint_moments(models[n], moments, held[n]["joints"]["moment_Nmm"]),
+                               dict(options or {}), progress, warm=held[n].pop("displacements_mm") + [None])
+                     for n in moment_controlled]
             if log is not None:
                 log(f"{len(extra)} cases with the joints at the {base} moments")
             outs += ex.map(solve_model_case, extra)
