@@ -58,8 +58,11 @@ def test_each_support_carries_the_grf(serial):
 def test_moment_controlled_case_holds_the_base_moments_and_adapts_its_posture(serial):
     bare, mat, free = (serial.case(n)["joints"] for n in serial.names)
     assert set(bare["moment_Nmm"]) == {"TMT2", "MTP2"}
+    # held to the Newton force tolerance (1e-6 of the release increment's out-of-balance,
+    # in which the largest moment dominates): measured 2e-7 of the largest moment
+    big = max(abs(m) for m in bare["moment_Nmm"].values())
     for j, m in bare["moment_Nmm"].items():
-        assert free["moment_Nmm"][j] == pytest.approx(m, rel=1e-6)
+        assert free["moment_Nmm"][j] == pytest.approx(m, abs=1e-5 * big)
         assert mat["angle_rad"][j] == pytest.approx(bare["angle_rad"][j], abs=1e-12)  # angles held alike
     # on the mat the moments of the held angles differ from barefoot, so freeing them moves the joints
     assert max(abs(free["angle_rad"][j] - mat["angle_rad"][j]) for j in bare["angle_rad"]) > 1e-4
