@@ -86,6 +86,30 @@ def test_friction_on_the_mat_sticks_then_slides():
     assert -f[:, 0].sum() == pytest.approx(mu * N, rel=0.15)
 
 
+def test_sparsity_seeded_before_sliding_holds_every_later_tangent():
+    mu, N = 0.4, 0.2
+    mesh, field, solid, contact, tie, load, bc, ref, _ = _two_blocks(mu=mu)
+    pattern = contact.sparsity()  # the solver analyses this once, before any load
+    items = [solid, contact, tie, load]
+    press = fem.Step(items, ramp={load: [[0, 0, -N * s] for s in (0.5, 1.0)]}, boundaries=bc)
+    fem.Job([press]).evaluate(verbose=0)
+    idx = np.arange(mesh.npoints)
+    x0 = field[0].values[ref, 0]
+    drive = dict(bc, x=fem.Boundary(field[0], mask=idx == ref, skip=(0, 1, 1), value=x0))
+    seen, start = 0, contact.results.statevars["tri"].copy()
+    for dx in (0.2, 0.4, 0.6):  # a slide of 0.6 master edges: slaves change triangles
+        drive["x"].value = x0 + dx
+        fem.Job([fem.Step(items, boundaries=drive)]).evaluate(verbose=0)
+        K = contact.assemble.matrix().tocoo()
+        on = K.data != 0
+        seen += on.sum()
+        assert np.all(pattern[K.row[on], K.col[on]] == 1.0)
+    assert seen > 0 and np.any(contact.results.statevars["tri"] != start)  # slaves moved on
+    # the slaves' candidate triangles, not cliques of all of them: the pattern stays
+    # near the mesh's own (a 7-node contact stencil per slave in 3-D is 441 entries)
+    assert pattern.nnz <= 441 * len(contact.points) + 9 * 25 * len(contact.triangles)
+
+
 @pytest.mark.parametrize("state", ["stick", "slide"])
 def test_tangent_matches_finite_differences_for_slave_motion(state):
     mesh, field, solid, contact, tie, load, bc, ref, _ = _two_blocks(mu=0.3)

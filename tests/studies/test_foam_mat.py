@@ -65,6 +65,8 @@ def test_small_foot_on_the_mat_converges_and_the_mat_carries_the_grf(foot, mater
     _check_conservation(problem, model, result, r, rtol=1e-5)
     # the skin really presses into the mat (a soft support: the foot sinks)
     assert problem.contacts["mat"].results.active.sum() > 50
+    # the contact's seeded pattern holds every tangent of the solve: one symbolic analysis
+    assert result.solver["timings"]["n_analysis"] == 1
 
 
 @pytest.mark.parametrize("material", SETS)

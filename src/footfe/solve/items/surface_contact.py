@@ -42,6 +42,7 @@ Example
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 from felupe.mechanics import Assemble, Results
 from scipy.sparse import coo_matrix
 from scipy.spatial import cKDTree
@@ -457,28 +458,54 @@ class NodeToSurfaceContact:
         return K
 
     def sparsity(self, reach=None):
-        """Pattern (csr of ones) of the couplings this contact can add: each slave with
-        the nodes of every master triangle whose centroid lies within ``reach`` (mm;
-        default the search distance plus one master edge) of the slave in the current
-        configuration, and those nodes among themselves (the force a slave puts on its
-        triangle depends on all of them). The solver analyses it once, so slaves
-        entering contact or moving to the next triangle do not trigger a new symbolic
-        factorization."""
+        """Pattern (csr of ones) of the couplings this contact can add, analysed once by
+        the solver so that slaves entering contact or moving to the next triangle do not
+        trigger a new symbolic factorization.
+
+        A slave's tangent couples the slave, the nodes of its projection triangle ``T``
+        and those of its friction anchor's triangle ``A`` (``A`` is ``T`` or the triangle
+        of the last increment, a neighbour). So the pattern holds (1) each slave with the
+        nodes of every master triangle whose centroid lies within ``reach`` (mm; default
+        one mean master edge plus the largest distance of a triangle's centroid from its
+        nodes) of it in the current configuration, and (2) the nodes of each such
+        triangle with those of the triangles sharing a node with it. The earlier pattern
+        (all candidates' nodes coupled among themselves, within the search distance plus
+        an edge) made the factor of the foot on the mat 1.3x larger and its
+        factorization 1.7x slower (docs/solve.md). A coupling outside the pattern (a slave
+        sliding or sinking farther within one solve) is still handled, by one more
+        symbolic analysis.
+        """
         x = self.mesh.points + self.field[0].values
-        xt = x[self.triangles]
-        edge = float(np.linalg.norm(xt[:, 1] - xt[:, 0], axis=1).mean())
-        reach = self.search + edge if reach is None else float(reach)
-        near = cKDTree(xt.mean(axis=1)).query_ball_point(x[self.points], r=reach)
+        tris = self.triangles
+        xt = x[tris]
+        centroids = xt.mean(axis=1)
+        if reach is None:
+            edge = float(np.linalg.norm(xt[:, 1] - xt[:, 0], axis=1).mean())
+            reach = edge + float(np.linalg.norm(xt - centroids[:, None], axis=2).max())
+        near = cKDTree(centroids).query_ball_point(x[self.points], r=float(reach))
+        counts = np.fromiter((len(t) for t in near), dtype=np.int64, count=len(near))
+        cand = np.fromiter((i for t in near for i in t), dtype=np.int64, count=int(counts.sum()))
+        n = self.mesh.npoints
+        # (1) slave - candidate triangle nodes
+        slave = np.repeat(np.repeat(self.points, counts), 3)
+        S = coo_matrix((np.ones(slave.size), (slave, tris[cand].ravel())), shape=(n, n)).tocsr()
+        # (2) candidate triangles' nodes - nodes of the triangles sharing a node with them
+        used = np.unique(cand)
+        nt = len(tris)
+        incid = coo_matrix((np.ones(3 * nt), (np.repeat(np.arange(nt), 3), tris.ravel())), shape=(nt, n)).tocsr()
+        ring = (incid[used] @ incid.T).tocsr()  # candidate triangle x triangles sharing a node
+        ring.data[:] = 1.0
+        M = (incid[used].T @ (ring @ incid)).tocsr()
+        N = S + S.T + M + M.T + sp.identity(n, format="csr")
+        N.data[:] = 1.0
+        dim = self.mesh.dim
+        P = sp.kron(N, np.ones((dim, dim)), format="csr")
+        # the field's dofs are numbered node-major (dof = dim * node + component)
         dof = self.field[0].indices.dof
-        size = self.mesh.npoints * self.mesh.dim
-        rows, cols = [], []
-        for s, tris in zip(self.points, near):
-            nodes = np.unique(np.concatenate([[s], self.triangles[np.asarray(tris, dtype=np.int64)].ravel()]))
-            d = dof[nodes].ravel()
-            rows.append(np.repeat(d, len(d)))
-            cols.append(np.tile(d, len(d)))
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
-        P = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(size, size)).tocsr()
+        if not np.array_equal(dof.ravel(), np.arange(n * dim)):
+            perm = dof.ravel()
+            P = P.tocoo()
+            P = coo_matrix((P.data, (perm[P.row], perm[P.col])), shape=P.shape).tocsr()
         P.data[:] = 1.0
         return P
 
