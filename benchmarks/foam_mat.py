@@ -4,8 +4,8 @@ ramp in the same process (issue 12, units mm, N, MPa, s).
 For each element size and Poron set the scenario (study GRF 11/13/485 N, joint chain,
 first increment ``1 / --increments``) is solved twice, one after the other: ``before``
 with the default ``FoamMat()`` (the GRF ramped from zero; the Job's
-:data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: 1 mm cap, no extrapolated predictor since
-session 7) and ``after`` with ``FoamMat(approach="travel")`` (the travel probe; the Job's
+:data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: 1 mm cap, extrapolated predictor, as in
+session 5) and ``after`` with ``FoamMat(approach="travel")`` (the travel probe; the Job's
 :data:`~footfe.analysis.job.FOAM_MAT_TRAVEL_OPTIONS`: 0.5 mm cap, no predictor).
 Prints a JSON list, one object per size and set: per run Newton iterations (per force
 increment, and of the travel probe), factorizations, PARDISO analyses, step-capped

@@ -108,8 +108,7 @@ def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
     # the travel probe's mat gets its own set (no predictor, 0.5 mm); the floor neither
     travel = dataclasses.replace(by_hand, contacts=[FoamMat(thickness=6.0, approach="travel")])
     assert {k: Job(compile(travel)).options[k] for k in FOAM_MAT_TRAVEL_OPTIONS} == FOAM_MAT_TRAVEL_OPTIONS
-    # neither mat start extrapolates the last increment (it sinks too far into the foam)
-    assert Job(compile(by_hand)).options["extrapolate"] is False and "extrapolate" not in Job(compile(floor)).options
+    assert "extrapolate" not in Job(compile(by_hand)).options and "extrapolate" not in Job(compile(floor)).options
     assert Job(compile(own)).options["max_step"] == 3.0
 
 

@@ -50,11 +50,10 @@ DEFAULT_OPTIONS = {"rtol_force": 1e-6}
 #: (docs/model.md). Here, not in one scenario, so every model on a mat gets it. Newton
 #: on the foam creeps (line-searched steps while the active set is fixed) for 15-30
 #: iterations near the end of an increment, so 50 iterations before a cutback: a cutback
-#: there restarts the increment. No extrapolated predictor: the linear extrapolation of
-#: the last increment's sinking into the softening foam starts the next increment far
-#: from balance (|r| 2,000 N against a 485 N GRF on the 4 mm phantom), which the capped
-#: steps then crawl back from (docs/model.md, "The extrapolated predictor on the mat").
-FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50, "extrapolate": False}
+#: there restarts the increment. The extrapolated predictor stays on: without it the
+#: phantom takes a third fewer iterations, but the small foot at 60 N (printed set,
+#: perturbed round-off) failed (docs/model.md, "The extrapolated predictor on the mat").
+FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
 #: Instead, for a mat started by the travel probe (``FoamMat(approach="travel")``): no
 #: extrapolated predictor (the extrapolated sinking into the softening foam starts an
 #: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
