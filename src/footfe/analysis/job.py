@@ -52,7 +52,9 @@ DEFAULT_OPTIONS = {"rtol_force": 1e-6}
 #: (docs/model.md). Here, not in one scenario, so every model on a mat gets it. Newton
 #: on the foam creeps (line-searched steps while the active set is fixed) for 15-30
 #: iterations near the end of an increment, so 50 iterations before a cutback: a cutback
-#: there restarts the increment.
+#: there restarts the increment. The extrapolated predictor stays on: without it the
+#: phantom takes a third fewer iterations, but the small foot at 60 N (printed set,
+#: perturbed round-off) failed (docs/model.md, "The extrapolated predictor on the mat").
 FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
 #: Instead, for a mat started by the travel probe (``FoamMat(approach="travel")``): no
 #: extrapolated predictor (the extrapolated sinking into the softening foam starts an
