@@ -67,3 +67,25 @@ def test_fill_value_beyond_half_a_voxel_and_bad_points():
         b.values(np.zeros((3, 2)))
     with pytest.raises(ValueError, match="NaN"):
         b.values(np.full((1, 3), np.nan))
+
+
+def test_components_read_together_equal_each_component_alone_bit_for_bit():
+    """Three fields interpolated in one stencil pass (the displacement field's components)
+    give each component's values and gradients exactly as its own interpolant does, on a
+    rotated grid and beyond its edge (the continued edge values)."""
+    rng = np.random.default_rng(8)
+    c, s = np.cos(0.3), np.sin(0.3)
+    grid = Image(np.zeros((12, 10, 9)), spacing=(0.7, 1.1, 1.6), origin=(2.0, -1.0, 0.5),
+                 direction=np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
+    arrays = [ndimage.gaussian_filter(rng.normal(size=grid.shape), 1.0) for _ in range(3)]
+    P = grid.index_to_physical(rng.uniform(-3.0, 13.0, (500, 3)))
+    both = BSplineImage(grid, components=arrays)
+    v, g = both.values_and_gradients(P)
+    assert v.shape == (500, 3) and g.shape == (500, 3, 3)
+    for k, a in enumerate(arrays):
+        vk, gk = BSplineImage(grid.with_array(a)).values_and_gradients(P)
+        assert np.array_equal(v[:, k], vk) and np.array_equal(g[:, k], gk)
+    assert np.array_equal(both.values(P, fill_value=-1.0)[:, 1], BSplineImage(grid.with_array(arrays[1])).values(
+        P, fill_value=-1.0))
+    with pytest.raises(ValueError, match="grid"):
+        BSplineImage(grid, components=[np.zeros((3, 3, 3))])

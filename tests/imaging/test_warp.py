@@ -275,3 +275,58 @@ def test_cubic_warp_of_a_smooth_image_beats_trilinear_against_the_closed_form():
     assert err[3] < 0.1 * err[1], err
     with pytest.raises(ValueError, match="order"):
         warp_image(ref, shift, order=2)
+
+
+def test_spline_series_equals_one_spline_per_level_to_round_off():
+    """SplineDeformation.series (one thin-plate fit and one grid copy for every level) warps
+    as one SplineDeformation per level, to round-off (the kernel solve and products with 6
+    columns instead of 3: ~1e-14 of the image's range measured; the criterion is 1e-10): a
+    small twin-like field, a bone-like cluster of control points moving rigidly next to
+    soft points, so that the refinement runs."""
+    from footfe.imaging.warp import SplineDeformation
+
+    rng = np.random.default_rng(5)
+    X = np.concatenate([rng.uniform(0.0, 14.0, (50, 3)), rng.uniform(5.0, 8.0, (20, 3))])
+    levels = []
+    for a in (0.5, 1.0):
+        u = a * 0.2 * np.sin(1.2 * X[:, [1, 2, 0]])
+        u[50:] = a * np.array([0.1, -0.2, 0.4])  # the cluster: a rigid shift
+        levels.append(u)
+    grid = Image(np.zeros((16, 15, 14)), spacing=(1.0, 1.0, 1.0), origin=(-1.0, -0.5, -1.0))
+    img = grid.with_array(np.sin(0.4 * np.indices(grid.shape).sum(axis=0)))
+    series = SplineDeformation.series(X, levels, spacing=2.0)
+    for s, u in zip(series, levels):
+        one = SplineDeformation(X, u, spacing=2.0)
+        np.testing.assert_allclose(s.field.vectors, one.field.vectors, rtol=0, atol=1e-12)
+        a, b = warp_image(img, s, order=3), warp_image(img, one, order=3)
+        assert one.refined > 100 and s.refined == one.refined
+        assert np.abs(a.array - b.array).max() <= 1e-10 * np.ptp(b.array)
+
+
+def test_warp_series_maps_each_grid_once_and_equals_warp_image():
+    """warp_series computes a field's pre-images once for the images of one grid; the
+    images are those of warp_image, one by one."""
+    from footfe.imaging import warp_series
+
+    grid = _grid()
+    ref, _ = _linear_image(grid)
+    labels = grid.with_array((ref.array > 5.0).astype(np.uint8))
+    field = DisplacementField.from_function(lambda X: 0.05 * np.sin(0.2 * X[:, [1, 2, 0]]), grid)
+    calls = []
+    inverse = field.inverse_map
+    field.inverse_map = lambda x, **kw: calls.append(len(x)) or inverse(x, **kw)
+    (out,) = warp_series({"mri": ref, "labels": labels}, [field])
+    assert calls == [grid.array.size]
+    assert np.array_equal(out["mri"].array, warp_image(ref, field).array)
+    assert np.array_equal(out["labels"].array, warp_image(labels, field, order=0).array)
+    assert out["labels"].array.dtype == np.uint8
+
+
+def test_axis_aligned_index_conversion_equals_the_general_product():
+    """The identity-direction shortcut of Image.physical_to_index / index_to_physical
+    gives the general formula's numbers bit for bit."""
+    grid = _grid()
+    P = np.random.default_rng(2).uniform(-20.0, 20.0, (1000, 3))
+    s, o = np.asarray(grid.spacing), np.asarray(grid.origin)
+    assert np.array_equal(grid.physical_to_index(P), (P - o) @ np.eye(3) / s)
+    assert np.array_equal(grid.index_to_physical(P), P * s @ np.eye(3).T + o)

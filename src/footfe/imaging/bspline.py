@@ -47,12 +47,35 @@ class BSplineImage:
     ----------
     image : Image
         Scalar image (any intensity units; the grid's spacing / origin / direction in mm).
+    components : sequence of (ni, nj, nk) arrays, optional
+        Several scalar fields on ``image``'s grid (e.g. the three components of a
+        displacement field, mm) interpolated together: values (n, c) and gradients
+        (n, c, 3), each component bit for bit as its own :class:`BSplineImage` would give
+        it, for one stencil computation instead of ``c`` (``image.array`` is then unused).
+
+    >>> import numpy as np
+    >>> from footfe.imaging import Image
+    >>> grid = Image(np.zeros((8, 8, 8)))
+    >>> a, b = np.random.default_rng(0).normal(size=(2, 8, 8, 8))
+    >>> P = [[3.3, 4.1, 2.7]]
+    >>> v = BSplineImage(grid, components=[a, b]).values(P)
+    >>> v.shape, bool(v[0, 1] == BSplineImage(grid.with_array(b)).values(P)[0])
+    ((1, 2), True)
     """
 
-    def __init__(self, image: Image):
+    def __init__(self, image: Image, components=None):
         self.image = image
-        padded = np.pad(np.asarray(image.array, dtype=float), _PAD, mode="edge")
-        self.coefficients = ndimage.spline_filter(padded, order=3, mode="mirror")
+        arrays = [image.array] if components is None else list(components)
+        for a in arrays:
+            if np.shape(a) != image.shape:
+                raise ValueError(f"BSplineImage: a component of shape {np.shape(a)} is not on the image's grid "
+                                 f"{image.shape}")
+        coefficients = [ndimage.spline_filter(np.pad(np.asarray(a, dtype=float), _PAD, mode="edge"), order=3,
+                                              mode="mirror") for a in arrays]
+        self.components = None if components is None else len(arrays)
+        # one flat table, (points, components): a stencil reads every component with one gather
+        self.coefficients = coefficients[0] if components is None else np.stack(coefficients, axis=-1)
+        self._flat = self.coefficients.reshape(-1, len(arrays))  # a view
 
     def _stencil(self, points):
         pts = np.asarray(points, dtype=float)
@@ -66,9 +89,9 @@ class BSplineImage:
         return base + _PAD - 1, idx - base
 
     def values(self, points, fill_value: float | None = None) -> np.ndarray:
-        """Interpolated values (n,) at physical ``points`` (n, 3), mm; with ``fill_value``,
-        points more than half a voxel beyond the outermost voxel centres take it (the rule
-        of :func:`footfe.imaging.sample`)."""
+        """Interpolated values (n,) (or (n, c) with ``components``) at physical ``points``
+        (n, 3), mm; with ``fill_value``, points more than half a voxel beyond the outermost
+        voxel centres take it (the rule of :func:`footfe.imaging.sample`)."""
         val = self.values_and_gradients(points, gradient=False)[0]
         if fill_value is not None:
             idx = self.image.physical_to_index(np.asarray(points, dtype=float))
@@ -78,22 +101,32 @@ class BSplineImage:
 
     def values_and_gradients(self, points, gradient: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Values (n,) and their exact physical gradient (n, 3), per mm (None without
-        ``gradient``), at ``points`` (n, 3), mm."""
+        ``gradient``), at ``points`` (n, 3), mm; with ``components`` (n, c) and (n, c, 3)."""
         lo, t = self._stencil(points)
         w, d = _weights(t)  # (4, n, 3)
-        c = self.coefficients
-        val = np.zeros(len(t))
-        gidx = np.zeros((len(t), 3))
+        nj, nk = self.coefficients.shape[1], self.coefficients.shape[2]
+        base = (lo[:, 0] * nj + lo[:, 1]) * nk + lo[:, 2]
+        table = self._flat
+        ncomp = table.shape[1]
+        val = np.zeros((len(t), ncomp))
+        gidx = np.zeros((len(t), ncomp, 3))
         for a in range(4):
             for b in range(4):
-                wab = w[a, :, 0] * w[b, :, 1]
+                wab = (w[a, :, 0] * w[b, :, 1])[:, None]
+                if gradient:
+                    dab0 = (d[a, :, 0] * w[b, :, 1])[:, None]
+                    dab1 = (w[a, :, 0] * d[b, :, 1])[:, None]
+                row = base + (a * nj + b) * nk
                 for k in range(4):
-                    v = c[lo[:, 0] + a, lo[:, 1] + b, lo[:, 2] + k]
-                    val += wab * w[k, :, 2] * v
+                    v = table[row + k]  # (n, ncomp)
+                    wk = w[k, :, 2][:, None]
+                    val += wab * wk * v
                     if gradient:
-                        gidx[:, 0] += d[a, :, 0] * w[b, :, 1] * w[k, :, 2] * v
-                        gidx[:, 1] += w[a, :, 0] * d[b, :, 1] * w[k, :, 2] * v
-                        gidx[:, 2] += wab * d[k, :, 2] * v
+                        gidx[:, :, 0] += dab0 * wk * v
+                        gidx[:, :, 1] += dab1 * wk * v
+                        gidx[:, :, 2] += wab * d[k, :, 2][:, None] * v
+        if self.components is None:
+            val, gidx = val[:, 0], gidx[:, 0]
         if not gradient:
             return val, None
         # idx = (x - origin) D / s  ->  d idx_k / d x_j = D[j, k] / s_k

@@ -77,12 +77,20 @@ class Image:
     def index_to_physical(self, ijk) -> np.ndarray:
         """(n, 3) continuous voxel indices -> (n, 3) physical points in mm."""
         ijk = np.atleast_2d(np.asarray(ijk, dtype=float))
+        if self._axis_aligned():  # x @ I == x exactly: skip the (n, 3) product
+            return ijk * np.asarray(self.spacing) + np.asarray(self.origin)
         return ijk * np.asarray(self.spacing) @ self.direction.T + np.asarray(self.origin)
 
     def physical_to_index(self, xyz) -> np.ndarray:
         """(n, 3) physical points in mm -> (n, 3) continuous voxel indices."""
         xyz = np.atleast_2d(np.asarray(xyz, dtype=float))
+        if self._axis_aligned():
+            return (xyz - np.asarray(self.origin)) / np.asarray(self.spacing)
         return (xyz - np.asarray(self.origin)) @ self.direction / np.asarray(self.spacing)
+
+    def _axis_aligned(self) -> bool:
+        """True if the direction is exactly the identity (the product with it is then exact)."""
+        return bool(np.array_equal(self.direction, np.eye(3)))
 
     def same_grid(self, other: "Image", rtol: float = 1e-6) -> bool:
         """True if ``other`` has the same shape, spacing, origin and direction."""

@@ -190,11 +190,11 @@ class DisplacementField:
         True
         """
         X = np.asarray(points, dtype=float)
-        out = []
-        for i, u in enumerate(displacements):
-            spline = _thin_plate(X, u, f"DisplacementField.smooth_series_from_nodes: displacements[{i}]")
-            out.append(_spline_on_grid(spline, X, spacing, margin, chunk))
-        return out
+        displacements = list(displacements)
+        if not displacements:
+            return []
+        spline = _thin_plate(X, displacements, "DisplacementField.smooth_series_from_nodes")
+        return _spline_on_grid(spline, X, spacing, margin, chunk)
 
     def at(self, points) -> np.ndarray:
         """Trilinear displacement (n, 3) in mm at physical ``points`` (n, 3); outside the grid
@@ -223,28 +223,37 @@ class DisplacementField:
         return X, res
 
 
-def _thin_plate(X, u, what: str):
-    """The thin-plate spline (:class:`scipy.interpolate.RBFInterpolator`) through ``u`` (n, 3)
-    at the points ``X`` (n >= 5, 3), mm; ``what`` names the caller in errors."""
+def _thin_plate(X, displacements, what: str):
+    """The thin-plate spline (:class:`scipy.interpolate.RBFInterpolator`) through every
+    displacement set of ``displacements`` (a sequence of (n, 3), mm) at the points ``X``
+    (n >= 5, 3), mm, as one interpolator whose columns are the sets' components: the
+    kernel matrix is factorised, and built at evaluation points, once for all sets (each
+    set's columns come out as from its own interpolator up to round-off, and the cost of an
+    evaluation hardly grows with the columns: the kernel, not the product, dominates); ``what`` names the caller in errors."""
     from scipy.interpolate import RBFInterpolator
 
     if X.ndim != 2 or X.shape[1] != 3 or len(X) < 5:
         raise ValueError(f"{what}: need (n >= 5, 3) points in mm, got {X.shape}")
-    u = np.asarray(u, dtype=float)
-    if u.shape != X.shape:
-        raise ValueError(f"{what}: displacements {u.shape} do not match points {X.shape}")
-    return RBFInterpolator(X, u, kernel="thin_plate_spline")
+    us = [np.asarray(u, dtype=float) for u in displacements]
+    if not us:
+        raise ValueError(f"{what}: no displacement set given")
+    for i, u in enumerate(us):
+        if u.shape != X.shape:
+            raise ValueError(f"{what}: displacements[{i}] {u.shape} do not match points {X.shape}")
+    return RBFInterpolator(X, np.concatenate(us, axis=1), kernel="thin_plate_spline")
 
 
-def _evaluate(spline, points, chunk: int = 50_000) -> np.ndarray:
-    """``spline`` at ``points`` (n, 3) in chunks (its kernel matrix is chunk x centres)."""
+def _evaluate(spline, points, chunk: int = 50_000, columns: slice = slice(None)) -> np.ndarray:
+    """``spline`` at ``points`` (n, 3) in chunks (its kernel matrix is chunk x centres);
+    ``columns`` of its value."""
     if len(points) == 0:
         return np.zeros((0, 3))
-    return np.concatenate([spline(points[k:k + chunk]) for k in range(0, len(points), chunk)])
+    return np.concatenate([spline(points[k:k + chunk])[:, columns] for k in range(0, len(points), chunk)])
 
 
-def _spline_on_grid(spline, X, spacing: float, margin: float, chunk: int = 50_000) -> DisplacementField:
-    """``spline`` sampled on a grid of ``spacing`` mm reaching ``margin`` mm beyond ``X``."""
+def _spline_on_grid(spline, X, spacing: float, margin: float, chunk: int = 50_000) -> list[DisplacementField]:
+    """``spline``'s displacement sets (:func:`_thin_plate`) sampled on one grid of ``spacing``
+    mm reaching ``margin`` mm beyond ``X``: one field per set."""
     if not spacing > 0:
         raise ValueError(f"DisplacementField.smooth_series_from_nodes: spacing must be > 0 mm, got {spacing!r}")
     lo = X.min(axis=0) - margin
@@ -252,7 +261,8 @@ def _spline_on_grid(spline, X, spacing: float, margin: float, chunk: int = 50_00
     grid = Image(np.zeros(tuple(n), dtype=np.uint8), (spacing,) * 3, tuple(lo))
     G = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
     v = _evaluate(spline, G, chunk)
-    return DisplacementField(v.reshape(*grid.shape, 3), grid.spacing, grid.origin, grid.direction.copy())
+    return [DisplacementField(v[:, c:c + 3].reshape(*grid.shape, 3), grid.spacing, grid.origin, grid.direction.copy())
+            for c in range(0, v.shape[1], 3)]
 
 
 class SplineDeformation:
@@ -298,16 +308,47 @@ class SplineDeformation:
 
     def __init__(self, points, displacements, spacing: float = 2.0, margin: float = 6.0, exact: bool = True,
                  indicator_mm: float = 1e-3, refine_tol_mm: float = 1e-4, max_refine: int = 25):
-        self.points = np.asarray(points, dtype=float)
-        self.spline = _thin_plate(self.points, displacements, "SplineDeformation")
-        self.field = _spline_on_grid(self.spline, self.points, spacing, margin)
+        P = np.asarray(points, dtype=float)
+        spline = _thin_plate(P, [displacements], "SplineDeformation")
+        self._setup(P, spline, slice(0, 3), _spline_on_grid(spline, P, spacing, margin)[0], exact, indicator_mm,
+                    refine_tol_mm, max_refine)
+
+    def _setup(self, points, spline, columns, field, exact=True, indicator_mm=1e-3, refine_tol_mm=1e-4,
+               max_refine=25) -> None:
+        """The deformation given by ``columns`` of ``spline`` and its grid copy ``field``."""
         if not indicator_mm > 0:
             raise ValueError(f"SplineDeformation: indicator_mm must be > 0 mm, got {indicator_mm!r}")
+        self.points, self.spline, self.columns, self.field = points, spline, columns, field
         self.exact = bool(exact)
         self.indicator_mm = float(indicator_mm)
         self.refine_tol_mm, self.max_refine = float(refine_tol_mm), int(max_refine)
         self.refined = 0  # points iterated on the spline itself by the last inverse_map()
         self._cached = None
+        self._copy = None  # the grid copy's cubic B-spline (three components), made on first use
+
+    @classmethod
+    def series(cls, points, displacements, spacing: float = 2.0, margin: float = 6.0, **options) -> list[
+            "SplineDeformation"]:
+        """One deformation per displacement set (e.g. per load level) of the same control
+        points (mm), each equal to ``SplineDeformation(points, u, spacing, margin,
+        **options)`` up to round-off (the kernel solve and products with all sets' columns):
+        one spline for all sets, fitted and sampled on the grid once (:func:`_thin_plate`).
+
+        >>> import numpy as np
+        >>> X = np.random.default_rng(2).uniform(0.0, 8.0, (20, 3))
+        >>> us = [0.01 * X, 0.02 * X**2 / 8.0]
+        >>> a = SplineDeformation.series(X, us)[1]
+        >>> bool(np.allclose(a.field.vectors, SplineDeformation(X, us[1]).field.vectors, rtol=0, atol=1e-12))
+        True
+        """
+        P = np.asarray(points, dtype=float)
+        spline = _thin_plate(P, list(displacements), "SplineDeformation.series")
+        out = []
+        for i, f in enumerate(_spline_on_grid(spline, P, spacing, margin)):
+            d = cls.__new__(cls)
+            d._setup(P, spline, slice(3 * i, 3 * i + 3), f, **options)
+            out.append(d)
+        return out
 
     def preimages(self, grid: Image, max_iter: int = 100, tol: float = 1e-6) -> tuple[np.ndarray, float]:
         """Reference points (n_voxels, 3) of the voxel centres of ``grid`` (flat, C order)
@@ -330,9 +371,10 @@ class SplineDeformation:
         if not self.exact or len(x) == 0:
             return X, res
         f = self.field
-        comps = [BSplineImage(Image(f.vectors[..., c], f.spacing, f.origin, f.direction)) for c in range(3)]
-        cubic = np.column_stack([b.values(X) for b in comps])
-        ids = np.flatnonzero(np.abs(cubic - f.at(X)).max(axis=1) > self.indicator_mm)
+        if self._copy is None:
+            self._copy = BSplineImage(f.grid(), components=[f.vectors[..., c] for c in range(3)])
+        copy = self._copy
+        ids = np.flatnonzero(np.abs(copy.values(X) - f.at(X)).max(axis=1) > self.indicator_mm)
         self.refined = len(ids)
         # Newton on X + u(X) = x with the exact spline's residual and the cubic copy's
         # Jacobian: converges at the rate of the copy's gradient error, in a few steps
@@ -340,13 +382,14 @@ class SplineDeformation:
         for _ in range(self.max_refine):
             if active.size == 0:
                 break
-            r = X[active] + _evaluate(self.spline, X[active]) - x[active]
-            G = np.stack([b.values_and_gradients(X[active])[1] for b in comps], axis=1)  # (k, 3 comp, 3 axis)
+            r = X[active] + _evaluate(self.spline, X[active], columns=self.columns) - x[active]
+            G = copy.values_and_gradients(X[active])[1]  # (k, 3 comp, 3 axis)
             step = np.linalg.solve(np.eye(3) + G, r[..., None])[..., 0]
             X[active] -= step
             active = active[np.abs(step).max(axis=1) >= self.refine_tol_mm]
         if ids.size:
-            res = max(res, float(np.max(np.linalg.norm(X[ids] + _evaluate(self.spline, X[ids]) - x[ids], axis=1))))
+            res = max(res, float(np.max(np.linalg.norm(
+                X[ids] + _evaluate(self.spline, X[ids], columns=self.columns) - x[ids], axis=1))))
         return X, res
 
 
@@ -538,43 +581,64 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
         issued if the residual ``|X + u(X) - x|`` stays above ``100 * tol`` (the iteration
         diverges when ``|grad u| >= 1``).
     """
-    from .sample import sample
-
     grid = output_grid if output_grid is not None else image
-    n = int(np.prod(grid.shape))
-    out = np.empty(n, dtype=image.array.dtype if order == 0 else float)
-    worst = 0.0
     if order not in (0, 1, 3):
         raise ValueError(f"warp_image: order must be 0 (nearest), 1 (trilinear) or 3 (cubic B-spline), got {order!r}")
+    X, worst = _preimages(displacement, grid, max_iter, tol, chunk)
+    _warn_residual(worst, max_iter, tol)
+    return _read(image, X, grid, order, fill_value)
+
+
+def _preimages(displacement, grid: Image, max_iter: int, tol: float, chunk: int) -> tuple[np.ndarray, float]:
+    """Reference points (n_voxels, 3) of ``grid``'s voxel centres (flat, C order) under
+    ``displacement`` and the largest residual (mm) of the inverse map."""
+    if hasattr(displacement, "preimages"):  # MeshDeformation, SplineDeformation
+        return displacement.preimages(grid, max_iter, tol)
+    n = int(np.prod(grid.shape))
+    X = np.empty((n, 3))
+    worst = 0.0
+    for start in range(0, n, chunk):
+        ids = np.arange(start, min(n, start + chunk))
+        x = grid.index_to_physical(np.column_stack(np.unravel_index(ids, grid.shape)))
+        X[ids], res = displacement.inverse_map(x, max_iter=max_iter, tol=tol)
+        worst = max(worst, res)
+    return X, worst
+
+
+def _warn_residual(worst: float, max_iter: int, tol: float) -> None:
+    if worst > 100 * tol:
+        warnings.warn(f"warp_image: inverse mapping residual {worst:.3g} mm after {max_iter} iterations "
+                      f"(|grad u| close to or above 1?)", RuntimeWarning, stacklevel=3)
+
+
+def _read(image: Image, X: np.ndarray, grid: Image, order: int, fill_value: float) -> Image:
+    """``image`` read at the pre-images ``X`` of ``grid``'s voxels (nearest, trilinear or cubic)."""
+    from .sample import sample
+
     if order == 3:
         from .bspline import BSplineImage
 
-        spline = BSplineImage(image)
-
-        def read(X):
-            return spline.values(X, fill_value=fill_value)
+        out = BSplineImage(image).values(X, fill_value=fill_value)
     else:
-        def read(X):
-            return sample(image, X, order=order, fill_value=fill_value)
-    if hasattr(displacement, "preimages"):  # MeshDeformation, SplineDeformation
-        X, worst = displacement.preimages(grid, max_iter, tol)
-        out[:] = read(X)
-    else:
-        for start in range(0, n, chunk):
-            ids = np.arange(start, min(n, start + chunk))
-            ijk = np.column_stack(np.unravel_index(ids, grid.shape))
-            x = grid.index_to_physical(ijk)
-            X, res = displacement.inverse_map(x, max_iter=max_iter, tol=tol)
-            worst = max(worst, res)
-            out[ids] = read(X)
-    if worst > 100 * tol:
-        warnings.warn(f"warp_image: inverse mapping residual {worst:.3g} mm after {max_iter} iterations "
-                      f"(|grad u| close to or above 1?)", RuntimeWarning, stacklevel=2)
+        out = sample(image, X, order=order, fill_value=fill_value)
+    out = out.astype(image.array.dtype if order == 0 else float, copy=False)
     return Image(out.reshape(grid.shape), grid.spacing, grid.origin, grid.direction.copy())
 
 
-def warp_series(images: dict[str, Image], fields, label_keys=("labels",), **kw) -> list[dict[str, Image]]:
+def warp_series(images: dict[str, Image], fields, label_keys=("labels",), max_iter: int = 100, tol: float = 1e-6,
+                fill_value: float = 0.0, chunk: int = 2_000_000) -> list[dict[str, Image]]:
     """Warp a set of reference images (e.g. ``{"mri": ..., "labels": ...}``) by each field of
-    ``fields`` (one per load level); keys in ``label_keys`` are warped with nearest sampling."""
-    return [{k: warp_image(img, f, order=0 if k in label_keys else 1, **kw) for k, img in images.items()}
-            for f in fields]
+    ``fields`` (one per load level); keys in ``label_keys`` are warped with nearest sampling,
+    the others trilinearly (as :func:`warp_image`). The pre-images of a field are computed
+    once for all images on one grid."""
+    out = []
+    for f in fields:
+        level, seen = {}, {}
+        for k, img in images.items():
+            key = (img.shape, img.spacing, img.origin, img.direction.tobytes())
+            if key not in seen:
+                seen[key] = _preimages(f, img, max_iter, tol, chunk)
+                _warn_residual(seen[key][1], max_iter, tol)
+            level[k] = _read(img, seen[key][0], img, 0 if k in label_keys else 1, fill_value)
+        out.append(level)
+    return out

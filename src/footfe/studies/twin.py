@@ -310,7 +310,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     us = [u[:n] for u in sol.u]
     ctrl, ctrl_u = (bone_controls(mesh, us, labels=images["labels"], surface=bone_surface) if rigid_bones
                     else (mesh.points, us))
-    fields = [SplineDeformation(ctrl, cu, spacing=field_spacing, margin=6.0, exact=exact_spline) for cu in ctrl_u]
+    fields = SplineDeformation.series(ctrl, ctrl_u, spacing=field_spacing, margin=6.0, exact=exact_spline)
     loaded = [{k: warp_image(im, f, order=0 if k == "labels" else interpolation) for k, im in images.items()}
               for f in fields]
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
