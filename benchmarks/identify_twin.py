@@ -70,13 +70,19 @@ def main(argv=None) -> int:
     from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin
 
     t0, c0 = time.perf_counter(), time.process_time()
+
+    def log(text):  # the setup's progress, with wall and CPU time since the start
+        if args.trace:
+            print(f"setup {time.perf_counter() - t0:.1f} s wall / {time.process_time() - c0:.1f} s CPU: {text}",
+                  file=sys.stderr, flush=True)
+
     smooth = SMOOTH_MM if args.smooth_mm is None else args.smooth_mm
     margin = FOV_MARGIN_MM if args.fov_margin is None else args.fov_margin
     kind = "t1" if args.images == "raw" else "recoloured"
     tw = phantom_twin(args.element_size, [float(f) for f in args.levels.split(",")], args.tissues.split(","),
                       spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind, snr=args.noise,
                       seed=args.seed, bones="free" if args.bones == "free" else "poses",
-                      interpolation=args.interpolation, exact_spline=not args.grid_warp)
+                      interpolation=args.interpolation, exact_spline=not args.grid_warp, log=log)
     out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": args.element_size,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
            "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin,

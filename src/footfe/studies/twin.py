@@ -313,6 +313,8 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     fields = SplineDeformation.series(ctrl, ctrl_u, spacing=field_spacing, margin=6.0, exact=exact_spline)
     loaded = [{k: warp_image(im, f, order=0 if k == "labels" else interpolation) for k, im in images.items()}
               for f in fields]
+    say(f"loaded images: {len(fields)} levels, {len(ctrl)} control points, "
+        f"{sum(f.refined for f in fields)} pre-images through the spline itself")
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}),
                            images=(images[kind], [lv[kind] for lv in loaded]))
