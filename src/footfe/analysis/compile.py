@@ -244,6 +244,17 @@ def _penalties(model: Model, geo: _Geometry, bodies: TissueBodies, cast_nodes: d
     return Penalties(contacts, bones)
 
 
+#: Probe settings of the travel start on a rigid floor (:class:`TravelApproach`), measured
+#: on the barefoot gait instant (docs/solve.md "The first load level on the floor").
+FLOOR_APPROACH = {"probes": 8, "reach": 0.5, "grow": 2.0, "share": 0.7}
+
+
+def _plantar_edge(mesh) -> float:
+    """Mean edge (mm) of the plantar skin facets of ``mesh``."""
+    q = mesh.points[mesh.surface_sets["plantar"]]
+    return float(np.linalg.norm(q[:, 1] - q[:, 0], axis=1).mean())
+
+
 def _contacts(model: Model, geo: _Geometry, bodies: TissueBodies, penalties: Penalties, casts: dict, parts: _Parts):
     """Stage 5: contact items with their boundaries and loads."""
     import felupe as fem
@@ -252,8 +263,7 @@ def _contacts(model: Model, geo: _Geometry, bodies: TissueBodies, penalties: Pen
     u0 = field_[0]
     idx = np.arange(geo.mesh.n_points)
     mesh0 = model.mesh
-    q = mesh0.points[mesh0.surface_sets["plantar"]]
-    smooth = 0.01 * float(np.linalg.norm(q[:, 1] - q[:, 0], axis=1).mean())  # 1 % of the skin element
+    smooth = 0.01 * _plantar_edge(mesh0)  # 1 % of the skin element
 
     def point_boundary(p, skip=(0, 0, 0)):
         return fem.Boundary(u0, mask=idx == p, skip=skip)
@@ -333,6 +343,14 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
             parts.approaches[mat.name] = TravelApproach(
                 fem.Boundary(u0, mask=idx == ref, skip=(1, 1, 0)), parts.loads["midfoot"], 3 * ref + 2, axis=2,
                 max_travel=0.25 * mat.thickness, tolerance=None)
+        floor = next((c for c in model.contacts if isinstance(c, Floor)), None)
+        if mat is None and floor is not None and floor.approach == "travel":
+            # the foot is lowered onto the rigid floor by travel (Floor.approach): probes of a
+            # quarter plantar element edge at first, doubled after easy ones, each sized from
+            # the tangent where the last ended, until half the vertical GRF is carried
+            parts.approaches[floor.name] = TravelApproach(
+                fem.Boundary(u0, mask=idx == ref, skip=(1, 1, 0)), parts.loads["midfoot"], 3 * ref + 2, axis=2,
+                max_travel=0.25 * _plantar_edge(model.mesh), **FLOOR_APPROACH)
         if _sliding_unresisted(model):
             # on a frictionless flat floor with no horizontal load nothing resists the foot's
             # sideways translation: a zero-stiffness mode, exactly singular once the bones are

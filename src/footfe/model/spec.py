@@ -144,9 +144,27 @@ class Plate(_RigidSupport):
 @dataclass(frozen=True, kw_only=True)
 class Floor(_RigidSupport):
     """Fixed rigid floor ``z = min plantar z + overlap`` (normal ``+z``); keyword fields
-    of :class:`_RigidSupport`."""
+    of :class:`_RigidSupport` and:
 
+    Parameters
+    ----------
+    approach : "travel" or "force"
+        How a free midfoot (joint chain) starts the first step on the floor:
+        ``"travel"`` (default) lowers it by prescribed vertical travel in a few probes,
+        each sized from the tangent where the last ended, until half the vertical GRF is
+        carried (the step's other ramps follow the carried share), then applies the rest
+        as force (:mod:`footfe.solve.approach`); ``"force"`` ramps the GRF from zero in
+        the step's increments (the path before: the same converged state without
+        friction, within the increment-path spread with it; docs/solve.md).
+    """
+
+    approach: str = "travel"
     name: str = "floor"
+
+    def __post_init__(self):
+        if self.approach not in ("travel", "force"):
+            raise ValueError(f"Floor.approach must be 'travel' or 'force', got {self.approach!r}")
+        super().__post_init__()
 
 
 @dataclass(frozen=True)

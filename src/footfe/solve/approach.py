@@ -86,6 +86,16 @@ class TravelApproach:
         rest, which ends the step, converges to the solver's tolerance. None: the probe
         too. Measured (docs/solve.md "The first load level"): 0.01 saves the probe's
         slow tail of iterations (4 mm phantom, 75 N: 6 -> 2) and the rest needs no more.
+    probes : int
+        Most probes in a row. Each is sized from the tangent at the end of the one before
+        (``share`` of the load still missing, linearized there), so a contact that forms
+        and stiffens is followed by travel, where force control overshoots.
+    reach : float
+        Probing stops once the carried load is this share (0..1] of the step's load
+        change (or after ``probes``); the rest is one force-controlled increment.
+    grow : float
+        Factor (>= 1) on the travel cap after a probe that converged within the solver's
+        ``grow_iterations`` (the cap starts at ``max_travel``).
     """
 
     boundary: object
@@ -95,20 +105,34 @@ class TravelApproach:
     share: float = 0.5
     max_travel: float = np.inf
     tolerance: float | None = 0.01
+    probes: int = 1
+    reach: float = 1.0
+    grow: float = 1.0
+    follow: float = 0.05
 
     def __post_init__(self):
         if not 0.0 < self.share <= 1.0:
             raise ValueError(f"approach share must be in (0, 1], got {self.share!r}")
         if not self.max_travel > 0:
             raise ValueError(f"approach max_travel must be > 0 mm, got {self.max_travel!r}")
-        self.dof, self.axis = int(self.dof), int(self.axis)
+        if int(self.probes) < 1:
+            raise ValueError(f"approach probes must be >= 1, got {self.probes!r}")
+        if not 0.0 < self.reach <= 1.0:
+            raise ValueError(f"approach reach must be in (0, 1], got {self.reach!r}")
+        if not self.grow >= 1.0:
+            raise ValueError(f"approach grow must be >= 1, got {self.grow!r}")
+        self.dof, self.axis, self.probes = int(self.dof), int(self.axis), int(self.probes)
 
-    def run(self, solver, step, boundaries: dict, starts: dict, history: list) -> tuple[list, float]:
+    def run(self, solver, step, boundaries: dict, starts: dict, history: list) -> tuple[list, float, float]:
         """Probe ``step`` with ``solver`` (a :class:`footfe.solve.Solver` whose field is
         at the step's start): returns the converged probe increments (entries as the
-        solver's; none if every probe failed, the state is then the start) and the load
-        (N, component ``axis``) the body carries at the end. Failed probes are appended
-        to ``history``. The solver's dof partition is back to ``boundaries`` afterwards."""
+        solver's; none if every probe failed, the state is then the start), the load
+        (N, component ``axis``) the body carries at the end and the step fraction ``t``
+        at which the step's other ramps (the load's other components included) stand
+        then. Each probe moves them along, to the share of the load it is expected to
+        carry, so the path stays near the proportional one of force control (it matters
+        under friction). Failed probes are appended to ``history``. The solver's dof
+        partition is back to ``boundaries`` afterwards."""
         key = id(self.load)
         if key not in starts:
             raise ValueError(f"step {step.name!r}: the approach's load is not ramped by the step")
@@ -119,29 +143,59 @@ class TravelApproach:
         probe = {**boundaries, "approach": self.boundary}
         dof0, dof1 = solver.dof0, solver.dof1
         solver.dof0, solver.dof1 = solver.partition(probe)
+        entries, carried, cap, t = [], lam0, self.max_travel, 0.0
         try:
-            solver._apply(step, starts, 0.0)  # every ramped object at its start value
-            x0 = float(solver.values()[self.dof])
-            c, k0 = self._linearized_load(solver, lam0)
-            want = self.share * (target - c)
-            if not (want * (target - lam0) > 0 and k0 > 0):
-                return [], lam0  # the start already carries the load: force control
-            # a load along -axis (the foot pressed down onto a mat) travels the other way
-            travel = float(np.sign(want)) * min(abs(want) / k0, self.max_travel)
-            info, travel = self._probe(solver, probe, step, starts, x0, travel, history, accept)
-            if info is None:
-                return [], lam0
-            solver.accept_increment()
-            carried = float(solver.r[self.dof]) + lam0  # the load item is at lam0
-            entries = [{"t": 0.0, "iterations": info["iterations"], "residuals": info["residuals"],
-                        "approach": True, "travel_mm": travel, "load_N": carried}]
-            # no extrapolation of the probe into the force-controlled rest: measured, it
-            # costs iterations (docs/solve.md)
-            solver._last_dx = solver._last_dt = None
-            return entries, carried
+            self._apply(solver, step, starts, lam0, 0.0)  # every ramped object at its start value
+            for _ in range(self.probes):
+                x0 = float(solver.values()[self.dof])
+                c, k0 = self._linearized_load(solver, lam0)
+                want = self.share * (target - c)
+                if not (want * (target - lam0) > 0 and k0 > 0):
+                    break  # the state already carries the load: force control
+                # a load along -axis (the foot pressed down onto a mat) travels the other way
+                travel = float(np.sign(want)) * min(abs(want) / k0, cap)
+                t_next = float(np.clip((c + k0 * travel - lam0) / (target - lam0), t, 1.0))
+                info, travel, t_next = self._probe(solver, probe, step, starts, lam0, x0, travel, t, t_next,
+                                                   history, accept)
+                if info is None:
+                    break
+                carried = float(solver.r[self.dof]) + lam0  # the load item is at lam0 on the axis
+                t = float(np.clip((carried - lam0) / (target - lam0), 0.0, 1.0))
+                if abs(t - t_next) > self.follow:
+                    # the linearization missed the carried share: bring the other ramps to it
+                    # at the same travel (a short increment), so they stay proportional
+                    self._apply(solver, step, starts, lam0, t)
+                    more = solver._increment(probe, None, accept)
+                    info = {"iterations": info["iterations"] + more["iterations"],
+                            "residuals": info["residuals"] + more["residuals"]}
+                    carried = float(solver.r[self.dof]) + lam0
+                solver.accept_increment()
+                entries.append({"t": 0.0, "iterations": info["iterations"], "residuals": info["residuals"],
+                                "approach": True, "travel_mm": travel, "load_N": carried, "ramp_t": t})
+                if solver.verbose:
+                    print(f"[footfe.solve] {step.name} probe travel {travel:.4g} mm: {info['iterations']} it, "
+                          f"carries {carried:.4g} of {target:.4g} N (other ramps at {t:.3f})")
+                if (carried - lam0) / (target - lam0) >= self.reach:
+                    break
+                if info["iterations"] <= solver.grow_iterations:
+                    cap *= self.grow  # an easy probe: the next may travel farther
+            if entries:
+                # no extrapolation of the probe into the force-controlled rest: measured, it
+                # costs iterations (docs/solve.md)
+                solver._last_dx = solver._last_dt = None
+            return entries, carried, t
         finally:
             solver.fresh_tangent = False
             solver.dof0, solver.dof1 = dof0, dof1
+
+    def _apply(self, solver, step, starts: dict, lam0: float, t: float) -> None:
+        """The step's ramps at fraction ``t``, except the load on the controlled
+        coordinate, held at ``lam0`` (the prescribed travel carries that load)."""
+        solver._apply(step, starts, t)
+        value = np.array(np.broadcast_to(starts[id(self.load)], np.shape(step.ramp[self.load])), dtype=float)
+        value += t * (np.asarray(step.ramp[self.load], dtype=float) - value)
+        value.reshape(-1)[self.axis] = lam0
+        self.load.update(value)
 
     def _linearized_load(self, solver, lam0: float) -> tuple[float, float]:
         """Assemble and factorize the probe partition's tangent at the current state (the
@@ -159,23 +213,25 @@ class TravelApproach:
         c = float(r[self.dof]) - dot(Kpf, solver.linear.solve(r[f])) + lam0
         return c, k0
 
-    def _probe(self, solver, probe: dict, step, starts, x0: float, travel: float, history: list,
-               accept: float | None):
-        """The travel-controlled increment to ``x0 + travel`` (mm), cut back on failure;
-        ``(info, travel)``, or ``(None, 0)`` if every try failed (the state is then the
-        start)."""
+    def _probe(self, solver, probe: dict, step, starts, lam0: float, x0: float, travel: float, t0: float,
+               t1: float, history: list, accept: float | None):
+        """The travel-controlled increment to ``x0 + travel`` (mm) with the other ramps
+        moved from ``t0`` to ``t1``, cut back on failure; ``(info, travel, t1)``, or
+        ``(None, 0, t0)`` if every try failed (the state is then the one before)."""
         for _ in range(solver.max_cutbacks + 1):
             cp = solver.checkpoint()
             self.boundary.update(x0 + travel)
+            self._apply(solver, step, starts, lam0, t1)
             try:
-                return solver._increment(probe, None, accept), travel
+                return solver._increment(probe, None, accept), travel, t1
             except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
                 solver.fresh_tangent = False
                 solver.restore(cp)
-                solver._apply(step, starts, 0.0)
+                self._apply(solver, step, starts, lam0, t0)
                 solver._last_iterations = None
-                history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
+                history.append({"step": step.name, "t": t0, "dt": 0.0, "converged": False,
                                 "reason": f"approach travel {travel:.4g} mm: {exc}",
                                 "residuals": list(solver._residuals)})
                 travel *= solver.cutback_factor
-        return None, 0.0
+                t1 = t0 + solver.cutback_factor * (t1 - t0)
+        return None, 0.0, t0

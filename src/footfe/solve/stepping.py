@@ -407,9 +407,13 @@ class Solver(NewtonSolver):
                 dt = 1.0
             incs = []
             if step.approach is not None and guess is None:
-                probes, carried = step.approach.run(self, step, boundaries, starts, history)
+                probes, carried, t_probe = step.approach.run(self, step, boundaries, starts, history)
                 if probes:
-                    # the rest of the load as one increment from the probe's equilibrium
+                    # the rest of the load as one increment from the probe's equilibrium: every
+                    # ramp starts where the probes left it, the approach's load at what it carries
+                    for obj, target in step.ramp.items():
+                        s0 = np.asarray(starts[id(obj)], dtype=float)
+                        starts[id(obj)] = s0 + t_probe * (np.asarray(target, dtype=float) - s0)
                     key = id(step.approach.load)
                     start = np.array(np.broadcast_to(starts[key], np.shape(step.ramp[step.approach.load])), dtype=float)
                     start.reshape(-1)[step.approach.axis] = carried
