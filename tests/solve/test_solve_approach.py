@@ -12,7 +12,9 @@ from footfe.solve import PrincipalStretchMaterial, RampStep, Solver
 from footfe.solve.approach import TravelApproach
 
 
-def _pull(tolerance, approach=True, load=0.02):
+def _cube():
+    """A hyperelastic unit cube (mm), bottom on rollers, the top held but for one node
+    loaded by a point force; the boundary that prescribes that node's vertical travel."""
     mesh = fem.Cube(n=3)
     field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
     body = fem.SolidBodyNearlyIncompressible(PrincipalStretchMaterial.ogden(1.0, 2.0), field, bulk=100.0)
@@ -21,7 +23,12 @@ def _pull(tolerance, approach=True, load=0.02):
     others = np.isin(np.arange(mesh.npoints), top[1:])
     fixed = {"bottom": fem.Boundary(field[0], fz=0), "top": fem.Boundary(field[0], mask=others)}
     probe = fem.Boundary(field[0], mask=np.arange(mesh.npoints) == top[0], skip=(1, 1, 0))
-    app = TravelApproach(probe, force, 3 * top[0] + 2, axis=2, tolerance=tolerance) if approach else None
+    return field, body, force, fixed, probe, 3 * top[0] + 2
+
+
+def _pull(tolerance, approach=True, load=0.02):
+    field, body, force, fixed, probe, dof = _cube()
+    app = TravelApproach(probe, force, dof, axis=2, tolerance=tolerance) if approach else None
     step = RampStep("pull", {force: [0.0, 0.0, load]}, increments=1 if approach else 4, approach=app)
     res = Solver(field, [body, force], fixed, rtol_force=1e-10).solve([step])
     return res.steps[0], field[0].values.copy()
@@ -48,15 +55,8 @@ def test_a_loose_probe_stops_early_and_the_step_ends_in_the_same_state():
 def _press(approach: bool, side=0.005, load=0.02):
     """The cube pulled at one top node by ``(side, 0, load)`` N: with ``approach``, by
     several short probes (max_travel far below the travel the load needs) and the rest."""
-    mesh = fem.Cube(n=3)
-    field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
-    body = fem.SolidBodyNearlyIncompressible(PrincipalStretchMaterial.ogden(1.0, 2.0), field, bulk=100.0)
-    top = np.flatnonzero(mesh.points[:, 2] == 1)
-    force = fem.PointLoad(field, top[:1])
-    others = np.isin(np.arange(mesh.npoints), top[1:])
-    fixed = {"bottom": fem.Boundary(field[0], fz=0), "top": fem.Boundary(field[0], mask=others)}
-    probe = fem.Boundary(field[0], mask=np.arange(mesh.npoints) == top[0], skip=(1, 1, 0))
-    app = (TravelApproach(probe, force, 3 * top[0] + 2, axis=2, probes=6, reach=0.8, max_travel=0.002, grow=1.5,
+    field, body, force, fixed, probe, dof = _cube()
+    app = (TravelApproach(probe, force, dof, axis=2, probes=6, reach=0.8, max_travel=0.002, grow=1.5,
                           follow=0.02) if approach else None)
     step = RampStep("pull", {force: [side, 0.0, load]}, increments=1 if approach else 4, approach=app)
     res = Solver(field, [body, force], fixed, rtol_force=1e-10).solve([step])

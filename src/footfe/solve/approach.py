@@ -12,6 +12,9 @@ increments are small and need many iterations each, and overshoots invert elemen
    stiffness ``k0 = K_pp - K_pf K_ff^-1 K_fp``, and the probe travels
    ``d = share (F - c) / k0`` (at most ``max_travel``; cut back on a failure; no probe
    where ``c >= F``, the start already carries the load);
+   with ``probes > 1`` each next probe is sized the same way from the tangent where the
+   last ended, until the carried load reaches ``reach`` of the step's load change; the
+   step's other ramps stand at the share the probes carry (they follow it);
 2. the probe, converged to a loose ``tolerance`` (it is only a start), is an
    equilibrium under the load the body then carries (its reaction) to that tolerance;
    the step's force ramp continues from that load, as one increment unless it needs
@@ -96,6 +99,12 @@ class TravelApproach:
     grow : float
         Factor (>= 1) on the travel cap after a probe that converged within the solver's
         ``grow_iterations`` (the cap starts at ``max_travel``).
+    follow : float
+        A probe is sized for a predicted share of the load, and the step's other ramps
+        stand at it; where the share it carries differs by more than ``follow`` the
+        probe is converged again at the same travel with the ramps at the carried share
+        (under friction the end state depends on the path: measured in docs/solve.md,
+        "The first load level on the floor").
     """
 
     boundary: object
@@ -164,10 +173,21 @@ class TravelApproach:
                 if abs(t - t_next) > self.follow:
                     # the linearization missed the carried share: bring the other ramps to it
                     # at the same travel (a short increment), so they stay proportional
+                    cp = solver.checkpoint()
                     self._apply(solver, step, starts, lam0, t)
-                    more = solver._increment(probe, None, accept)
-                    info = {"iterations": info["iterations"] + more["iterations"],
-                            "residuals": info["residuals"] + more["residuals"]}
+                    try:
+                        more = solver._increment(probe, None, accept)
+                        info = {"iterations": info["iterations"] + more["iterations"],
+                                "residuals": info["residuals"] + more["residuals"]}
+                    except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
+                        solver.fresh_tangent = False
+                        solver.restore(cp)  # keep the probe as it converged, ramps where it had them
+                        self._apply(solver, step, starts, lam0, t_next)
+                        history.append({"step": step.name, "t": t, "dt": 0.0, "converged": False,
+                                        "reason": f"approach: ramps to the carried share: {exc}",
+                                        "residuals": list(solver._residuals)})
+                        t = t_next
+                        solver.assemble_vector()
                     carried = float(solver.r[self.dof]) + lam0
                 solver.accept_increment()
                 entries.append({"t": 0.0, "iterations": info["iterations"], "residuals": info["residuals"],
@@ -196,6 +216,7 @@ class TravelApproach:
         value += t * (np.asarray(step.ramp[self.load], dtype=float) - value)
         value.reshape(-1)[self.axis] = lam0
         self.load.update(value)
+        solver.item_values[id(self.load)] = value
 
     def _linearized_load(self, solver, lam0: float) -> tuple[float, float]:
         """Assemble and factorize the probe partition's tangent at the current state (the
