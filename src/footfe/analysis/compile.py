@@ -246,7 +246,7 @@ def _penalties(model: Model, geo: _Geometry, bodies: TissueBodies, cast_nodes: d
 
 #: Probe settings of the travel start on a rigid floor (:class:`TravelApproach`), measured
 #: on the barefoot gait instant (docs/solve.md "The first load level on the floor").
-FLOOR_APPROACH = {"probes": 8, "reach": 0.5, "grow": 2.0, "share": 0.7}
+FLOOR_APPROACH = {"probes": 8, "reach": 0.5, "grow": 2.0, "share": 0.7, "follow": 0.05}
 
 
 def _plantar_edge(mesh) -> float:

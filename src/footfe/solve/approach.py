@@ -14,7 +14,7 @@ increments are small and need many iterations each, and overshoots invert elemen
    where ``c >= F``, the start already carries the load);
    with ``probes > 1`` each next probe is sized the same way from the tangent where the
    last ended, until the carried load reaches ``reach`` of the step's load change; the
-   step's other ramps stand at the share the probes carry (they follow it);
+   step's other ramps stand at the share the probes carry (with ``follow``);
 2. the probe, converged to a loose ``tolerance`` (it is only a start), is an
    equilibrium under the load the body then carries (its reaction) to that tolerance;
    the step's force ramp continues from that load, as one increment unless it needs
@@ -99,9 +99,11 @@ class TravelApproach:
     grow : float
         Factor (>= 1) on the travel cap after a probe that converged within the solver's
         ``grow_iterations`` (the cap starts at ``max_travel``).
-    follow : float
-        A probe is sized for a predicted share of the load, and the step's other ramps
-        stand at it; where the share it carries differs by more than ``follow`` the
+    follow : float or None
+        None (default): the step's other ramps stay at their start during the probes
+        (right for one short probe; the foam mat's and the plate's tests measure that
+        path). A number: a probe is sized for a predicted share of the load, and the
+        step's other ramps stand at it; where the share it carries differs by more than ``follow`` the
         probe is converged again at the same travel with the ramps at the carried share
         (under friction the end state depends on the path: measured in docs/solve.md,
         "The first load level on the floor").
@@ -117,7 +119,7 @@ class TravelApproach:
     probes: int = 1
     reach: float = 1.0
     grow: float = 1.0
-    follow: float = 0.05
+    follow: float | None = None
 
     def __post_init__(self):
         if not 0.0 < self.share <= 1.0:
@@ -138,9 +140,9 @@ class TravelApproach:
         solver's; none if every probe failed, the state is then the start), the load
         (N, component ``axis``) the body carries at the end and the step fraction ``t``
         at which the step's other ramps (the load's other components included) stand
-        then. Each probe moves them along, to the share of the load it is expected to
-        carry, so the path stays near the proportional one of force control (it matters
-        under friction). Failed probes are appended to ``history``. The solver's dof
+        then (0 without ``follow``). With ``follow`` each probe moves them along, to the
+        share of the load it carries, so the path stays near the proportional one of
+        force control (it matters under friction). Failed probes are appended to ``history``. The solver's dof
         partition is back to ``boundaries`` afterwards."""
         key = id(self.load)
         if key not in starts:
@@ -163,14 +165,14 @@ class TravelApproach:
                     break  # the state already carries the load: force control
                 # a load along -axis (the foot pressed down onto a mat) travels the other way
                 travel = float(np.sign(want)) * min(abs(want) / k0, cap)
-                t_next = float(np.clip((c + k0 * travel - lam0) / (target - lam0), t, 1.0))
+                t_next = 0.0 if self.follow is None else float(np.clip((c + k0 * travel - lam0) / (target - lam0), t, 1.0))
                 info, travel, t_next = self._probe(solver, probe, step, starts, lam0, x0, travel, t, t_next,
                                                    history, accept)
                 if info is None:
                     break
                 carried = float(solver.r[self.dof]) + lam0  # the load item is at lam0 on the axis
-                t = float(np.clip((carried - lam0) / (target - lam0), 0.0, 1.0))
-                if abs(t - t_next) > self.follow:
+                t = 0.0 if self.follow is None else float(np.clip((carried - lam0) / (target - lam0), 0.0, 1.0))
+                if self.follow is not None and abs(t - t_next) > self.follow:
                     # the linearization missed the carried share: bring the other ramps to it
                     # at the same travel (a short increment), so they stay proportional
                     cp = solver.checkpoint()
