@@ -193,7 +193,8 @@ class TravelApproach:
                     carried = float(solver.r[self.dof]) + lam0
                 solver.accept_increment()
                 entries.append({"t": 0.0, "iterations": info["iterations"], "residuals": info["residuals"],
-                                "approach": True, "travel_mm": travel, "load_N": carried, "ramp_t": t})
+                                "approach": True, "travel_mm": travel, "load_N": carried, "ramp_t": t,
+                                "share": float((carried - lam0) / (target - lam0))})
                 if solver.verbose:
                     print(f"[footfe.solve] {step.name} probe travel {travel:.4g} mm: {info['iterations']} it, "
                           f"carries {carried:.4g} of {target:.4g} N (other ramps at {t:.3f})")

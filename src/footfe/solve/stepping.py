@@ -420,6 +420,12 @@ class Solver(NewtonSolver):
                     starts[key] = start
                     self._apply(step, starts, 0.0)
                     incs += probes
+                    if hook("increment"):
+                        # progress reports see the probes too, at the share of the load they carry
+                        for p in probes:
+                            hook("increment")(self, index, step, {"step": step.name, "t": p["share"], "dt": 0.0,
+                                                                  "converged": True, **{k: p[k] for k in (
+                                                                      "iterations", "residuals", "approach")}})
                     dt = 1.0
             while t < 1.0 - 1e-12:
                 dt = min(dt, 1.0 - t)
