@@ -407,15 +407,25 @@ class Solver(NewtonSolver):
                 dt = 1.0
             incs = []
             if step.approach is not None and guess is None:
-                probes, carried = step.approach.run(self, step, boundaries, starts, history)
+                probes, carried, t_probe = step.approach.run(self, step, boundaries, starts, history)
                 if probes:
-                    # the rest of the load as one increment from the probe's equilibrium
+                    # the rest of the load as one increment from the probe's equilibrium: every
+                    # ramp starts where the probes left it, the approach's load at what it carries
+                    for obj, target in step.ramp.items():
+                        s0 = np.asarray(starts[id(obj)], dtype=float)
+                        starts[id(obj)] = s0 + t_probe * (np.asarray(target, dtype=float) - s0)
                     key = id(step.approach.load)
                     start = np.array(np.broadcast_to(starts[key], np.shape(step.ramp[step.approach.load])), dtype=float)
                     start.reshape(-1)[step.approach.axis] = carried
                     starts[key] = start
                     self._apply(step, starts, 0.0)
                     incs += probes
+                    if hook("increment"):
+                        # progress reports see the probes too, at the share of the load they carry
+                        for p in probes:
+                            hook("increment")(self, index, step, {"step": step.name, "t": p["share"], "dt": 0.0,
+                                                                  "converged": True, **{k: p[k] for k in (
+                                                                      "iterations", "residuals", "approach")}})
                     dt = 1.0
             while t < 1.0 - 1e-12:
                 dt = min(dt, 1.0 - t)
