@@ -8,7 +8,21 @@ Studies (``--studies``, default all three):
   JSON gives both walls, ``speedup = serial / processes`` and the largest relative
   difference between the two runs' variables (the executors must agree to round-off);
 * ``plane_strain`` -- the 2D study of ray 2 (:func:`footfe.studies.density_study`) at
-  ``--densities`` (default 1160, 3633; ``--full``: the study's three and a finer one).
+  ``--densities`` (default 1160, 3633; ``--full``: the study's three and a finer one);
+* ``bone_config`` -- the Table 4.2 search (:func:`footfe.studies.bone_config.fit_bone_config`)
+  on a twin: mask peaks of the phantom at known angles (:data:`TWIN_DEG`, every joint the
+  mesh has, or ``--joints``), searched from the mesh's pose with the probes on
+  ``--workers`` processes; solves, Newton iterations, factorizations, CPU of all solves
+  (whichever process ran them), wall, finite-difference sweeps and rank-one updates, and
+  the largest angle error;
+* ``bone_config_solves`` -- the unit costs of that search, for meshes where the search
+  itself takes too long: one cold base solve at the mesh's pose under the search's
+  conditions (frictionless, vertical GRF, :data:`~footfe.studies.bone_config.SEARCH_OPTIONS`),
+  one warm probe (the first joint + ``--step`` deg, from that base) and one warm trial
+  step (every joint +1 deg); ``extrapolated_search`` multiplies them by the solve counts
+  of a search (``--search-counts BASES,PROBES``, or those of ``bone_config`` in the same
+  run): trial steps at the trial's cost, probes at the probe's, the probes divided over
+  ``--workers``. It is an extrapolation, and says so.
 
 Each study also has ``ratio = wall / baseline``, the baseline measured in this process
 at the start: one assembly + factorisation of the undeformed gait-instant tangent
@@ -21,6 +35,9 @@ Usage::
     python benchmarks/studies.py                      # ~4k cells (element size 4 mm)
     python benchmarks/studies.py --full               # ~26k cells, 2D at the study's densities
     python benchmarks/studies.py --studies sensitivity --workers 4
+    python benchmarks/studies.py --studies bone_config,bone_config_solves --element-size 6
+    python benchmarks/studies.py --studies bone_config_solves --n-cells 26000 \
+        --mesh-cache /work/bench7/meshes --search-counts 12,40   # the 26k unit costs
 """
 
 from __future__ import annotations
@@ -32,7 +49,15 @@ import time
 import warnings
 
 #: The issue's targets at ~26k cells, s.
-TARGETS_S = {"sensitivity": 15 * 60.0, "plane_strain": 120.0}
+TARGETS_S = {"sensitivity": 15 * 60.0, "plane_strain": 120.0, "bone_config": 30 * 60.0,
+             "bone_config_solves": 30 * 60.0}
+
+#: Twin angles (deg) of the bone-configuration benchmark: every ray stays loaded (a lifted
+#: ray leaves its angles undetermined, docs/bone_config.md).
+TWIN_DEG = {"TMT1": -1.5, "MTP1": -3.0, "TMT2": 2.0, "TMT3": -2.0, "TMT4": 1.5, "TMT5": 1.0,
+            "MTP2": -1.0, "MTP3": 1.0, "MTP4": -1.0, "MTP5": 1.0}
+
+STUDIES = ("gait_instant", "sensitivity", "plane_strain", "bone_config", "bone_config_solves")
 
 
 def _gait_instant(mesh) -> dict:
@@ -86,6 +111,68 @@ def _plane_strain(densities) -> dict:
             "newton_iterations": [r.iterations for r in st.results]}
 
 
+def _bone_setup(mesh, joints):
+    from footfe.studies.bone_config import make_setup
+
+    return make_setup(mesh, joints=None if joints is None else tuple(joints))
+
+
+def _bone_config(mesh, joints, workers: int, step: float, jacobian: str, max_iterations: int) -> dict:
+    import numpy as np
+
+    from footfe.analysis.executor import make_executor
+    from footfe.studies.bone_config import fit_bone_config, solve_angles
+
+    setup = _bone_setup(mesh, joints)
+    truth = np.array([TWIN_DEG[j] for j in setup.joints])
+    twin = solve_angles((setup, np.radians(truth), None, False))
+    if not twin.ok:
+        raise RuntimeError(f"the twin does not solve: {twin.reason}")
+    t0 = time.perf_counter()
+    with make_executor("processes" if workers > 1 else "serial", workers=workers if workers > 1 else None) as ex:
+        res = fit_bone_config(setup, twin.peaks_kpa, executor=ex, step_deg=step, jacobian=jacobian,
+                              max_iterations=max_iterations, final=False)
+    probes = res.fd_sweeps * len(setup.joints)
+    return {"wall_s": time.perf_counter() - t0, "solves": res.solves, "bases": res.solves - probes, "probes": probes,
+            "newton_iterations": res.newton_iterations, "factorizations": res.factorizations,
+            "cpu_s_solves": res.cpu_s, "fd_sweeps": res.fd_sweeps, "broyden_updates": res.broyden_updates,
+            "joints": list(setup.joints), "truth_deg": truth.tolist(), "angles_deg": res.angles_deg.tolist(),
+            "max_angle_error_deg": float(np.abs(res.angles_deg - truth).max()), "rms_kPa": res.rms,
+            "workers": workers, "step_deg": step, "jacobian": jacobian, "message": res.message}
+
+
+def _bone_config_solves(mesh, joints, step: float, workers: int, counts) -> dict:
+    import numpy as np
+
+    from footfe.studies.bone_config import solve_angles
+
+    setup = _bone_setup(mesh, joints)
+    n = len(setup.joints)
+
+    def one(angles, warm):
+        c0, t0 = time.process_time(), time.perf_counter()
+        o = solve_angles((setup, np.radians(angles), warm, False))
+        if not o.ok:
+            raise RuntimeError(f"solve at {list(angles)} deg failed: {o.reason}")
+        return o, {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0, "newton_iterations": o.newton,
+                   "factorizations": o.factorizations}
+
+    base, cold = one(np.zeros(n), None)
+    _, probe = one(step * np.eye(n)[0], base.u)
+    _, trial = one(np.ones(n), base.u)
+    out = {"joints": list(setup.joints), "cold_base": cold, "warm_probe": probe, "warm_trial": trial,
+           "wall_s": cold["wall_s"] + probe["wall_s"] + trial["wall_s"], "solves": 3, "step_deg": step}
+    if counts is not None:
+        bases, probes = counts
+        est = bases * trial["wall_s"] + probes * probe["wall_s"] / max(workers, 1)
+        out["extrapolated_search"] = {
+            "what": "an extrapolation, not a measured search: bases x the warm trial's wall + probes x the warm "
+                    "probe's wall / workers (the first base is cold, the others start from the last base)",
+            "bases": bases, "probes": probes, "workers": workers, "wall_s": est,
+            "cpu_s": bases * trial["cpu_s"] + probes * probe["cpu_s"] + cold["cpu_s"] - trial["cpu_s"]}
+    return out
+
+
 def main(argv=None) -> dict:
     from footfe.analysis import compile
     from footfe.studies import gait_instant_model
@@ -98,24 +185,65 @@ def main(argv=None) -> dict:
     ap.add_argument("--studies", default="gait_instant,sensitivity,plane_strain")
     ap.add_argument("--workers", type=int, default=2, help="local processes of the parallel sensitivity run")
     ap.add_argument("--densities", default=None, help="2D element counts (default 1160,3633; --full: the study's)")
+    ap.add_argument("--n-cells", type=int, default=None, help="phantom hexahedra (instead of --element-size)")
+    ap.add_argument("--mesh-cache", default=None, help="folder of pickled phantom meshes (benchmarks/scaling.py)")
+    ap.add_argument("--joints", default=None, help="bone_config: joints searched (default every joint of the mesh)")
+    ap.add_argument("--step", type=float, default=None, help="bone_config: finite-difference step, deg")
+    ap.add_argument("--jacobian", default="broyden", help="bone_config: broyden or fd")
+    ap.add_argument("--max-iterations", type=int, default=15, help="bone_config: trial steps at most")
+    ap.add_argument("--search-counts", default=None, help="bone_config_solves: BASES,PROBES of a search to extrapolate")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     studies = [s.strip() for s in args.studies.split(",") if s.strip()]
-    unknown = set(studies) - {"gait_instant", "sensitivity", "plane_strain"}
+    unknown = set(studies) - set(STUDIES)
     if unknown:
-        ap.error(f"unknown studies: {', '.join(sorted(unknown))}")
+        ap.error(f"unknown studies: {', '.join(sorted(unknown))} (known: {', '.join(STUDIES)})")
+    if args.mesh_cache is not None and not os.path.isdir(args.mesh_cache):
+        ap.error(f"--mesh-cache {args.mesh_cache}: no such folder")
+    if args.mesh_cache is not None and args.n_cells is None and not args.full:
+        ap.error("--mesh-cache needs --n-cells (or --full: 26000)")
+    try:
+        counts = None if args.search_counts is None else tuple(int(v) for v in args.search_counts.split(","))
+    except ValueError:
+        counts = ()
+    if counts is not None and (len(counts) != 2 or min(counts) < 0):
+        ap.error("--search-counts must be BASES,PROBES (two whole numbers >= 0)")
+    from footfe.studies.bone_config import JACOBIANS
+
+    if args.jacobian not in JACOBIANS:
+        ap.error(f"--jacobian must be one of {', '.join(JACOBIANS)}")
+    joints = None if args.joints is None else [j.strip() for j in args.joints.split(",") if j.strip()]
     size = args.element_size if args.element_size is not None else (None if args.full else 4.0)
     densities = ([int(c) for c in args.densities.split(",")] if args.densities
                  else list(DENSITIES) if args.full else [1160, 3633])
     t_all, c_all = time.perf_counter(), time.process_time()
-    mesh, t_mesh = mesh_for(argparse.Namespace(element_size=size, n_cells=26_000))
+    n_cells = args.n_cells if args.n_cells is not None else 26_000
+    if args.mesh_cache is not None:
+        from scaling import cached_mesh  # the sibling benchmark's pickled meshes
+
+        t0, size = time.perf_counter(), None
+        mesh = cached_mesh(n_cells, args.mesh_cache)
+        t_mesh = time.perf_counter() - t0
+    else:
+        mesh, t_mesh = mesh_for(argparse.Namespace(element_size=None if args.n_cells else size, n_cells=n_cells))
+    from footfe.studies.bone_config import fit_bone_config
+
+    step = args.step if args.step is not None else fit_bone_config.__kwdefaults__["step_deg"]
     base = min(baseline_tangent_seconds(compile(gait_instant_model(mesh))) for _ in range(3))
     doc = {"benchmark": "studies", "n_cells": int(mesh.n_cells), "element_size_mm": size, "mesh_s": t_mesh,
            "baseline_s": base, "studies": {}}
     for name in studies:
         try:
             r = {"gait_instant": lambda: _gait_instant(mesh), "sensitivity": lambda: _sensitivity(mesh, args.workers),
-                 "plane_strain": lambda: _plane_strain(densities)}[name]()
+                 "plane_strain": lambda: _plane_strain(densities),
+                 "bone_config": lambda: _bone_config(mesh, joints, args.workers, step, args.jacobian,
+                                                     args.max_iterations),
+                 "bone_config_solves": lambda: _bone_config_solves(
+                     mesh, joints, step, args.workers,
+                     counts if counts is not None else ((doc["studies"]["bone_config"]["bases"],
+                                                         doc["studies"]["bone_config"]["probes"])
+                                                        if "bases" in doc["studies"].get("bone_config", {}) else None)),
+                 }[name]()
             r["ratio"] = r["wall_s"] / base
         except Exception as exc:  # a failed study is reported, the others still run
             r = {"error": f"{type(exc).__name__}: {exc}"[:500]}

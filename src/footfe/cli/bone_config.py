@@ -17,6 +17,7 @@ from typing import Optional
 
 import typer
 
+from ..studies.bone_config import STEP_DEG
 from . import app
 from .options import pitch_option, pressure_format_option, side_option
 
@@ -51,7 +52,7 @@ def bone_config_cmd(
     joints: Optional[str] = typer.Option(None, help="Joints to adjust, comma separated (default all in the mesh)."),
     element_size: float = typer.Option(6.0, help="Element size of the phantom mesh, mm."),
     sensor_pitch: float = typer.Option(5.0, help="Model mat sensor pitch, mm (5: emed, 4 sensors/cm^2)."),
-    step: float = typer.Option(1.0, help="Finite-difference step of the probes, deg."),
+    step: float = typer.Option(STEP_DEG, help="Finite-difference step of the probes, deg."),
     max_iterations: int = typer.Option(10, help="Trial steps at most (each accepted one: one probe solve per joint)."),
     executor: str = typer.Option("serial", help="Where the probes run: serial, processes or dask."),
     workers: Optional[int] = typer.Option(None, help="Processes of the processes / dask executor."),

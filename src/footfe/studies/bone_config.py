@@ -51,8 +51,8 @@ import numpy as np
 from ..gait.masks import MTH_REGIONS, TOE_REGIONS
 from ..model.spec import STUDY_GRF_N, Floor
 
-__all__ = ["MASKS", "SEARCH_OPTIONS", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config",
-           "make_setup", "read_angles",
+__all__ = ["MASKS", "JACOBIANS", "SEARCH_OPTIONS", "STEP_DEG", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config",
+           "broyden_update", "make_setup", "read_angles",
            "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
 
 #: The 10 masks of Table 4.2, in its order.
@@ -69,6 +69,14 @@ FINAL_FRICTION = 0.5
 #: of the same task; single-threaded, a task gives the same bits in any process, so the
 #: search is identical serially and on any executor.
 SEARCH_OPTIONS = {"rtol_force": 1e-9, "threads": 1}
+
+#: Forward-difference step of the probes, deg. A probe starts from the base solve's
+#: displacements, and that start only helps within a small neighbourhood: on the 6 mm
+#: phantom a warm TMT2 probe takes 7 Newton iterations at 1 deg but 40-44 at 2 deg (as many
+#: as a cold solve), an MTP1 probe 8 at 0.1 deg, 16 at 0.25 deg, 37 at 1 deg. At
+#: :data:`SEARCH_OPTIONS` a warm and a cold probe agree to 1e-13 kPa, so 0.1 deg is far
+#: above the objective's noise (docs/bone_config.md).
+STEP_DEG = 0.1
 
 
 def rms_kpa(model, measured) -> float:
@@ -108,7 +116,8 @@ class BoneConfigSetup:
 class ProbeOutcome:
     """One solve: ``peaks_kpa`` per mask (:data:`MASKS` order), ``u`` the displacements (for
     the next warm start), the map image (MPa), joint moments (N mm), Newton iterations,
-    wall time; ``ok`` False with ``reason`` when the solve failed."""
+    wall time, CPU time of the process that ran it (s) and sparse factorizations;
+    ``ok`` False with ``reason`` when the solve failed."""
 
     ok: bool
     peaks_kpa: np.ndarray | None = None
@@ -118,6 +127,8 @@ class ProbeOutcome:
     newton: int = 0
     wall_s: float = 0.0
     reason: str = ""
+    cpu_s: float = 0.0
+    factorizations: int = 0
 
 
 def _model(setup: BoneConfigSetup, angles, final: bool):
@@ -142,13 +153,13 @@ def solve_angles(task) -> ProbeOutcome:
     from ..solve import SolveFailed
 
     setup, angles, warm_u, final = task
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     problem = compile(_model(setup, angles, final))
     plugins = [FieldCollector()] + ([WarmStart([warm_u])] if warm_u is not None else [])
     try:
         res = Job(problem, plugins, options=setup.options).run()
     except (SolveFailed, ValueError) as exc:
-        return ProbeOutcome(False, wall_s=time.perf_counter() - t0, reason=str(exc))
+        return ProbeOutcome(False, wall_s=time.perf_counter() - t0, reason=str(exc), cpu_s=time.process_time() - c0)
     rec = res.steps[0]
     name = next(iter(rec.contacts))
     cf = rec.contacts[name]
@@ -158,7 +169,8 @@ def solve_angles(task) -> ProbeOutcome:
     peaks = pmap.region_peaks(setup.masks)
     return ProbeOutcome(True, 1000.0 * np.array([peaks[m] for m in MASKS]), rec.u, pmap.image(),
                         dict(rec.summary.get("joint_moment_Nmm", {})), int(rec.summary["newton_iterations"]),
-                        time.perf_counter() - t0)
+                        time.perf_counter() - t0, cpu_s=time.process_time() - c0,
+                        factorizations=int(res.solver["timings"].get("n_factorize", 0)))
 
 
 def make_setup(mesh, joints=None, grf_N=STUDY_GRF_N, pitch: float = 5.0, materials=None, increments: int = 5,
@@ -242,7 +254,11 @@ class BoneConfigResult:
 
     Pressures kPa per mask (:data:`MASKS` order), angles deg, moments N mm. ``optimised``
     is read under the search conditions (frictionless, vertical GRF), ``final`` from the
-    solve with friction 0.5 and the full GRF at the optimised angles.
+    solve with friction 0.5 and the full GRF at the optimised angles. ``solves``,
+    ``newton_iterations``, ``cpu_s`` (summed over the solves, whichever process ran them)
+    and ``factorizations`` count every solve of the search; ``fd_sweeps`` Jacobians were
+    formed by finite differences (one probe per joint), ``broyden_updates`` by a rank-one
+    update.
     """
 
     joints: tuple
@@ -262,6 +278,10 @@ class BoneConfigResult:
     message: str
     measured_image: np.ndarray | None = None
     measured_extent: tuple | None = None
+    cpu_s: float = 0.0
+    factorizations: int = 0
+    fd_sweeps: int = 0
+    broyden_updates: int = 0
 
     def show_measured(self, recording, frame: int) -> None:
         """Keep ``frame`` of a grid ``recording`` (kPa) as the measured panel of :meth:`plot`."""
@@ -296,7 +316,8 @@ class BoneConfigResult:
                 "rms_kPa": self.rms, "angles_initial_deg": self.angles_initial_deg.tolist(),
                 "angles_deg": self.angles_deg.tolist(), "joint_moments_Nmm": dict(self.moments_Nmm),
                 "pitch_mm": self.pitch, "solves": self.solves, "newton_iterations": self.newton_iterations,
-                "wall_s": self.wall_s, "message": self.message}
+                "wall_s": self.wall_s, "cpu_s": self.cpu_s, "factorizations": self.factorizations,
+                "fd_sweeps": self.fd_sweeps, "broyden_updates": self.broyden_updates, "message": self.message}
 
     def to_json(self) -> str:
         """:meth:`to_dict` as JSON text."""
@@ -386,9 +407,43 @@ def _map_tasks(executor, setup, xs, warm_u, final=False):
     return executor.map(solve_angles, [(setup, np.radians(x), warm_u, final) for x in xs])
 
 
-def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, executor=None, step_deg: float = 1.0,
+#: How the search forms its Jacobians: ``"broyden"`` (default) by finite differences at the
+#: start and then by rank-one updates from each accepted step, with a fresh finite-difference
+#: sweep whenever an updated Jacobian's trial step fails to lower the cost, and sweeps only
+#: once a step gains less than :data:`ENDGAME` of the cost or the search stops, so that it
+#: stops on a finite-difference Jacobian as ``"fd"`` (a sweep at every accepted step) does.
+JACOBIANS = ("broyden", "fd")
+
+
+#: A step of an updated Jacobian that lowers the cost by less than this fraction ends the
+#: updates: from there on every Jacobian is a finite-difference sweep (near the optimum a
+#: rank-one model's steps creep, and the trust region's stopping tests need the true slope).
+ENDGAME = 0.05
+
+
+class _StaleJacobian(Exception):
+    """A trial step of an updated (not finite-difference) Jacobian did not lower the cost."""
+
+
+def broyden_update(J, dx, df):
+    """Broyden's rank-one update of the Jacobian ``J`` (m, n) by the step ``dx`` (n,) and the
+    change ``df`` (m,) of the residuals along it: the least change of ``J`` (Frobenius norm)
+    that makes ``J_new @ dx == df``.
+
+    Example
+    -------
+    >>> J = np.zeros((2, 2))
+    >>> broyden_update(J, np.array([1.0, 0.0]), np.array([2.0, 3.0]))
+    array([[2., 0.],
+           [3., 0.]])
+    """
+    dx = np.asarray(dx, dtype=float)
+    return J + np.outer(np.asarray(df, dtype=float) - J @ dx, dx) / float(dx @ dx)
+
+
+def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, executor=None, step_deg: float = STEP_DEG,
                     bound_deg: float = 20.0, max_iterations: int = 10, xtol: float = 1e-3, final: bool = True,
-                    log=None) -> BoneConfigResult:
+                    jacobian: str = "broyden", log=None) -> BoneConfigResult:
     """Search the joint angles that match ``measured_kpa`` (10 peaks, :data:`MASKS` order).
 
     Parameters
@@ -398,13 +453,15 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
     x0_deg : start angles (deg, ``setup.joints`` order; default 0: the mesh's pose)
     executor : :class:`footfe.analysis.executor.Executor` inside its ``with`` block
         (default serial) for the finite-difference probes
-    step_deg : forward-difference step, deg (backward where the forward probe fails)
+    step_deg : forward-difference step, deg (backward where the forward probe fails;
+        :data:`STEP_DEG`)
     bound_deg : the angles stay within +/- this
-    max_iterations : trial steps at most (each accepted step is followed by one round of
-        probes, one solve per joint)
+    max_iterations : trial steps at most (each accepted step is followed by a Jacobian:
+        a round of probes, one solve per joint, or a rank-one update)
     xtol : stop when a step is smaller than ``xtol`` times the angles' norm (deg)
     final : also solve with friction 0.5 and the full GRF at the optimum (else the
         search result is repeated as ``final``)
+    jacobian : one of :data:`JACOBIANS`
     log : ``log(text)`` gets one line per solve batch
 
     Raises ValueError when the start or the final solve fails.
@@ -423,10 +480,14 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
         raise ValueError(f"start angles: {n} values needed ({', '.join(setup.joints)}), got {x0.size}")
     if not (np.isfinite(step_deg) and 0 < step_deg < bound_deg):
         raise ValueError(f"finite-difference step must be > 0 and < the bound {bound_deg:g} deg, got {step_deg!r}")
+    if jacobian not in JACOBIANS:
+        raise ValueError(f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
     t0 = time.perf_counter()
-    stats = {"solves": 0, "newton": 0}
+    stats = {"solves": 0, "newton": 0, "cpu": 0.0, "factorizations": 0, "sweeps": 0, "updates": 0, "trials": 0}
     cache: dict = {}
     warm = {"u": None}
+    # the last Jacobian: its point, residuals there, and whether finite differences formed it
+    last = {"J": None, "x": None, "f": None, "fd": True, "sweep_next": True, "endgame": False}
     own = executor is None
     ex = make_executor("serial") if own else executor
     if own:
@@ -435,10 +496,14 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
     def count(outs):
         stats["solves"] += len(outs)
         stats["newton"] += sum(o.newton for o in outs)
+        stats["cpu"] += sum(o.cpu_s for o in outs)
+        stats["factorizations"] += sum(o.factorizations for o in outs)
+
+    def key(x):
+        return np.round(x, 10).tobytes()
 
     def base(x):
-        key = np.round(x, 10).tobytes()
-        if key not in cache:
+        if key(x) not in cache:
             out = _map_tasks(ex, setup, [x], warm["u"])[0]
             count([out])
             if not out.ok and warm["u"] is not None:  # a poor warm start: once more from rest
@@ -448,18 +513,29 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
                 if not cache:
                     raise ValueError(f"the model does not solve at the start angles: {out.reason}")
                 return None
-            cache[key] = out
+            cache[key(x)] = out
             warm["u"] = out.u
             say(f"solve {stats['solves']}: angles {np.round(x, 2).tolist()} deg, RMS "
                 f"{rms_kpa(out.peaks_kpa, meas):.1f} kPa")
-        return cache[key]
+        return cache[key(x)]
 
-    def fun(x):
+    def residual(x):
         out = base(x)
         # an unsolvable trial step reads as a large residual, so the trust region shrinks
         return (out.peaks_kpa - meas) if out is not None else np.full(len(MASKS), 1e4)
 
-    def jac(x):
+    def fun(x):
+        if last["x"] is not None and key(x) != key(last["x"]):
+            stats["trials"] += 1
+        r = residual(x)
+        if not last["fd"] and key(x) != key(last["x"]):
+            if r @ r >= last["f"] @ last["f"]:
+                raise _StaleJacobian  # the rank-one model misled the step: sweep again at the last point
+            if r @ r > (1.0 - ENDGAME) * (last["f"] @ last["f"]):
+                last["endgame"] = True  # small gains now: finite differences to the end, as "fd" stops
+        return r
+
+    def sweep(x):
         b = base(x)
         h = np.where(x + step_deg > bound_deg, -step_deg, step_deg)
         probes = _map_tasks(ex, setup, [x + h[i] * np.eye(n)[i] for i in range(n)], b.u)
@@ -473,20 +549,48 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
                 if not p.ok:
                     raise ValueError(f"probe of {setup.joints[i]} fails both ways: {p.reason}")
                 probes[i] = p
+        stats["sweeps"] += 1
         say(f"{n} probes done ({stats['solves']} solves)")
         return np.column_stack([(p.peaks_kpa - b.peaks_kpa) / h[i] for i, p in enumerate(probes)])
 
+    def jac(x):
+        f = residual(x)
+        if jacobian == "fd" or last["sweep_next"] or last["endgame"] or last["J"] is None:
+            J, fd = sweep(x), True
+        else:
+            J, fd = broyden_update(last["J"], x - last["x"], f - last["f"]), False
+            stats["updates"] += 1
+        last.update(J=J, x=np.array(x, dtype=float), f=f, fd=fd, sweep_next=False)
+        return J
+
     try:
         start = base(x0)
-        sol = least_squares(fun, x0, jac=jac, bounds=(-bound_deg, bound_deg), method="trf", x_scale=1.0,
-                            xtol=xtol, ftol=1e-4, gtol=1e-8, max_nfev=int(max_iterations) + 1)
-        best = base(sol.x)
+        x, messages = x0, []
+        while True:
+            budget = int(max_iterations) - stats["trials"]
+            try:
+                sol = least_squares(fun, x, jac=jac, bounds=(-bound_deg, bound_deg), method="trf", x_scale=1.0,
+                                    xtol=xtol, ftol=1e-4, gtol=1e-8, max_nfev=max(budget, 0) + 1)
+            except _StaleJacobian:
+                x = last["x"]
+                last["sweep_next"] = True
+                if int(max_iterations) - stats["trials"] > 0:
+                    continue
+                messages.append("trial steps used up")
+                break
+            messages.append(str(sol.message))
+            x = sol.x
+            if last["fd"] or stats["trials"] >= int(max_iterations):
+                break
+            # stopped on an updated Jacobian: confirm the stop with a finite-difference one
+            last["sweep_next"] = True
+        best = base(x)
         fin = best
         if final:
-            fin = _map_tasks(ex, setup, [sol.x], best.u, True)[0]
+            fin = _map_tasks(ex, setup, [x], best.u, True)[0]
             count([fin])
             if not fin.ok:
-                fin = _map_tasks(ex, setup, [sol.x], None, True)[0]
+                fin = _map_tasks(ex, setup, [x], None, True)[0]
                 count([fin])
             if not fin.ok:
                 raise ValueError(f"the final solve (friction {FINAL_FRICTION:g}, full GRF) failed: {fin.reason}")
@@ -494,7 +598,9 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
         if own:
             ex.__exit__(None, None, None)
     lay = setup.layout
-    return BoneConfigResult(setup.joints, meas, start.peaks_kpa, best.peaks_kpa, fin.peaks_kpa, x0, np.asarray(sol.x),
+    return BoneConfigResult(setup.joints, meas, start.peaks_kpa, best.peaks_kpa, fin.peaks_kpa, x0, np.asarray(x),
                             fin.moments_Nmm, {"initial": start.image, "final": fin.image},
                             tuple(float(v) for v in lay.origin), float(lay.pitch), stats["solves"], stats["newton"],
-                            time.perf_counter() - t0, str(sol.message))
+                            time.perf_counter() - t0, messages[-1], cpu_s=stats["cpu"],
+                            factorizations=stats["factorizations"], fd_sweeps=stats["sweeps"],
+                            broyden_updates=stats["updates"])
