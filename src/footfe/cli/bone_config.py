@@ -17,7 +17,7 @@ from typing import Optional
 
 import typer
 
-from ..studies.bone_config import STEP_DEG
+from ..studies.bone_config import JACOBIANS, STEP_DEG
 from . import app
 from .options import pitch_option, pressure_format_option, side_option
 
@@ -53,7 +53,9 @@ def bone_config_cmd(
     element_size: float = typer.Option(6.0, help="Element size of the phantom mesh, mm."),
     sensor_pitch: float = typer.Option(5.0, help="Model mat sensor pitch, mm (5: emed, 4 sensors/cm^2)."),
     step: float = typer.Option(STEP_DEG, help="Finite-difference step of the probes, deg."),
-    max_iterations: int = typer.Option(10, help="Trial steps at most (each accepted one: one probe solve per joint)."),
+    max_iterations: int = typer.Option(10, help="Trial steps at most (each accepted one: a new Jacobian)."),
+    jacobian: str = typer.Option("broyden", help="Jacobians: broyden (rank-one updates between finite-difference "
+                                                 "sweeps) or fd (a sweep, one probe per joint, every step)."),
     executor: str = typer.Option("serial", help="Where the probes run: serial, processes or dask."),
     workers: Optional[int] = typer.Option(None, help="Processes of the processes / dask executor."),
     scheduler: Optional[str] = typer.Option(None, help="dask scheduler address (with --executor dask)."),
@@ -73,6 +75,8 @@ def bone_config_cmd(
         positive(sensor_pitch, "--sensor-pitch", "mm")
         positive(step, "--step", "deg")
         positive(max_iterations, "--max-iterations", "", integer=True)
+        if jacobian not in JACOBIANS:
+            raise ValueError(f"--jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
         if not 2.0 <= element_size <= 10.0:
             raise ValueError(f"--element-size must be between 2 and 10 mm, got {element_size:g}")
         if frame is not None and frame < 0:
@@ -138,7 +142,7 @@ def bone_config_cmd(
         con.print("measured peaks (kPa): " + ", ".join(f"{m} {v:.0f}" for m, v in zip(MASKS, measured)))
         with make_executor(executor, workers, scheduler) as ex:
             res = fit_bone_config(setup, measured, executor=ex, step_deg=step, max_iterations=max_iterations,
-                                  log=con.print)
+                                  jacobian=jacobian, log=con.print)
     except TaskFailed as exc:
         fail(CMD, f"a probe solve failed: {exc.error}", 1)
     except ValueError as exc:
