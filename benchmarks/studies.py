@@ -189,7 +189,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--mesh-cache", default=None, help="folder of pickled phantom meshes (benchmarks/scaling.py)")
     ap.add_argument("--joints", default=None, help="bone_config: joints searched (default every joint of the mesh)")
     ap.add_argument("--step", type=float, default=None, help="bone_config: finite-difference step, deg")
-    ap.add_argument("--jacobian", default="broyden", help="bone_config: broyden or fd")
+    ap.add_argument("--jacobian", default="fd", help="bone_config: fd or broyden")
     ap.add_argument("--max-iterations", type=int, default=15, help="bone_config: trial steps at most")
     ap.add_argument("--search-counts", default=None, help="bone_config_solves: BASES,PROBES of a search to extrapolate")
     args = ap.parse_args(argv)

@@ -119,7 +119,7 @@ def _footfe(*args):
     (("--phantom-twin", "TMT2=3", "--executor", "threads"), "executor must be one of"),
     (("--pressure", "nothing_here.zip"), "no such pressure file"),
     (("--phantom-twin", "TMT2=3", "--grf", "1,2"), "--grf"),
-    (("--phantom-twin", "TMT2=3", "--jacobian", "exact"), "--jacobian must be one of broyden, fd"),
+    (("--phantom-twin", "TMT2=3", "--jacobian", "exact"), "--jacobian must be one of fd, broyden"),
 ])
 def test_cli_errors_are_one_line(args, words, tmp_path):
     r = _footfe(*args)

@@ -54,8 +54,8 @@ def bone_config_cmd(
     sensor_pitch: float = typer.Option(5.0, help="Model mat sensor pitch, mm (5: emed, 4 sensors/cm^2)."),
     step: float = typer.Option(STEP_DEG, help="Finite-difference step of the probes, deg."),
     max_iterations: int = typer.Option(10, help="Trial steps at most (each accepted one: a new Jacobian)."),
-    jacobian: str = typer.Option("broyden", help="Jacobians: broyden (rank-one updates between finite-difference "
-                                                 "sweeps) or fd (a sweep, one probe per joint, every step)."),
+    jacobian: str = typer.Option("fd", help="Jacobians: fd (a finite-difference sweep, one probe per joint, every "
+                                            "step) or broyden (rank-one updates between sweeps)."),
     executor: str = typer.Option("serial", help="Where the probes run: serial, processes or dask."),
     workers: Optional[int] = typer.Option(None, help="Processes of the processes / dask executor."),
     scheduler: Optional[str] = typer.Option(None, help="dask scheduler address (with --executor dask)."),

@@ -407,12 +407,14 @@ def _map_tasks(executor, setup, xs, warm_u, final=False):
     return executor.map(solve_angles, [(setup, np.radians(x), warm_u, final) for x in xs])
 
 
-#: How the search forms its Jacobians: ``"broyden"`` (default) by finite differences at the
+#: How the search forms its Jacobians: ``"fd"`` (default) by a finite-difference sweep (one
+#: probe per joint) at every accepted step; ``"broyden"`` by finite differences at the
 #: start and then by rank-one updates from each accepted step, with a fresh finite-difference
 #: sweep whenever an updated Jacobian's trial step fails to lower the cost, and sweeps only
 #: once a step gains less than :data:`ENDGAME` of the cost or the search stops, so that it
-#: stops on a finite-difference Jacobian as ``"fd"`` (a sweep at every accepted step) does.
-JACOBIANS = ("broyden", "fd")
+#: stops on a finite-difference Jacobian as ``"fd"`` does. Broyden is opt-in until it is
+#: measured on the FE searches of many joints (docs/bone_config.md).
+JACOBIANS = ("fd", "broyden")
 
 
 #: A step of an updated Jacobian that lowers the cost by less than this fraction ends the
@@ -443,7 +445,7 @@ def broyden_update(J, dx, df):
 
 def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, executor=None, step_deg: float = STEP_DEG,
                     bound_deg: float = 20.0, max_iterations: int = 10, xtol: float = 1e-3, final: bool = True,
-                    jacobian: str = "broyden", log=None) -> BoneConfigResult:
+                    jacobian: str = "fd", log=None) -> BoneConfigResult:
     """Search the joint angles that match ``measured_kpa`` (10 peaks, :data:`MASKS` order).
 
     Parameters
