@@ -18,7 +18,8 @@ toe2-5) matches the measured peaks:
   a final solve with the optimised angles then uses friction 0.5 and the full GRF;
 * the search is a trust-region Gauss-Newton least-squares (``scipy.optimize.least_squares``,
   ``trf`` with angle bounds) on the residuals ``model - measured`` (kPa); the Jacobian is
-  formed by forward-difference probes, one solve per angle, mapped over a
+  formed by forward-difference probes of :data:`STEP_DEG`, one solve per angle (or, opt-in,
+  updated by Broyden's rank-one formula between such sweeps: :data:`JACOBIANS`), mapped over a
   :mod:`footfe.analysis.executor` (serial, processes or dask: identical results, to the
   bit), each probe warm-started from the displacements of the last converged base solve
   and solved single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
