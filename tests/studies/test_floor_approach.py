@@ -21,7 +21,8 @@ class _Increments:
         self.entries = []
 
     def increment(self, job, index, entry):
-        self.entries.append(dict(entry))
+        if not entry.get("approach"):  # the probes are reported too, at the share they carry
+            self.entries.append(dict(entry))
 
 
 def _solve(foot, approach, friction, grf, increments=5):
@@ -60,3 +61,23 @@ def test_with_friction_the_floor_start_stays_within_the_force_paths_own_spread(f
 def test_floor_approach_is_checked():
     with pytest.raises(ValueError, match="approach"):
         Floor(approach="drop")
+
+
+def test_a_rest_that_fails_after_the_probes_falls_back_to_the_force_ramp(capsys):
+    """The small foot under the study's 485 N with the default (soft) tissues: every sole
+    node touches from the start, the probes' linearization misses the load and they stop
+    at 1.5 % of it, and the rest from their state inverts elements down to the last
+    cutback. The step then runs the force ramp from its start, as without an approach,
+    and converges to that path's state."""
+    from small_foot import small_foot
+
+    foot = small_foot()
+    runs = {}
+    for approach in ("travel", "force"):
+        model = gait_instant_model(foot, floor=Floor(approach=approach))
+        runs[approach] = Job(compile(model), verbose=approach == "travel").run().steps[0]
+    assert "force ramp from the start" in capsys.readouterr().out
+    travel, force = runs["travel"], runs["force"]
+    assert travel.summary["grf_balance_rel"] <= 1e-6
+    assert np.abs(travel.u - force.u).max() <= 1e-9 * np.abs(force.u).max()
+    assert travel.summary["newton_iterations"] == force.summary["newton_iterations"]

@@ -248,6 +248,12 @@ def _penalties(model: Model, geo: _Geometry, bodies: TissueBodies, cast_nodes: d
 #: on the barefoot gait instant (docs/solve.md "The first load level on the floor").
 FLOOR_APPROACH = {"probes": 8, "reach": 0.5, "grow": 2.0, "share": 0.7, "follow": 0.05}
 
+#: Probe settings of the loading plate's travel start: probing stops at a quarter of the
+#: first level, so where one probe already carries that (~4k cells) the path is the single
+#: probe's; at ~26k, where the first probe (capped at a quarter element edge) carries 15 of
+#: 75 N, the probes follow the stiffening sole (docs/solve.md "Several plate probes").
+PLATE_APPROACH = {"probes": 8, "reach": 0.25, "grow": 2.0, "follow": 0.05}
+
 
 def _plantar_edge(mesh) -> float:
     """Mean edge (mm) of the plantar skin facets of ``mesh``."""
@@ -286,7 +292,7 @@ def _contacts(model: Model, geo: _Geometry, bodies: TissueBodies, penalties: Pen
                         # a quarter element edge of probe travel at most (smooth = 1 % edge)
                         parts.approaches[c.name] = TravelApproach(
                             point_boundary(p, skip=(1, 1, 0)), parts.loads[c.name], 3 * p + 2, axis=2,
-                            max_travel=25.0 * smooth)
+                            max_travel=25.0 * smooth, **PLATE_APPROACH)
                 else:
                     parts.boundaries[f"{c.name}:z"] = point_boundary(p, skip=(1, 1, 0))
             else:

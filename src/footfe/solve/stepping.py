@@ -365,6 +365,36 @@ class Solver(NewtonSolver):
                 starts[id(obj)] = np.asarray(s0, dtype=float)
         return starts
 
+    def _approach(self, step, index, boundaries, starts, history, hook) -> tuple[list, float]:
+        """Run ``step.approach`` from the step's start; where it probed, move the ramps'
+        starts to where the probes left them. Returns the probes' entries (or []) and the
+        first increment of the force-controlled rest: the whole rest where the probes
+        carried their ``reach`` (or all of them ran), the step's own first increment where
+        they stopped short (their linearization missed the load, e.g. a sole that touches
+        everywhere from the start: the rest is then no small remainder)."""
+        approach = step.approach
+        probes, carried, t_probe = approach.run(self, step, boundaries, starts, history)
+        if not probes:
+            return [], 1.0 / step.increments
+        # the rest of the load as one increment from the probe's equilibrium: every
+        # ramp starts where the probes left it, the approach's load at what it carries
+        for obj, target in step.ramp.items():
+            s0 = np.asarray(starts[id(obj)], dtype=float)
+            starts[id(obj)] = s0 + t_probe * (np.asarray(target, dtype=float) - s0)
+        key = id(step.approach.load)
+        start = np.array(np.broadcast_to(starts[key], np.shape(step.ramp[step.approach.load])), dtype=float)
+        start.reshape(-1)[step.approach.axis] = carried
+        starts[key] = start
+        self._apply(step, starts, 0.0)
+        if hook("increment"):
+            # progress reports see the probes too, at the share of the load they carry
+            for p in probes:
+                hook("increment")(self, index, step, {"step": step.name, "t": p["share"], "dt": 0.0,
+                                                      "converged": True, **{k: p[k] for k in (
+                                                          "iterations", "residuals", "approach")}})
+        complete = probes[-1]["share"] >= approach.reach or len(probes) >= approach.probes
+        return probes, 1.0 if complete else 1.0 / step.increments
+
     def solve(self, steps, *, first: int = 0, observer=None) -> SolveResult:
         """Run the steps in order; return a :class:`SolveResult` or raise
         :class:`SolveFailed`.
@@ -406,27 +436,11 @@ class Solver(NewtonSolver):
                     raise ValueError(f"warm start of step {step.name!r}: expected {self.ndof} unknowns, got {guess.shape}")
                 dt = 1.0
             incs = []
+            fallback = None  # the step's start, for a force ramp from it if the probes' rest fails
             if step.approach is not None and guess is None:
-                probes, carried, t_probe = step.approach.run(self, step, boundaries, starts, history)
-                if probes:
-                    # the rest of the load as one increment from the probe's equilibrium: every
-                    # ramp starts where the probes left it, the approach's load at what it carries
-                    for obj, target in step.ramp.items():
-                        s0 = np.asarray(starts[id(obj)], dtype=float)
-                        starts[id(obj)] = s0 + t_probe * (np.asarray(target, dtype=float) - s0)
-                    key = id(step.approach.load)
-                    start = np.array(np.broadcast_to(starts[key], np.shape(step.ramp[step.approach.load])), dtype=float)
-                    start.reshape(-1)[step.approach.axis] = carried
-                    starts[key] = start
-                    self._apply(step, starts, 0.0)
-                    incs += probes
-                    if hook("increment"):
-                        # progress reports see the probes too, at the share of the load they carry
-                        for p in probes:
-                            hook("increment")(self, index, step, {"step": step.name, "t": p["share"], "dt": 0.0,
-                                                                  "converged": True, **{k: p[k] for k in (
-                                                                      "iterations", "residuals", "approach")}})
-                    dt = 1.0
+                fallback = (self.checkpoint(), dict(starts))
+                probes, dt = self._approach(step, index, boundaries, starts, history, hook)
+                incs += probes
             while t < 1.0 - 1e-12:
                 dt = min(dt, 1.0 - t)
                 cp = self.checkpoint()
@@ -450,13 +464,37 @@ class Solver(NewtonSolver):
                     n_cut += 1
                     if self.verbose:
                         print(f"[footfe.solve] {step.name} t={t + dt:.4f}: {exc}; cutback {n_cut}")
+                    if n_cut > self.max_cutbacks and fallback is not None and t == 0.0:
+                        # the rest after the probes failed from their state: the force ramp
+                        # from the step's start, in the step's own increments (the path a
+                        # step without an approach takes)
+                        self.restore(fallback[0])
+                        starts = fallback[1]
+                        self._apply(step, starts, 0.0)
+                        self._last_dx = self._last_dt = None
+                        history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
+                                        "reason": "approach: the rest after the probes failed; force ramp from the start"})
+                        if self.verbose:
+                            print(f"[footfe.solve] {step.name}: the rest after the probes failed; force ramp from the start")
+                        incs = [e for e in incs if not e.get("approach")]
+                        fallback, n_cut, dt = None, 0, dt_nominal
+                        continue
                     if n_cut > self.max_cutbacks:
                         raise SolveFailed(
                             f"step {step.name!r} failed at fraction {t:.6g} after {n_cut - 1} cutbacks: {exc}",
                             step.name, inc, t, history,
                         ) from None
-                    # a warm start that failed falls back to the step's own increments
-                    dt = dt_nominal if guess is not None else dt * self.cutback_factor
+                    # a warm start that failed falls back to a cold start: the approach's
+                    # probes where the step has one (a ramp from rest in the step's own
+                    # increments costs several times their iterations), else its increments
+                    if guess is not None:
+                        dt = dt_nominal
+                        if step.approach is not None and t == 0.0:
+                            fallback = (self.checkpoint(), dict(starts))
+                            probes, dt = self._approach(step, index, boundaries, starts, history, hook)
+                            incs += probes
+                    else:
+                        dt *= self.cutback_factor
                     guess = None
                     n_ok = 0
                     continue
