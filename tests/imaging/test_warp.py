@@ -240,7 +240,7 @@ def test_spline_deformation_maps_the_deformed_control_points_back_exactly():
     """The thin-plate spline passes through every control point's displacement, so the
     pre-image of a deformed control point is the point itself; the spline's 2 mm grid copy
     misses it where the field bends on the grid's scale, SplineDeformation does not."""
-    from footfe.imaging.warp import SplineDeformation
+    from footfe.imaging.spline_deformation import SplineDeformation
 
     rng = np.random.default_rng(4)
     X = rng.uniform(0.0, 12.0, (60, 3))
@@ -283,7 +283,7 @@ def test_spline_series_equals_one_spline_per_level_to_round_off():
     columns instead of 3: ~1e-14 of the image's range measured; the criterion is 1e-10): a
     small twin-like field, a bone-like cluster of control points moving rigidly next to
     soft points, so that the refinement runs."""
-    from footfe.imaging.warp import SplineDeformation
+    from footfe.imaging.spline_deformation import SplineDeformation
 
     rng = np.random.default_rng(5)
     X = np.concatenate([rng.uniform(0.0, 14.0, (50, 3)), rng.uniform(5.0, 8.0, (20, 3))])

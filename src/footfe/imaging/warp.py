@@ -41,6 +41,7 @@ from scipy import ndimage
 
 from ..shapes import shape_gradients, shape_values
 from .image import Image
+from .thin_plate import fit, grid_values
 
 
 @dataclass
@@ -193,8 +194,17 @@ class DisplacementField:
         displacements = list(displacements)
         if not displacements:
             return []
-        spline = _thin_plate(X, displacements, "DisplacementField.smooth_series_from_nodes")
-        return _spline_on_grid(spline, X, spacing, margin, chunk)
+        spline = fit(X, displacements, "DisplacementField.smooth_series_from_nodes")
+        return cls.from_spline(spline, X, spacing, margin, chunk)
+
+    @classmethod
+    def from_spline(cls, spline, X, spacing: float, margin: float, chunk: int = 50_000) -> list["DisplacementField"]:
+        """``spline``'s displacement sets (:func:`footfe.imaging.thin_plate.fit` through the
+        points ``X``, mm) sampled on one grid of ``spacing`` mm reaching ``margin`` mm beyond
+        ``X``: one field per set."""
+        grid, v = grid_values(spline, X, spacing, margin, chunk)
+        return [cls(v[:, c:c + 3].reshape(*grid.shape, 3), grid.spacing, grid.origin, grid.direction.copy())
+                for c in range(0, v.shape[1], 3)]
 
     def at(self, points) -> np.ndarray:
         """Trilinear displacement (n, 3) in mm at physical ``points`` (n, 3); outside the grid
@@ -220,176 +230,6 @@ class DisplacementField:
             if step < tol:
                 break
         res = float(np.max(np.linalg.norm(X + self.at(X) - x, axis=1))) if len(X) else 0.0
-        return X, res
-
-
-def _thin_plate(X, displacements, what: str):
-    """The thin-plate spline (:class:`scipy.interpolate.RBFInterpolator`) through every
-    displacement set of ``displacements`` (a sequence of (n, 3), mm) at the points ``X``
-    (n >= 5, 3), mm, as one interpolator whose columns are the sets' components: the
-    kernel matrix is factorised, and built at evaluation points, once for all sets (each
-    set's columns come out as from its own interpolator up to round-off, and the cost of an
-    evaluation hardly grows with the columns: the kernel, not the product, dominates); ``what`` names the caller in errors."""
-    from scipy.interpolate import RBFInterpolator
-
-    if X.ndim != 2 or X.shape[1] != 3 or len(X) < 5:
-        raise ValueError(f"{what}: need (n >= 5, 3) points in mm, got {X.shape}")
-    us = [np.asarray(u, dtype=float) for u in displacements]
-    if not us:
-        raise ValueError(f"{what}: no displacement set given")
-    for i, u in enumerate(us):
-        if u.shape != X.shape:
-            raise ValueError(f"{what}: displacements[{i}] {u.shape} do not match points {X.shape}")
-    return RBFInterpolator(X, np.concatenate(us, axis=1), kernel="thin_plate_spline")
-
-
-def _evaluate(spline, points, chunk: int = 50_000, columns: slice = slice(None)) -> np.ndarray:
-    """``spline`` at ``points`` (n, 3) in chunks (its kernel matrix is chunk x centres);
-    ``columns`` of its value."""
-    if len(points) == 0:
-        return np.zeros((0, 3))
-    return np.concatenate([spline(points[k:k + chunk])[:, columns] for k in range(0, len(points), chunk)])
-
-
-def _spline_on_grid(spline, X, spacing: float, margin: float, chunk: int = 50_000) -> list[DisplacementField]:
-    """``spline``'s displacement sets (:func:`_thin_plate`) sampled on one grid of ``spacing``
-    mm reaching ``margin`` mm beyond ``X``: one field per set."""
-    if not spacing > 0:
-        raise ValueError(f"DisplacementField.smooth_series_from_nodes: spacing must be > 0 mm, got {spacing!r}")
-    lo = X.min(axis=0) - margin
-    n = np.maximum(2, np.ceil((X.max(axis=0) + margin - lo) / spacing).astype(int) + 1)
-    grid = Image(np.zeros(tuple(n), dtype=np.uint8), (spacing,) * 3, tuple(lo))
-    G = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
-    v = _evaluate(spline, G, chunk)
-    return [DisplacementField(v[:, c:c + 3].reshape(*grid.shape, 3), grid.spacing, grid.origin, grid.direction.copy())
-            for c in range(0, v.shape[1], 3)]
-
-
-class SplineDeformation:
-    """The deformation ``x = X + u(X)`` with ``u`` the thin-plate spline through the
-    displacements (mm) of control points (:meth:`DisplacementField.smooth_series_from_nodes`),
-    for :func:`warp_image`.
-
-    A voxel centre's pre-image is found by fixed-point iteration on the spline's grid copy
-    (``spacing`` mm, trilinear). Where the spline bends on the scale of that grid (thin
-    tissue squeezed between a bone and the plate) the copy is off the spline: at 2 mm,
-    up to 0.3 mm at the phantom's nodes (docs/inverse.md). With ``exact`` the pre-images of
-    the voxels where the copy's trilinear and cubic B-spline readings differ by more than
-    ``indicator_mm`` (an estimate of the copy's error) are iterated further on the spline
-    itself (Newton, the copy's Jacobian) until the step is below ``refine_tol_mm``; elsewhere the
-    copy is accurate and evaluating the spline at every voxel would cost a kernel sum per
-    control point. ``exact=False``: the grid copy's map everywhere (the twin's first recipe).
-
-    Parameters
-    ----------
-    points, displacements : (n, 3) float
-        Control points (reference positions) and their displacements, mm.
-    spacing, margin : float
-        Grid copy of the spline (mm) and how far it reaches beyond the points (mm).
-    exact : bool
-        Iterate on the spline itself where the grid copy is off.
-    indicator_mm : float
-        Threshold (mm) of the copy's estimated error above which a voxel is iterated on the spline.
-    refine_tol_mm, max_refine : float, int
-        Those iterations stop at a step below ``refine_tol_mm`` (mm) or after ``max_refine``.
-        Where control points of different motion lie closer than the grid (a bone's
-        points next to lifted sole nodes) the copy's Jacobian is poor and each step only
-        gains a factor ~0.3 (docs/inverse.md).
-
-    >>> import numpy as np
-    >>> from footfe.imaging import Image
-    >>> X = np.random.default_rng(1).uniform(0.0, 8.0, (30, 3))
-    >>> u = 0.05 * np.sin(3.0 * X[:, [1, 2, 0]])                  # a field curved on the grid's scale
-    >>> probe = Image(np.zeros((1, 1, 1)), origin=tuple(X[1] + u[1]))  # a voxel at a point's deformed position
-    >>> err = [float(np.abs(SplineDeformation(X, u, exact=e).preimages(probe)[0][0] - X[1]).max()) for e in (False, True)]
-    >>> err[0] > 1e-3, err[1] < 1e-6
-    (True, True)
-    """
-
-    def __init__(self, points, displacements, spacing: float = 2.0, margin: float = 6.0, exact: bool = True,
-                 indicator_mm: float = 1e-3, refine_tol_mm: float = 1e-4, max_refine: int = 25):
-        P = np.asarray(points, dtype=float)
-        spline = _thin_plate(P, [displacements], "SplineDeformation")
-        self._setup(P, spline, slice(0, 3), _spline_on_grid(spline, P, spacing, margin)[0], exact, indicator_mm,
-                    refine_tol_mm, max_refine)
-
-    def _setup(self, points, spline, columns, field, exact=True, indicator_mm=1e-3, refine_tol_mm=1e-4,
-               max_refine=25) -> None:
-        """The deformation given by ``columns`` of ``spline`` and its grid copy ``field``."""
-        if not indicator_mm > 0:
-            raise ValueError(f"SplineDeformation: indicator_mm must be > 0 mm, got {indicator_mm!r}")
-        self.points, self.spline, self.columns, self.field = points, spline, columns, field
-        self.exact = bool(exact)
-        self.indicator_mm = float(indicator_mm)
-        self.refine_tol_mm, self.max_refine = float(refine_tol_mm), int(max_refine)
-        self.refined = 0  # points iterated on the spline itself by the last inverse_map()
-        self._cached = None
-        self._copy = None  # the grid copy's cubic B-spline (three components), made on first use
-
-    @classmethod
-    def series(cls, points, displacements, spacing: float = 2.0, margin: float = 6.0, **options) -> list[
-            "SplineDeformation"]:
-        """One deformation per displacement set (e.g. per load level) of the same control
-        points (mm), each equal to ``SplineDeformation(points, u, spacing, margin,
-        **options)`` up to round-off (the kernel solve and products with all sets' columns):
-        one spline for all sets, fitted and sampled on the grid once (:func:`_thin_plate`).
-
-        >>> import numpy as np
-        >>> X = np.random.default_rng(2).uniform(0.0, 8.0, (20, 3))
-        >>> us = [0.01 * X, 0.02 * X**2 / 8.0]
-        >>> a = SplineDeformation.series(X, us)[1]
-        >>> bool(np.allclose(a.field.vectors, SplineDeformation(X, us[1]).field.vectors, rtol=0, atol=1e-12))
-        True
-        """
-        P = np.asarray(points, dtype=float)
-        spline = _thin_plate(P, list(displacements), "SplineDeformation.series")
-        out = []
-        for i, f in enumerate(_spline_on_grid(spline, P, spacing, margin)):
-            d = cls.__new__(cls)
-            d._setup(P, spline, slice(3 * i, 3 * i + 3), f, **options)
-            out.append(d)
-        return out
-
-    def preimages(self, grid: Image, max_iter: int = 100, tol: float = 1e-6) -> tuple[np.ndarray, float]:
-        """Reference points (n_voxels, 3) of the voxel centres of ``grid`` (flat, C order)
-        and the largest residual (mm) of the map used (:meth:`inverse_map`)."""
-        key = (grid.shape, tuple(grid.spacing), tuple(grid.origin), max_iter, tol)
-        if self._cached is None or self._cached[0] != key:  # warp_series: several images, one grid
-            x = grid.index_to_physical(np.indices(grid.shape).reshape(3, -1).T)
-            self._cached = (key, self.inverse_map(x, max_iter, tol))
-        return self._cached[1]
-
-    def inverse_map(self, x, max_iter: int = 100, tol: float = 1e-6) -> tuple[np.ndarray, float]:
-        """Reference points ``X`` (n, 3) with ``X + u(X) = x`` for deformed points ``x``
-        (n, 3), mm, and the largest residual ``|X + u(X) - x|`` (mm) of the map used: the
-        spline's own at the refined points, the grid copy's elsewhere."""
-        from .bspline import BSplineImage
-
-        x = np.asarray(x, dtype=float)
-        X, res = self.field.inverse_map(x, max_iter=max_iter, tol=tol)
-        self.refined = 0
-        if not self.exact or len(x) == 0:
-            return X, res
-        f = self.field
-        if self._copy is None:
-            self._copy = BSplineImage(f.grid(), components=[f.vectors[..., c] for c in range(3)])
-        copy = self._copy
-        ids = np.flatnonzero(np.abs(copy.values(X) - f.at(X)).max(axis=1) > self.indicator_mm)
-        self.refined = len(ids)
-        # Newton on X + u(X) = x with the exact spline's residual and the cubic copy's
-        # Jacobian: converges at the rate of the copy's gradient error, in a few steps
-        active = ids
-        for _ in range(self.max_refine):
-            if active.size == 0:
-                break
-            r = X[active] + _evaluate(self.spline, X[active], columns=self.columns) - x[active]
-            G = copy.values_and_gradients(X[active])[1]  # (k, 3 comp, 3 axis)
-            step = np.linalg.solve(np.eye(3) + G, r[..., None])[..., 0]
-            X[active] -= step
-            active = active[np.abs(step).max(axis=1) >= self.refine_tol_mm]
-        if ids.size:
-            res = max(res, float(np.max(np.linalg.norm(
-                X[ids] + _evaluate(self.spline, X[ids], columns=self.columns) - x[ids], axis=1))))
         return X, res
 
 
@@ -567,7 +407,7 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
         Reference (unloaded) image or label volume.
     displacement : DisplacementField, MeshDeformation or SplineDeformation
         ``u(X)`` in mm, defined on reference positions (a :class:`MeshDeformation`
-        maps the voxels inside the deformed mesh back exactly, a :class:`SplineDeformation`
+        maps the voxels inside the deformed mesh back exactly, a :class:`~footfe.imaging.spline_deformation.SplineDeformation`
         through the spline itself).
     order : {0, 1, 3}
         0 = nearest (label volumes, keeps the dtype), 1 = trilinear (intensities), 3 = cubic

@@ -56,7 +56,7 @@ class SplineRender:
     """Render loaded images from the unloaded one by the smooth deformation through the
     nodal displacements: the thin-plate spline through ``controls(displacements)`` (default:
     the nodes themselves), its pre-images through the spline itself
-    (:class:`~footfe.imaging.warp.SplineDeformation`), warped with interpolation ``order``
+    (:class:`~footfe.imaging.spline_deformation.SplineDeformation`), warped with interpolation ``order``
     (:func:`~footfe.imaging.warp.warp_image`). The twin passes its own control points
     (``functools.partial(footfe.studies.twin.bone_controls, mesh, labels=labels)``), which
     also move the imaged bones rigidly.
@@ -84,7 +84,8 @@ class SplineRender:
 
     def __call__(self, reference, displacements, points=None) -> list:
         """One loaded image per level (mm displacements ``(n, 3)`` of the nodes)."""
-        from ..imaging.warp import SplineDeformation, warp_image
+        from ..imaging.spline_deformation import SplineDeformation
+        from ..imaging.warp import warp_image
 
         us = [np.asarray(u, dtype=float) for u in displacements]
         if self.controls is not None:

@@ -7,7 +7,7 @@ or, with ``bones="free"``, on the joint chain at zero joint moments so that they
 real foot's would and the foot is pressed into the cast (``mri_experiment_model(...,
 bones="free")``; the truth's bone poses are then :func:`solved_poses`). The phantom's images are warped by
 those displacements to every load level (cubic B-spline rendering through the spline
-itself, :class:`footfe.imaging.warp.SplineDeformation`),
+itself, :class:`footfe.imaging.spline_deformation.SplineDeformation`),
 the bone poses are registered from the warped label images, refined on the objective
 images inside each bone, as footfe would from real scans (:func:`footfe.inverse.scenario_poses`;
 never taken from the truth), and the
@@ -44,7 +44,7 @@ The images are made so that the truth is the objective's minimum up to interpola
   the same cubic B-spline interpolation (``INTERPOLATION``; :class:`footfe.imaging.bspline.BSplineImage`):
   trilinear rendering and reading each err by ~h^2/8 |I''| at different places in the
   voxel. The pre-images go through the spline itself
-  (:class:`~footfe.imaging.warp.SplineDeformation`) where its 2 mm grid copy is off:
+  (:class:`~footfe.imaging.spline_deformation.SplineDeformation`) where its 2 mm grid copy is off:
   next to the bones' control points it bends within the grid, and the copy was up to
   0.3 mm off at the sole's nodes. Both together lower E(truth) from 1.6 % to 0.08 % of
   E(start) at 8 mm (docs/inverse.md, "The floor's sources").
@@ -269,14 +269,15 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     then also moves rigidly to the registration's 0.1 mm / 0.2 deg, where trilinear
     resampling blurs it by an amount that varies with the sub-voxel offset) or 1
     (trilinear); ``exact_spline``: pre-images through the spline itself where its grid
-    copy is off (:class:`~footfe.imaging.warp.SplineDeformation`). ``interpolation=1,
+    copy is off (:class:`~footfe.imaging.spline_deformation.SplineDeformation`). ``interpolation=1,
     exact_spline=False`` is the twin's session-5 recipe. ``bone_surface``: the spline also
     passes through every surface voxel of the bones (:func:`bone_controls`; docs/inverse.md).
     Raises ``ValueError`` if the truth does not solve."""
     import time
 
     from ..analysis import compile
-    from ..imaging.warp import SplineDeformation, warp_image
+    from ..imaging.spline_deformation import SplineDeformation
+    from ..imaging.warp import warp_image
 
     say = log or (lambda text: None)
     space = twin_space(tissues)
