@@ -175,11 +175,17 @@ def test_boundary_on_an_eliminated_bone_is_refused():
 @pytest.fixture(scope="module")
 def both():
     from footfe.analysis import FieldCollector, Job, compile
+    from footfe.model import Floor
     from footfe.studies.scenarios import gait_instant_model
 
     foot = small_foot()
     angles = {"TMT2": np.radians(-2.0), "MTP2": np.radians(3.0)}
-    base = gait_instant_model(foot, (1.0, 2.0, 20.0), joint_angles=angles, materials=MATERIALS, increments=3)
+    # the force ramp (not the floor's travel probes): under the floor's friction the state
+    # depends on the load path, and the probes' path (their carried shares) follows each
+    # method's round-off (7.9e-4 mm apart here, within the path spread in docs/solve.md);
+    # on one path the two methods must agree to the penalty's own error
+    base = gait_instant_model(foot, (1.0, 2.0, 20.0), joint_angles=angles, materials=MATERIALS, increments=3,
+                              floor=Floor(approach="force"))
     out = {}
     for mode in ("penalty", "eliminate"):
         problem = compile(dataclasses.replace(base, rigid_bones=mode))
