@@ -256,6 +256,8 @@ class TravelApproach:
                 history.append({"step": step.name, "t": t0, "dt": 0.0, "converged": False,
                                 "reason": f"approach travel {travel:.4g} mm: {exc}",
                                 "residuals": list(solver._residuals)})
+                if solver.verbose:
+                    print(f"[footfe.solve] {step.name} probe travel {travel:.4g} mm: {exc}; cut back")
                 travel *= solver.cutback_factor
                 t1 = t0 + solver.cutback_factor * (t1 - t0)
         return None, 0.0, t0
