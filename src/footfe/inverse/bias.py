@@ -93,11 +93,10 @@ class SplineRender:
         else:
             ctrl = np.asarray(self.points if self.points is not None else points, dtype=float)
             ctrl_u = us
-        out = []
-        for cu in ctrl_u:
-            field = SplineDeformation(ctrl, cu, spacing=self.field_spacing, margin=self.margin, exact=self.exact)
-            out.append(warp_image(reference, field, order=self.order))
-        return out
+        # one spline for all levels, as the twin renders its truth
+        fields = SplineDeformation.series(ctrl, ctrl_u, spacing=self.field_spacing, margin=self.margin,
+                                          exact=self.exact)
+        return [warp_image(reference, f, order=self.order) for f in fields]
 
 
 def simulated_residuals(objective: IntensityObjective, reference, displacements, render) -> np.ndarray:
