@@ -11,7 +11,8 @@ import pytest
 
 from footfe.inverse import ParameterSpace
 from footfe.inverse.forward import ForwardSolution
-from footfe.inverse.identify import FEObjective, identify
+from footfe.inverse.fe_objective import FEObjective
+from footfe.inverse.identify import identify
 from footfe.inverse.study_optimiser import optimise
 
 SPACE = ParameterSpace(("x.mu",), (1e-3,), (1e-3,), (1.0,), (1.0,), (1.0,))

@@ -14,6 +14,8 @@ The FE-independent parts of the study's inverse finite-element method (docs/inve
 * :mod:`.store`: a crash-safe SQLite store of evaluations;
 * :mod:`.forward`: :class:`ForwardModel`, the compiled MRI scenario re-solved per
   parameter vector (warm starts, du/dp of every level);
+* :mod:`.fe_objective`: :class:`FEObjective`, one evaluation (FE solve + image residuals,
+  ``dr/dp``) with an in-run cache and the store's replay;
 * :mod:`.identify`: :func:`identify`, the FE identification (Gauss-Newton with exact
   Jacobians, L-BFGS-B, or the study's optimiser), results in :mod:`.identify_result`.
 """
@@ -21,7 +23,8 @@ The FE-independent parts of the study's inverse finite-element method (docs/inve
 from .bias import MethodBias, SplineRender, method_bias, simulated_residuals
 from .deformable import register_deformable
 from .forward import ForwardModel, ForwardSolution
-from .identify import METHODS, FEObjective, IdentificationError, identify, identify_starts, resolve_starts
+from .fe_objective import FEObjective, Point
+from .identify import METHODS, IdentificationError, identify, identify_starts, resolve_starts
 from .identify_result import IdentificationResult, StartResult
 from .identifiability import Identifiability, analyse, log_scaled, profile, spatial_blocks
 from .objective import (IntensityObjective, LevelResult, ObjectiveResult, displacement_objective, inside_image,
@@ -44,6 +47,6 @@ __all__ = [
     "MethodBias", "SplineRender", "method_bias", "simulated_residuals",
     "EvaluationStore", "Record", "StoreError", "fingerprint",
     "ForwardModel", "ForwardSolution",
-    "identify", "identify_starts", "resolve_starts", "FEObjective", "IdentificationError", "METHODS",
+    "identify", "identify_starts", "resolve_starts", "FEObjective", "Point", "IdentificationError", "METHODS",
     "IdentificationResult", "StartResult",
 ]

@@ -100,7 +100,7 @@ class SplineRender:
 
 
 def simulated_residuals(objective: IntensityObjective, reference, displacements, render) -> np.ndarray:
-    """The residuals (all levels, rows as :class:`~footfe.inverse.identify.Point`:
+    """The residuals (all levels, rows as :class:`~footfe.inverse.fe_objective.Point`:
     NaN where a node is not used) of the experiment simulated at ``displacements`` (one
     ``(n, 3)`` mm array per level, the FE solution at the estimate): loaded images
     rendered from ``reference`` (the unloaded image the objective was built on) by
