@@ -54,3 +54,37 @@ def test_partial_tasks():
 def test_bad_executor(kw, msg):
     with pytest.raises(ValueError, match=msg):
         check_executor(**kw)
+
+
+def _threads_seen(load_pardiso):
+    """What a worker runs on: the assembly's threads, and every BLAS / MKL pool's (after
+    loading PARDISO's MKL inside the task, as a first solve does)."""
+    from threadpoolctl import threadpool_info
+
+    from footfe.solve.cell_assembly import assembly_threads
+    from footfe.solve.linear import pardiso_available
+
+    if load_pardiso:
+        pardiso_available()
+    return assembly_threads(), sorted({(p["internal_api"], p["num_threads"]) for p in threadpool_info()})
+
+
+@pytest.mark.parametrize("kind", ["processes", "dask"])
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_worker_runs_on_its_share_of_the_cores(kind, workers):
+    """Each local worker assembles and runs BLAS / PARDISO on cores // workers threads (at
+    least 1), not on all the cores; this process keeps its own default."""
+    from footfe.solve.cell_assembly import assembly_threads, available_cores
+
+    share = max(1, available_cores() // workers)
+    before = assembly_threads()
+    with make_executor(kind, workers=workers) as ex:
+        seen = ex.map(_threads_seen, [True] * workers + [False])
+    for threads, pools in seen:
+        assert threads == share
+        assert pools and all(n == share for _, n in pools), pools
+    from footfe.solve.linear import pardiso_available
+
+    if pardiso_available():  # PARDISO's MKL was among the limited pools
+        assert ("mkl", share) in seen[0][1]
+    assert assembly_threads() == before

@@ -13,8 +13,8 @@ from footfe.materials.models import Hyperfoam, NeoHooke, Ogden
 from footfe.mesh.core import FootMesh
 from footfe.solve.assembly import Assembler
 from footfe.solve.bodies import TissueBodies
-from footfe.solve.cell_assembly import (CHUNK_CELLS, assembly_threads, available_cores, cell_slices, map_chunks,
-                                        using_threads)
+from footfe.solve.cell_assembly import (CHUNK_CELLS, THREADS_VARIABLE, assembly_threads, available_cores, cell_slices,
+                                        map_chunks, using_threads)
 from footfe.solve.compressible import CompressibleBody
 from footfe.solve.kernels import PrincipalStretchMaterial
 from footfe.solve.mean_dilatation import MeanDilatationBody
@@ -141,13 +141,24 @@ def test_using_threads_rejects(bad):
             pass
 
 
-def test_default_is_the_cores_of_the_process():
+def test_default_is_the_cores_of_the_process(monkeypatch):
     import os
 
+    monkeypatch.delenv(THREADS_VARIABLE, raising=False)
     with using_threads(None):
         assert assembly_threads() == available_cores() == len(os.sched_getaffinity(0))
     with using_threads(3):
         assert assembly_threads() == 3
+
+
+@pytest.mark.parametrize("value, expected", [("1", 1), ("3", 3), ("0", None), ("two", None), ("", None)])
+def test_the_environment_sets_the_default(monkeypatch, value, expected):
+    """A worker's share (the environment variable) is the default; a malformed or zero value is
+    ignored; an explicit count still wins."""
+    monkeypatch.setenv(THREADS_VARIABLE, value)
+    assert assembly_threads() == (expected or available_cores())
+    with using_threads(2):
+        assert assembly_threads() == 2
 
 
 def test_job_threads_option_reaches_the_assembly():

@@ -9,7 +9,17 @@ plain data, and each task builds its own :class:`~footfe.analysis.Problem` (a Pr
 
 ``concurrent.futures`` and ``dask.distributed`` nearly do this; the wrapper exists so
 the three kinds share one ``map`` with ordered results, a check of the kind before any
-work, and one error naming the failed task (dask's and the pool's errors differ).
+work, one error naming the failed task (dask's and the pool's errors differ), and one
+share of the cores per worker.
+
+Threads: each local worker (processes, or a dask ``LocalCluster``) runs on
+:func:`worker_threads` threads, ``cores // workers`` (at least 1), for both the cell-chunk
+assembly (:data:`footfe.solve.cell_assembly.THREADS_VARIABLE`) and the BLAS / MKL
+(PARDISO) pools; left alone, every worker would use all cores and the workers would
+oversubscribe the machine. A pool worker is forked with numpy (and often MKL) already
+loaded, so the environment variables alone come too late there: its initializer also
+limits the loaded pools with ``threadpoolctl``. A dask worker is spawned, so the variables
+are set before it loads anything. The workers of a remote ``scheduler`` are left as they are.
 
 Example
 -------
@@ -21,13 +31,45 @@ Example
 
 from __future__ import annotations
 
+import contextlib
+import os
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable
 
-__all__ = ["EXECUTOR_KINDS", "Executor", "TaskFailed", "check_executor", "make_executor"]
+from ..solve.cell_assembly import THREADS_VARIABLE, available_cores
+
+__all__ = ["EXECUTOR_KINDS", "THREAD_VARIABLES", "Executor", "TaskFailed", "check_executor", "limit_threads",
+           "make_executor", "worker_threads"]
 
 #: The kinds :func:`make_executor` takes.
 EXECUTOR_KINDS = ("serial", "processes", "dask")
+
+#: Environment variables a local worker gets its thread count in: the assembly's own, then
+#: those the BLAS / OpenMP / MKL runtimes read when they load.
+THREAD_VARIABLES = (THREADS_VARIABLE, "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def worker_threads(workers: int, cores: int | None = None) -> int:
+    """Threads each of ``workers`` local workers gets: ``cores // workers``, at least 1
+    (``cores``: default :func:`footfe.solve.cell_assembly.available_cores`).
+
+    >>> worker_threads(2, cores=16), worker_threads(3, cores=2)
+    (8, 1)
+    """
+    cores = available_cores() if cores is None else cores
+    return max(1, cores // max(1, workers))
+
+
+def limit_threads(threads: int) -> None:
+    """Make this process run on ``threads`` threads from now on: the assembly's default,
+    the BLAS / MKL pools already loaded (``threadpoolctl``) and, through the environment
+    variables :data:`THREAD_VARIABLES`, those loaded later. A process-pool worker's
+    initializer; call it only in a process of your own."""
+    for name in THREAD_VARIABLES:
+        os.environ[name] = str(threads)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(threads)
 
 
 class TaskFailed(RuntimeError):
@@ -70,6 +112,8 @@ class Executor:
     ``kind`` is ``"serial"`` (in this process, one after the other), ``"processes"``
     (a local process pool of ``workers``) or ``"dask"`` (a ``LocalCluster`` of
     ``workers`` processes, or the cluster at ``scheduler``, e.g. ``tcp://host:8786``).
+    ``workers`` defaults to :func:`~footfe.solve.cell_assembly.available_cores` for
+    processes and 2 for dask; each local worker runs on :func:`worker_threads` threads.
     Functions and arguments must be picklable for the last two (module-level functions,
     ``functools.partial`` of them).
     """
@@ -87,14 +131,24 @@ class Executor:
         if self.kind == "processes":
             from concurrent.futures import ProcessPoolExecutor
 
-            self._pool = ProcessPoolExecutor(self.workers)
+            workers = self.workers or available_cores()
+            self._pool = ProcessPoolExecutor(workers, initializer=limit_threads,
+                                             initargs=(worker_threads(workers),))
         elif self.kind == "dask":
+            import dask
             from distributed import Client, LocalCluster
 
             if self.scheduler is None:
-                # processes, not threads: the FE core holds the GIL in its assembly
-                self._cluster = LocalCluster(n_workers=self.workers or 2, threads_per_worker=1,
-                                             processes=True, dashboard_address=None)
+                workers = self.workers or 2
+                threads = {name: str(worker_threads(workers)) for name in THREAD_VARIABLES}
+                # A nanny sets its "pre-spawn" variables before spawning its worker, taking
+                # each from this process's environment where set, else from the config;
+                # it also leaves them in this process's environment, hence the restore.
+                environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **threads}
+                with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}), _environment(threads):
+                    # processes, not threads: the FE core holds the GIL in its assembly
+                    self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                                 processes=True, dashboard_address=None)
                 self._pool = Client(self._cluster)
             else:
                 self._pool = Client(self.scheduler, timeout="10s")
@@ -130,6 +184,21 @@ class Executor:
             except Exception as exc:  # noqa: BLE001 - re-raised with the task's place
                 raise TaskFailed(i, exc) from exc
         return out
+
+
+@contextlib.contextmanager
+def _environment(values: dict):
+    """This process's environment with ``values`` set, as it was afterwards."""
+    before = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 class _Done:

@@ -14,7 +14,9 @@
 * :func:`map_chunks`: the chunks of cells on a small thread pool (numpy's batched
   products release the GIL), each chunk writing its own slice, so the result is bitwise
   the serial one; :func:`assembly_threads` / :func:`using_threads` set how many threads
-  (default: the cores this process may run on, ``os.sched_getaffinity``).
+  (default: :data:`THREADS_VARIABLE` from the environment where it is set, e.g. by a
+  process-pool worker's share of the cores, else the cores this process may run on,
+  ``os.sched_getaffinity``).
 
 Used by :mod:`footfe.solve.mean_dilatation` and :mod:`footfe.solve.compressible`.
 """
@@ -30,13 +32,17 @@ from concurrent.futures import ThreadPoolExecutor, wait
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["CHUNK_CELLS", "CellPattern", "CellSum", "assembly_threads", "available_cores", "cell_geometry",
+__all__ = ["CHUNK_CELLS", "THREADS_VARIABLE", "CellPattern", "CellSum", "assembly_threads", "available_cores", "cell_geometry",
            "cell_path_possible", "cell_slices", "integrate_cells", "map_chunks", "using_threads"]
 
 #: cells per chunk of the element integration (~5 MB of temporaries for hexahedra)
 CHUNK_CELLS = 512
 
-_THREADS = {"n": None}  # None: available_cores()
+#: environment variable holding this process's default number of assembly threads (a
+#: positive whole number; read at every assembly, so a worker can set it when it starts)
+THREADS_VARIABLE = "FOOTFE_THREADS"
+
+_THREADS = {"n": None}  # None: the environment's default, else available_cores()
 _POOLS: dict = {}  # (process id, threads) -> ThreadPoolExecutor
 _POOL_LOCK = threading.Lock()
 
@@ -52,14 +58,21 @@ def available_cores() -> int:
 
 def assembly_threads() -> int:
     """Threads the cell chunks are assembled on now (:func:`using_threads`; default
-    :func:`available_cores`)."""
-    return _THREADS["n"] or available_cores()
+    :data:`THREADS_VARIABLE` where the environment sets it to a positive whole number,
+    else :func:`available_cores`)."""
+    return _THREADS["n"] or _environment_threads() or available_cores()
+
+
+def _environment_threads() -> int | None:
+    text = os.environ.get(THREADS_VARIABLE, "").strip()
+    # a malformed value is ignored, as OMP_NUM_THREADS is: the default stays usable
+    return int(text) if text.isdigit() and int(text) > 0 else None
 
 
 @contextlib.contextmanager
 def using_threads(threads):
     """Context in which the cell chunks are assembled on ``threads`` threads (a positive
-    whole number; None: :func:`available_cores`; 1: serially in the calling thread). The
+    whole number; None: the default of :func:`assembly_threads`; 1: serially in the calling thread). The
     result does not depend on it, to the bit.
 
     >>> with using_threads(1):
