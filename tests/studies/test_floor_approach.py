@@ -1,12 +1,14 @@
 """The travel start of the barefoot gait instant (Floor.approach = "travel", the default)
 against the force ramp from zero ("force") on the small foot: probes, then one force
 increment, no cutback; without friction the same converged state to the Newton
-tolerance, with the floor's friction within the spread of the force path between two
-increment sizes (docs/solve.md "The first load level on the floor")."""
+tolerance, with the floor's friction (on the curved small foot, where the path matters)
+within twice the spread of the force path between two increment sizes (docs/solve.md "The first load level on the floor")."""
+
+import importlib
 
 import numpy as np
 import pytest
-from small_foot import MATERIALS
+from small_foot import MATERIALS, curved_small_foot
 
 from footfe.analysis import Job, compile
 from footfe.model import Floor
@@ -47,15 +49,36 @@ def test_the_floor_start_probes_and_reaches_the_force_path_state_frictionless(fo
     assert new.summary["newton_iterations"] < old.summary["newton_iterations"]
 
 
-def test_with_friction_the_floor_start_stays_within_the_force_paths_own_spread(foot):
-    grf = (0.7, 0.8, 30.0)
+#: Bound on the travel start's distance from the force paths, in units of their own spread
+#: (5 against 10 increments). Measured (max |du|, mm): 4 mm phantom 0.048 / 0.055 = 0.87;
+#: the curved small foot below 0.060 / 0.038 = 1.56, and 2.36 with the other ramps held at
+#: their start during the probes (follow=None), the path the floor's follow corrects.
+PATH_SPREAD_FACTOR = 2.0
+
+
+def test_with_friction_the_floor_start_stays_within_the_force_paths_own_spread(monkeypatch):
+    """On the curved small foot the sole touches progressively, so under friction where a
+    node sticks depends on the load path: the force paths of 5 and 10 increments differ by
+    ~0.04 mm (of ~1.8 mm). The travel start's state lies within PATH_SPREAD_FACTOR of that
+    spread from both; holding the horizontal GRF at its start during the probes does not."""
+    compile_module = importlib.import_module("footfe.analysis.compile")
+    foot = curved_small_foot()
+    grf = (0.7, 0.8, 30.0)  # the study's horizontal share (11, 13 of 485 N)
     five, _, _ = _solve(foot, "force", 0.5, grf, increments=5)
     ten, _, _ = _solve(foot, "force", 0.5, grf, increments=10)
     new, _, rest = _solve(foot, "travel", 0.5, grf)
     assert [e["dt"] for e in rest] == [1.0]
-    spread = np.abs(five.u - ten.u).max()
-    assert np.abs(new.u - five.u).max() <= max(2.0 * spread, 1e-6)
     assert new.summary["grf_balance_rel"] <= 1e-9
+    spread = np.abs(five.u - ten.u).max()
+    assert spread > 1e-2 * np.abs(five.u).max()  # the path matters here, unlike on the flat foot
+
+    def distance(state):
+        return max(np.abs(state.u - five.u).max(), np.abs(state.u - ten.u).max())
+
+    assert distance(new) <= PATH_SPREAD_FACTOR * spread
+    monkeypatch.setitem(compile_module.FLOOR_APPROACH, "follow", None)
+    held, _, _ = _solve(foot, "travel", 0.5, grf)
+    assert distance(held) > PATH_SPREAD_FACTOR * spread
 
 
 def test_floor_approach_is_checked():
