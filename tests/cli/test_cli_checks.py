@@ -10,12 +10,9 @@ import pytest
 from footfe_run import footfe, one_line_error
 from typer.testing import CliRunner
 
-import footfe.mesh.io as mesh_io
-import footfe.phantom.images as phantom_images
 import footfe.studies as studies
 from footfe.cli import _load_commands, app
 from footfe.cli.checks import volume_warnings
-from footfe.gait.scheme import LoadingScheme
 from footfe.mesh.quality import MeshQuality
 
 _load_commands()
@@ -51,14 +48,6 @@ BAD = [
 ]
 
 
-@pytest.fixture()
-def workdir(tmp_path):
-    (tmp_path / "README.md").write_text("# not a folder\n")
-    (tmp_path / "header_only.csv").write_text("pressure_MPa,force_N\n")
-    LoadingScheme.from_rows("S1", [{"vertical_N": 500.0, "horizontal_N": 20.0, "angle_deg": 5.0}]).save_json(tmp_path / "s.json")
-    return tmp_path
-
-
 @pytest.mark.parametrize("args,msg", BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_bad_arguments_one_line_exit_2(workdir, args, msg):
     line = one_line_error(footfe(*args, cwd=workdir))
@@ -66,19 +55,6 @@ def test_bad_arguments_one_line_exit_2(workdir, args, msg):
     for internal in ("n_target", "element_size", "build_protocol:", "grf_N"):
         assert internal not in line
     assert not (workdir / "ph").exists() and not (workdir / "mri_experiment").exists()
-
-
-@pytest.fixture()
-def no_heavy_work(monkeypatch):
-    """Meshing, mesh reading, phantom imaging and solving must not be entered."""
-
-    def entered(*a, **k):
-        raise AssertionError("heavy work entered before the arguments were checked")
-
-    for mod, name in ((studies, "default_mesh"), (studies, "mri_experiment"),
-                      (studies, "gait_instant"), (mesh_io, "read_mesh"),
-                      (phantom_images, "phantom_images")):
-        monkeypatch.setattr(mod, name, entered)
 
 
 @pytest.mark.parametrize("args", [["mri-experiment", "--element-size", "-4"], ["mri-experiment", "--loads", "-75"],

@@ -18,7 +18,8 @@ def _invoke(args):
     (["--dialect", "nastran"], "--dialect"),
     (["--loads", "a,b"], "--loads"),
     (["--loads", "0,-5"], "positive"),
-    (["--mesh", "missing.inp"], "does not exist"),
+    (["--mesh", "missing.inp"], "no such file"),
+    (["--n-cells", "0"], "--n-cells must be a positive whole number"),
     (["--dialect", "calculix", "--soft-element", "C3D8H"], "hybrid"),
 ])
 def test_bad_options_are_one_line_errors(tmp_path, args, word):

@@ -102,10 +102,41 @@ def output_file(path: Path | None, option: str) -> None:
     if path.is_dir():
         raise ValueError(f"{option} {path}: is a folder; give a file name")
     parent = path.absolute().parent
+    if parent.exists() and not parent.is_dir():
+        raise ValueError(f"{option} {path}: {parent} is a file, not a folder")
     if not parent.is_dir():
         raise ValueError(f"{option} {path}: the folder {parent} does not exist; create it first")
     if not os.access(parent, os.W_OK):
         raise ValueError(f"{option} {path}: cannot write in {parent} (no permission)")
+
+
+def mesh_file(path: Path | None, option: str = "--mesh") -> None:
+    """``ValueError`` unless ``path`` (None: the phantom) is an existing mesh file of a
+    type footfe reads (:data:`footfe.mesh.io.MESH_FORMATS`)."""
+    if path is None:
+        return
+    from ..mesh.io import MESH_FORMATS  # here, not at the top: keeps `footfe --help` fast
+
+    suffixes = tuple(MESH_FORMATS)
+    if path.is_dir():
+        raise ValueError(f"{option} {path}: is a folder, give a mesh file ({', '.join(suffixes)})")
+    if path.suffix.lower() not in suffixes:
+        raise ValueError(f"{option} {path}: unsupported mesh file type {path.suffix!r}; use {', '.join(suffixes)}")
+    if not path.is_file():
+        raise ValueError(f"{option} {path}: no such file")
+
+
+def scenario_mesh(command: str, mesh: Path | None, n_cells: int, element_size: float | None):
+    """The phantom mesh (with its volume warning) or the mesh file ``mesh`` (checked by
+    :func:`mesh_file`; a file that does not read ends the command with exit 2)."""
+    if mesh is None:
+        return phantom_mesh(command, element_size, n_cells)
+    from ..mesh.io import read_mesh
+
+    try:
+        return read_mesh(mesh, standard_sets=True)
+    except (ValueError, OSError) as exc:
+        fail(command, exc)
 
 
 def output_folder(path: Path, option: str) -> None:

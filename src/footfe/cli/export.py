@@ -7,12 +7,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import timed
-
-
-def _fail(msg: str):
-    typer.echo(f"footfe export-inp: {msg}", err=True)
-    raise typer.Exit(2)
+from .checks import fail, mesh_file, numbers, output_file, positive, scenario_mesh, timed
 
 
 @app.command("export-inp")
@@ -33,46 +28,39 @@ def export_inp_cmd(
     pairs, one step per load level."""
     from ..export.inp import DIALECTS
 
-    if dialect not in DIALECTS:
-        _fail(f"--dialect must be one of {', '.join(DIALECTS)}, got {dialect!r}")
-    if contact_type not in ("node to surface", "surface to surface"):
-        _fail(f"--contact-type must be 'node to surface' or 'surface to surface', got {contact_type!r}")
-    if soft_element is not None and soft_element.upper() not in ("C3D8H", "C3D8", "C3D8I", "C3D8R"):
-        _fail(f"--soft-element must be C3D8H, C3D8, C3D8I or C3D8R, got {soft_element!r}")
-    if dialect == "calculix" and soft_element is not None and soft_element.upper() == "C3D8H":
-        _fail("--soft-element C3D8H: CalculiX has no hybrid elements; use C3D8I or C3D8")
-    if out.suffix.lower() != ".inp":
-        _fail(f"the deck must be a .inp file, got {out}")
-    if not out.parent.exists():
-        _fail(f"folder {out.parent} does not exist")
+    cmd = "export-inp"
     try:
-        forces = tuple(float(f) for f in loads.split(","))
-    except ValueError:
-        _fail(f"--loads must be numbers in N separated by commas, got {loads!r}")
-    if not forces or any(not f > 0 for f in forces):
-        _fail(f"--loads must be positive forces in N, got {loads!r}")
-    if mesh is not None and not mesh.is_file():
-        _fail(f"mesh file {mesh} does not exist")
-    if element_size is not None and not element_size > 0:
-        _fail(f"--element-size must be > 0 mm, got {element_size}")
-    if increments < 1:
-        _fail(f"--increments must be >= 1, got {increments}")
+        if dialect not in DIALECTS:
+            raise ValueError(f"--dialect must be one of {', '.join(DIALECTS)}, got {dialect!r}")
+        if contact_type not in ("node to surface", "surface to surface"):
+            raise ValueError(f"--contact-type must be 'node to surface' or 'surface to surface', got {contact_type!r}")
+        if soft_element is not None and soft_element.upper() not in ("C3D8H", "C3D8", "C3D8I", "C3D8R"):
+            raise ValueError(f"--soft-element must be C3D8H, C3D8, C3D8I or C3D8R, got {soft_element!r}")
+        if dialect == "calculix" and soft_element is not None and soft_element.upper() == "C3D8H":
+            raise ValueError("--soft-element C3D8H: CalculiX has no hybrid elements; use C3D8I or C3D8")
+        if out.suffix.lower() != ".inp":
+            raise ValueError(f"the deck must be a .inp file, got {out}")
+        output_file(out, "the deck")
+        forces = numbers(loads, "--loads", "plate forces in N separated by commas, e.g. 75,150,225,300")
+        if any(not f > 0 for f in forces):
+            raise ValueError(f"--loads must be positive forces in N, got {loads!r}")
+        mesh_file(mesh)
+        positive(n_cells, "--n-cells", "", integer=True)
+        positive(element_size, "--element-size", "mm")
+        positive(increments, "--increments", "", integer=True)
+    except ValueError as exc:
+        fail(cmd, exc)
 
     from ..export.inp import export_model
-    from ..studies import default_mesh, mri_experiment_model
+    from ..studies import mri_experiment_model
 
+    m = scenario_mesh(cmd, mesh, n_cells, element_size)
     try:
-        if mesh is None:
-            m = default_mesh(element_size=element_size, n_cells=n_cells)
-        else:
-            from ..mesh.io import read_mesh
-
-            m = read_mesh(mesh, standard_sets=True)
         model = mri_experiment_model(m, loads_N=forces, increments=increments)
         deck = export_model(model, dialect, contact_type=contact_type,
                             soft_element=soft_element.upper() if soft_element else None)
     except (ValueError, FileNotFoundError) as exc:
-        _fail(str(exc))
+        fail(cmd, exc)
     # written whole or not at all: a half-written deck would look complete
     tmp = out.with_name(out.name + ".part")
     deck.write(tmp)

@@ -80,6 +80,8 @@ def _check(phantom, images, levels, start, method, objective, store, resume, ele
     if resume and not store.exists():
         raise ValueError(f"--resume: the store {store} does not exist (nothing to resume)")
     if images is not None:
+        if images.exists() and not images.is_dir():
+            raise ValueError(f"--images {images}: is a file; give the folder of the unloaded and loaded images")
         if not images.is_dir():
             raise ValueError(f"--images {images}: no such folder")
         files = level_files(images, loads)

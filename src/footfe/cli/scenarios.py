@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .checks import fail, numbers, output_folder, phantom_mesh, positive
+from .checks import fail, mesh_file, numbers, output_folder, positive, scenario_mesh
 
 #: largest joint angle accepted (rad): a right angle; larger values are degrees by mistake
 MAX_ANGLE = math.pi / 2
@@ -26,29 +26,8 @@ def _check_common(mesh: Path | None, n_cells: int, element_size: float | None, i
     positive(n_cells, "--n-cells", "", integer=True)
     positive(element_size, "--element-size", "mm")
     positive(increments, "--increments", "", integer=True)
-    if mesh is not None:
-        from ..mesh.io import MESH_FORMATS  # here, not at the top: keeps `footfe --help` fast
-
-        MESH_SUFFIXES = tuple(MESH_FORMATS)
-        if mesh.is_dir():
-            raise ValueError(f"--mesh {mesh}: is a folder, give a mesh file ({', '.join(MESH_SUFFIXES)})")
-        if mesh.suffix.lower() not in MESH_SUFFIXES:
-            raise ValueError(f"--mesh {mesh}: unsupported mesh file type {mesh.suffix!r}; use {', '.join(MESH_SUFFIXES)}")
-        if not mesh.is_file():
-            raise ValueError(f"--mesh {mesh}: no such file")
+    mesh_file(mesh)
     output_folder(out, "--out")
-
-
-def _load_mesh(command: str, mesh: Path | None, n_cells: int, element_size: float | None):
-    """The phantom mesh (with its volume warning) or the mesh file (a bad file: exit 2)."""
-    if mesh is None:
-        return phantom_mesh(command, element_size, n_cells)
-    from ..mesh.io import read_mesh
-
-    try:
-        return read_mesh(mesh, standard_sets=True)
-    except (ValueError, OSError) as exc:
-        fail(command, exc)
 
 
 def _failed_summary(out: Path, command: str, reason: str) -> None:
@@ -129,7 +108,7 @@ def mri_experiment_cmd(
         fail("mri-experiment", exc)
     from ..studies import mri_experiment
 
-    m = _load_mesh("mri-experiment", mesh, n_cells, element_size)
+    m = scenario_mesh("mri-experiment", mesh, n_cells, element_size)
     kind = "free" if bones == "free" else "poses"
     res = _solve("mri-experiment", lambda: mri_experiment(m, loads_N=forces, increments=increments, out_dir=out,
                                                           bones=kind), out)
@@ -206,7 +185,7 @@ def gait_instant_cmd(
 
     if what:
         typer.echo(f"GRF from {scheme}: ML {g[0]:.1f} N, AP {g[1]:.1f} N, V {g[2]:.1f} N ({what})")
-    m = _load_mesh("gait-instant", mesh, n_cells, element_size)
+    m = scenario_mesh("gait-instant", mesh, n_cells, element_size)
     res = _solve("gait-instant", lambda: gait_instant(m, grf_N=g, joint_angles=angles, mat=FoamMat() if mat else None,
                                                      increments=increments, out_dir=out), out)
     _report(res, out, started, g)
