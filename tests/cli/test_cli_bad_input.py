@@ -17,6 +17,8 @@ LATE = [
     (["export-inp", "deck.inp", "--increments", "0"], "--increments must be a positive whole number, got 0", ""),
     (["export-inp", "deck.inp", "--loads", "75,x"], "--loads: 'x' is not a number", ""),
     (["identify", "--images", "README.md", "--levels", "75"], "--images README.md: is a file", ""),
+    (["materials", "--stress", "piola"], "--stress must be kirchhoff or cauchy, got 'piola'", ""),
+    (["verify", "--linear-solver", "umfpack"], "--linear-solver must be auto, pardiso or scipy, got 'umfpack'", ""),
 ]
 
 

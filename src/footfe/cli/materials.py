@@ -35,6 +35,8 @@ def materials(
     from .checks import output_file
 
     try:
+        if stress not in ("kirchhoff", "cauchy"):
+            raise ValueError(f"--stress must be kirchhoff or cauchy, got {stress!r}")
         output_file(curves, "--curves")
         selected = list(names) if names else list(PRESETS)
         mats = [get(n) for n in selected]

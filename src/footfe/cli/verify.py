@@ -41,6 +41,9 @@ def verify(
     from footfe.solve.linear import LinearSolver
     from footfe.solve.verification import homogeneous_case, patch_test
 
+    if linear_solver not in ("auto", "pardiso", "scipy"):
+        typer.echo(f"footfe verify: --linear-solver must be auto, pardiso or scipy, got {linear_solver!r}", err=True)
+        raise typer.Exit(2)
     try:
         ls_name = LinearSolver(linear_solver).name
     except ValueError as err:
