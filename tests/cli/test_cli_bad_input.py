@@ -17,6 +17,7 @@ LATE = [
     (["export-inp", "deck.inp", "--increments", "0"], "--increments must be a positive whole number, got 0", ""),
     (["export-inp", "deck.inp", "--loads", "75,x"], "--loads: 'x' is not a number", ""),
     (["identify", "--images", "README.md", "--levels", "75"], "--images README.md: is a file", ""),
+    (["study", "run", "README.md", "--out", "o"], "study file README.md: not a .toml file", ""),
     (["materials", "--stress", "piola"], "--stress must be kirchhoff or cauchy, got 'piola'", ""),
     (["verify", "--linear-solver", "umfpack"], "--linear-solver must be auto, pardiso or scipy, got 'umfpack'", ""),
 ]
@@ -29,6 +30,6 @@ def test_checked_before_any_work_in_the_users_words(workdir, monkeypatch, no_hea
     res = CliRunner().invoke(app, args)
     lines = res.output.strip().splitlines()
     assert res.exit_code == 2, res.output
-    assert len(lines) == 1 and lines[0].startswith(f"footfe {args[0]}: ") and words in lines[0] and more in lines[0]
+    assert len(lines) == 1 and lines[0].startswith(f"footfe {args[0]}") and words in lines[0] and more in lines[0]
     assert "n_target" not in lines[0] and "[" not in lines[0]
     assert sorted(p.name for p in workdir.rglob("*")) == before

@@ -105,6 +105,9 @@ def _load(command: str, path: Path) -> dict:
 
     if not path.is_file():
         fail(command, f"study file {path} does not exist", 2)
+    if path.suffix.lower() != ".toml":
+        # any text without tables reads as the default study: a wrong file would run it
+        fail(command, f"study file {path}: not a .toml file; give one written by 'footfe study init'", 2)
     try:
         return load_study(path)
     except StudyFileError as exc:
