@@ -33,3 +33,20 @@ def test_checked_before_any_work_in_the_users_words(workdir, monkeypatch, no_hea
     assert len(lines) == 1 and lines[0].startswith(f"footfe {args[0]}") and words in lines[0] and more in lines[0]
     assert "n_target" not in lines[0] and "[" not in lines[0]
     assert sorted(p.name for p in workdir.rglob("*")) == before
+
+
+def test_a_broken_mesh_file_is_one_line_not_meshios_exit(workdir, monkeypatch, capfd):
+    """meshio prints why it cannot read a file and calls sys.exit(1); the command says it in
+    one line and exits 2 (gait-instant --mesh exited 1 with meshio's 'Error:' line)."""
+    from footfe.mesh.io import MeshFormatError, read_mesh
+
+    (workdir / "foot.vtu").write_text("<VTKFile>broken")
+    with pytest.raises(MeshFormatError, match="foot.vtu: not a readable vtu mesh"):
+        read_mesh(workdir / "foot.vtu")
+    assert capfd.readouterr() == ("", "")
+    monkeypatch.chdir(workdir)
+    res = CliRunner().invoke(app, ["gait-instant", "--mesh", "foot.vtu", "--out", "run"])
+    lines = res.output.strip().splitlines()
+    assert res.exit_code == 2 and len(lines) == 1, res.output
+    assert lines[0].startswith("footfe gait-instant: foot.vtu: not a readable vtu mesh")
+    assert not (workdir / "run").exists()

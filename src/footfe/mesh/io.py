@@ -44,6 +44,8 @@ Example
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 from pathlib import Path
 
@@ -460,10 +462,14 @@ def _write_meshio(mesh: FootMesh, path: Path, fmt: str) -> None:
 def _read_meshio(path: Path, fmt: str, tissue_map: dict | None) -> FootMesh:
     import meshio
 
+    said = io.StringIO()
     try:
-        m = meshio.read(path, file_format=fmt)
-    except Exception as exc:  # meshio raises many types; report one line
-        raise MeshFormatError(f"{path}: not a readable {fmt} mesh ({type(exc).__name__}: {exc})") from None
+        # on a file its reader refuses, meshio prints the reason and calls sys.exit(1)
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            m = meshio.read(path, file_format=fmt)
+    except (Exception, SystemExit) as exc:  # meshio raises many types; report one line
+        why = " ".join(said.getvalue().split()) or f"{type(exc).__name__}: {exc}"
+        raise MeshFormatError(f"{path}: not a readable {fmt} mesh ({why})") from None
     blocks = [(i, c) for i, c in enumerate(m.cells) if c.type in ("hexahedron", "quad")]
     vol_type = "hexahedron" if any(c.type == "hexahedron" for _, c in blocks) else "quad"
     vol = [(i, c) for i, c in blocks if c.type == vol_type]
