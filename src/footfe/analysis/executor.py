@@ -16,8 +16,8 @@ Threads: each local worker (processes, or a dask ``LocalCluster``) runs on
 :func:`worker_threads` threads, ``cores // workers`` (at least 1), for both the cell-chunk
 assembly (:data:`footfe.solve.cell_assembly.THREADS_VARIABLE`) and the BLAS / MKL
 (PARDISO) pools; left alone, every worker would use all cores and the workers would
-oversubscribe the machine. A pool worker is forked with numpy (and often MKL) already
-loaded, so the environment variables alone come too late there: its initializer also
+oversubscribe the machine. A pool worker is forked with numpy already loaded, so the
+environment variables alone come too late for numpy's BLAS there: its initializer also
 limits the loaded pools with ``threadpoolctl``. A dask worker is spawned, so the variables
 are set before it loads anything. The workers of a remote ``scheduler`` are left as they are.
 
