@@ -20,7 +20,7 @@ runs only; ``--no-bias`` skips it (one image rendering per start).
 Usage: python benchmarks/identify_twin.py [--quick] [--element-size 4] [--levels 75,150,225,300]
        [--tissues skin,fat,muscle] [--starts mean] [--methods gauss-newton,study]
        [--noise SNR] [--images recoloured|raw] [--spacing 1] [--interpolation 1|3] [--grid-warp]
-       [--rel-tol 0.1] [--no-bias]
+       [--bent-bones] [--rel-tol 0.1] [--no-bias]
 --quick: element size 8 mm, levels 75,150 N, fat only, study method without coordinate sweeps.
 --noise SNR: Rician noise (sigma = fat intensity / SNR) on every scan; --images raw: the
 synthetic raw T1 instead of the recoloured segmentation.
@@ -59,6 +59,8 @@ def main(argv=None) -> int:
                    help="pre-images on the spline's grid copy only (the session-5 recipe), not through the spline")
     p.add_argument("--bones", choices=("rest", "free"), default="rest",
                    help="the truth run's bones: at rest, or free on the joint chain (poses registered either way)")
+    p.add_argument("--bent-bones", action="store_true",
+                   help="the imaged bones moved by the spline only (the session-7 images), not exactly rigidly")
     p.add_argument("--rel-tol", type=float, default=None,
                    help="determined: interval (and bias) within this fraction of the value (default 0.1)")
     p.add_argument("--no-bias", action="store_true", help="do not estimate the method's bias at the end points")
@@ -83,8 +85,7 @@ def main(argv=None) -> int:
     from footfe.inverse.identify import DETERMINED_REL
     from footfe.inverse.identifiability import floor_shift
     from footfe.studies.benchmark import peak_rss_mb
-    from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin
-    from footfe.studies.twin_bias import twin_method_bias
+    from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin, twin_method_bias
 
     t0, c0 = time.perf_counter(), time.process_time()
 
@@ -99,19 +100,20 @@ def main(argv=None) -> int:
     tw = phantom_twin(args.element_size, [float(f) for f in args.levels.split(",")], args.tissues.split(","),
                       spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind, snr=args.noise,
                       seed=args.seed, bones="free" if args.bones == "free" else "poses",
-                      interpolation=args.interpolation, exact_spline=not args.grid_warp, log=log)
+                      interpolation=args.interpolation, exact_spline=not args.grid_warp,
+                      rigid_regions=not args.bent_bones, log=log)
     out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": args.element_size,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
            "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin,
            "images": args.images, "snr": args.noise, "spacing_mm": args.spacing, "bones": args.bones,
            "setup_s": round(time.perf_counter() - t0, 1), "setup_cpu_s": round(time.process_time() - c0, 1),
-           "interpolation": args.interpolation, "grid_warp": args.grid_warp,
+           "interpolation": args.interpolation, "grid_warp": args.grid_warp, "bent_bones": args.bent_bones,
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
     rel_tol = DETERMINED_REL if args.rel_tol is None else args.rel_tol
     out["rel_tol"] = rel_tol
     bias = None if args.no_bias else twin_method_bias(
         tw.mesh, spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind,
-        interpolation=args.interpolation, exact_spline=not args.grid_warp)
+        interpolation=args.interpolation, exact_spline=not args.grid_warp, rigid_regions=not args.bent_bones)
     # E of the identification model at the truth (registered poses): the floor an unbiased
     # objective would reach; an E below it means the objective's minimum lies elsewhere
     fe = FEObjective(tw.forward, tw.objective)
@@ -136,7 +138,7 @@ def main(argv=None) -> int:
                       f"cpu {time.process_time() - c1:.1f} p {pt.p.tolist()}", file=sys.stderr, flush=True)
 
         twin_args = ("element_size", "levels", "tissues", "smooth_mm", "fov_margin", "noise", "images", "spacing",
-                     "seed", "bones")  # what makes the twin: a rerun with other options replays its solves
+                     "seed", "bones", "bent_bones")  # what makes the twin: a rerun with other options replays its solves
         key = fingerprint("identify_twin", {k: getattr(args, k) for k in twin_args})
         store = EvaluationStore(args.store, key, list(tw.space.names)) if args.store else None
         res = identify(tw.forward, tw.objective, tw.space, method=method, start=args.starts.split(","),

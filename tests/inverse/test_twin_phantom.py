@@ -18,8 +18,7 @@ def test_phantom_twin_recovers_the_determined_parameters():
     within 2 % (the clause's tolerance: interval *and* the method's own bias at the end
     point, footfe.inverse.bias, within 2 %) is within 2 % of the truth; at least one is."""
     from footfe.inverse import identify
-    from footfe.studies.twin import phantom_twin
-    from footfe.studies.twin_bias import twin_method_bias
+    from footfe.studies.twin import phantom_twin, twin_method_bias
 
     tw = phantom_twin(element_size=8.0)  # 4 levels 75-300 N, skin / fat / muscle (mu, alpha)
     n = len(tw.mesh.points)

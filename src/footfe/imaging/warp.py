@@ -424,14 +424,16 @@ def warp_image(image: Image, displacement: DisplacementField | MeshDeformation, 
     grid = output_grid if output_grid is not None else image
     if order not in (0, 1, 3):
         raise ValueError(f"warp_image: order must be 0 (nearest), 1 (trilinear) or 3 (cubic B-spline), got {order!r}")
-    X, worst = _preimages(displacement, grid, max_iter, tol, chunk)
+    X, worst = preimages(displacement, grid, max_iter, tol, chunk)
     _warn_residual(worst, max_iter, tol)
     return _read(image, X, grid, order, fill_value)
 
 
-def _preimages(displacement, grid: Image, max_iter: int, tol: float, chunk: int) -> tuple[np.ndarray, float]:
+def preimages(displacement, grid: Image, max_iter: int = 100, tol: float = 1e-6,
+              chunk: int = 2_000_000) -> tuple[np.ndarray, float]:
     """Reference points (n_voxels, 3) of ``grid``'s voxel centres (flat, C order) under
-    ``displacement`` and the largest residual (mm) of the inverse map."""
+    ``displacement`` (any deformation :func:`warp_image` accepts) and the largest residual
+    (mm) of the inverse map."""
     if hasattr(displacement, "preimages"):  # MeshDeformation, SplineDeformation
         return displacement.preimages(grid, max_iter, tol)
     n = int(np.prod(grid.shape))
@@ -477,7 +479,7 @@ def warp_series(images: dict[str, Image], fields, label_keys=("labels",), max_it
         for k, img in images.items():
             key = (img.shape, img.spacing, img.origin, img.direction.tobytes())
             if key not in seen:
-                seen[key] = _preimages(f, img, max_iter, tol, chunk)
+                seen[key] = preimages(f, img, max_iter, tol, chunk)
                 _warn_residual(seen[key][1], max_iter, tol)
             level[k] = _read(img, seen[key][0], img, 0 if k in label_keys else 1, fill_value)
         out.append(level)

@@ -73,6 +73,8 @@ import numpy as np
 
 from ..inverse import (ForwardModel, IntensityObjective, ParameterSpace, objective_image, scenario_poses,
                        toe_node_mask)
+from ..imaging.warp import warp_image
+from ..inverse.bias import MethodBias
 from ..inverse.preprocess import SMOOTH_MM, rician_noise, smoothed
 from ..inverse.registration import joint_centre
 from ..inverse.study_optimiser import STUDY_TISSUES
@@ -81,7 +83,8 @@ from ..model.spec import BonePose
 from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_experiment_model
 
 __all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "INTERPOLATION", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
-           "twin_images", "bone_controls", "phantom_twin", "solved_poses", "compression_curves"]
+           "twin_images", "bone_controls", "bone_motions", "TwinRender", "twin_method_bias", "phantom_twin",
+           "solved_poses", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
@@ -193,8 +196,6 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
     >>> P.shape, sorted(set(P[8:, 0].tolist())), bool(np.allclose(U, [0.0, 0.0, 0.5]))
     ((16, 3), [1.0, 3.0], True)
     """
-    from ..analysis.geometry import chain_bones
-
     X = np.asarray(mesh.points, dtype=float)
     cells = np.asarray(mesh.cells)
     bone = np.asarray(mesh.bone).astype(str)
@@ -203,10 +204,7 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
     corners = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
                         [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)  # hexahedron node order
     N = np.prod(1.0 + xi[:, None, :] * corners[None, :, :], axis=2) / 8.0  # (k, 8) trilinear weights
-    names = sorted(set(bone.tolist()) - {""})
-    cell_nodes = {b: np.unique(cells[bone == b]) for b in names}
-    own = chain_bones(cell_nodes, len(X))
-    body = {b: own[b] if len(own.get(b, ())) >= 3 else cell_nodes[b] for b in names}
+    names, cell_nodes, _ = _bone_bodies(mesh)
     inside = {}  # soft-tissue nodes inside an imaged bone (labels only)
     if labels is None:
         inner = {b: np.einsum("kj,cjd->ckd", N, X[cells[bone == b]]).reshape(-1, 3) for b in names}
@@ -234,11 +232,11 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
         inside = {b: np.flatnonzero((at == table.label_of_bone(b)) & ~in_any) for b in names}
     P = np.concatenate([X, *inner.values()]) if names else X
     out = []
-    for u in displacements:
-        u = np.array(u, dtype=float)
+    for u, level in zip(displacements, bone_motions(mesh, displacements)):
+        u = np.array(u, dtype=float)[:len(X)]
         parts = []
         for b in names:
-            r, t = fit_rigid(X[body[b]], X[body[b]] + u[body[b]])
+            r, t = level[b]
             parts.append(rigid_displacements(inner[b], r, translation=t))
             if len(inside.get(b, ())):
                 u[inside[b]] = rigid_displacements(X[inside[b]], r, translation=t)
@@ -246,12 +244,129 @@ def bone_controls(mesh, displacements, per_axis: int = 2, labels=None, step_mm: 
     return P, out
 
 
+def _bone_bodies(mesh):
+    """The mesh's bones (sorted), each bone's cell nodes, and the nodes of its rigid body
+    (:func:`footfe.analysis.geometry.chain_bones`; the cell nodes where that has < 3)."""
+    from ..analysis.geometry import chain_bones
+
+    cells = np.asarray(mesh.cells)
+    bone = np.asarray(mesh.bone).astype(str)
+    names = sorted(set(bone.tolist()) - {""})
+    cell_nodes = {b: np.unique(cells[bone == b]) for b in names}
+    own = chain_bones(cell_nodes, len(mesh.points))
+    body = {b: own[b] if len(own.get(b, ())) >= 3 else cell_nodes[b] for b in names}
+    return names, cell_nodes, body
+
+
+def bone_motions(mesh, displacements) -> list[dict]:
+    """Each mesh bone's rigid motion per level, ``{bone: (rotation vector (rad),
+    translation (mm))}`` about the origin (``x = R X + t``), fitted
+    (:func:`~footfe.model.kinematics.fit_rigid`) to the displacements (mm) of the nodes of
+    the bone's rigid body, as :func:`bone_controls` moves the bone's control points.
+
+    >>> import numpy as np
+    >>> from footfe.mesh import FootMesh
+    >>> cube = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1.0]])
+    >>> m = FootMesh(cube * 4.0, np.arange(8)[None], tissue=np.array(["bone"]), bone=np.array(["MT2"]))
+    >>> (r, t), = bone_motions(m, [np.tile([0.0, 0.0, 0.5], (8, 1))])[0].values()
+    >>> (np.round(r, 12) + 0.0).tolist(), np.round(t, 12).tolist()
+    ([0.0, 0.0, 0.0], [0.0, 0.0, 0.5])
+    """
+    X = np.asarray(mesh.points, dtype=float)
+    names, _, body = _bone_bodies(mesh)
+    out = []
+    for u in displacements:
+        u = np.asarray(u, dtype=float)[:len(X)]
+        out.append({b: fit_rigid(X[body[b]], X[body[b]] + u[body[b]]) for b in names})
+    return out
+
+
+@dataclass
+class TwinRender:
+    """The twin's one recipe for its loaded images (module docstring), used to render the
+    truth (:func:`phantom_twin`) and to simulate the experiment at an estimate (the
+    method's bias, :func:`twin_method_bias`): the thin-plate spline through the nodes and,
+    with ``rigid_bones``, through points moving rigidly with every imaged bone
+    (:func:`bone_controls`; ``bone_surface``: every surface voxel too), its pre-images
+    through the spline itself (``exact``), and, with ``rigid_regions``, every voxel of an
+    imaged bone moved exactly by the bone's rigid motion
+    (:class:`~footfe.imaging.rigid_regions.RigidRegions`: the spline is rigid only at its
+    points and bends the bone's outer millimetre with the tissue around it, which the
+    registration then reads as a pose up to 0.09 mm / 0.4 deg off at rest, docs/inverse.md);
+    intensities warped with interpolation ``order``, labels by nearest voxel.
+
+    Attributes
+    ----------
+    mesh : FootMesh of the twin (nodes, bones, landmarks)
+    labels : Image, the unloaded label volume (mm)
+    order : {1, 3}
+    field_spacing : float, mm (the spline's grid copy)
+    exact, rigid_bones, bone_surface, rigid_regions : bool
+
+    Example: (:func:`twin_method_bias` builds one from the twin's options.)
+    """
+
+    mesh: object
+    labels: object
+    order: int = INTERPOLATION
+    field_spacing: float = 2.0
+    exact: bool = True
+    rigid_bones: bool = True
+    bone_surface: bool = False
+    rigid_regions: bool = True
+
+    def deformations(self, displacements) -> list:
+        """One deformation (for :func:`~footfe.imaging.warp.warp_image`) per level of the
+        nodal displacements (mm, ``(n_nodes, 3)`` or longer: the foot's nodes first)."""
+        from ..anatomy import LabelTable
+        from ..imaging.rigid_regions import RigidRegions
+        from ..imaging.spline_deformation import SplineDeformation
+
+        n = len(self.mesh.points)
+        us = [np.asarray(u, dtype=float)[:n] for u in displacements]
+        ctrl, ctrl_u = (bone_controls(self.mesh, us, labels=self.labels, surface=self.bone_surface)
+                        if self.rigid_bones else (self.mesh.points, us))
+        fields = SplineDeformation.series(ctrl, ctrl_u, spacing=self.field_spacing, margin=6.0, exact=self.exact)
+        if not self.rigid_regions:
+            return fields
+        table = LabelTable.default()
+        return [RigidRegions(f, self.labels, {table.label_of_bone(b): m for b, m in level.items()})
+                for f, level in zip(fields, bone_motions(self.mesh, us))]
+
+    def images(self, images: dict, displacements) -> list[dict]:
+        """``images`` (``{"labels": ..., kind: ...}``, unloaded) warped to every level."""
+        return [{k: warp_image(im, f, order=0 if k == "labels" else self.order) for k, im in images.items()}
+                for f in self.deformations(displacements)]
+
+    def __call__(self, reference, displacements, points=None) -> list:
+        """The loaded images of ``reference`` (an intensity image), one per level: the
+        render protocol of :class:`~footfe.inverse.bias.MethodBias` (``points`` unused:
+        the twin's mesh gives them)."""
+        return [warp_image(reference, f, order=self.order) for f in self.deformations(displacements)]
+
+
+def twin_method_bias(mesh, spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM,
+                     kind: str = "recoloured", field_spacing: float = 2.0, interpolation: int = INTERPOLATION,
+                     exact_spline: bool = True, rigid_bones: bool = True, bone_surface: bool = False,
+                     rigid_regions: bool = True) -> MethodBias:
+    """:class:`~footfe.inverse.bias.MethodBias` of a twin built by :func:`phantom_twin` on
+    ``mesh`` with the same image options (same names and defaults): the noise-free
+    unloaded image (:func:`twin_images`, rebuilt: the twin keeps only its nodal values) and
+    the twin's own render (:class:`TwinRender`), so that simulating the experiment at an
+    estimate renders its images exactly as the truth's were (docs/inverse.md, "The
+    method's own bias")."""
+    images = twin_images(spacing, fov_margin, smooth_mm, kind)
+    render = TwinRender(mesh, images["labels"], interpolation, field_spacing, exact_spline, rigid_bones, bone_surface,
+                        rigid_regions)
+    return MethodBias(images[kind], render)
+
+
 def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY_TISSUES, spacing: float = 1.0,
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
                  smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
                  snr: float | None = None, seed: int = 0, rigid_bones: bool = True,
                  bones: str = "poses", interpolation: int = INTERPOLATION, exact_spline: bool = True,
-                 bone_surface: bool = False) -> Twin:
+                 bone_surface: bool = False, rigid_regions: bool = True) -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
@@ -272,12 +387,12 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     copy is off (:class:`~footfe.imaging.spline_deformation.SplineDeformation`). ``interpolation=1,
     exact_spline=False`` is the twin's session-5 recipe. ``bone_surface``: the spline also
     passes through every surface voxel of the bones (:func:`bone_controls`; docs/inverse.md).
+    ``rigid_regions``: every voxel of an imaged bone moves exactly with the bone's rigid
+    motion (:class:`TwinRender`; False: the spline's own map there, the session-7 images).
     Raises ``ValueError`` if the truth does not solve."""
     import time
 
     from ..analysis import compile
-    from ..imaging.spline_deformation import SplineDeformation
-    from ..imaging.warp import warp_image
 
     say = log or (lambda text: None)
     space = twin_space(tissues)
@@ -309,13 +424,10 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
         truth_poses = solved_poses(mesh, {b: nodes if len(nodes) >= 3 else every[b] for b, nodes in own.items()},
                                    [u[:n] for u in sol.u])
     us = [u[:n] for u in sol.u]
-    ctrl, ctrl_u = (bone_controls(mesh, us, labels=images["labels"], surface=bone_surface) if rigid_bones
-                    else (mesh.points, us))
-    fields = SplineDeformation.series(ctrl, ctrl_u, spacing=field_spacing, margin=6.0, exact=exact_spline)
-    loaded = [{k: warp_image(im, f, order=0 if k == "labels" else interpolation) for k, im in images.items()}
-              for f in fields]
-    say(f"loaded images: {len(fields)} levels, {len(ctrl)} control points, "
-        f"{sum(f.refined for f in fields)} pre-images through the spline itself")
+    render = TwinRender(mesh, images["labels"], interpolation, field_spacing, exact_spline, rigid_bones, bone_surface,
+                        rigid_regions)
+    loaded = render.images(images, us)
+    say(f"loaded images: {len(loaded)} levels")
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}),
                            images=(images[kind], [lv[kind] for lv in loaded]))
