@@ -6,9 +6,12 @@ The registration reads the label masks for a start and refines each pose on the 
 images inside the bone; the loaded objective images are resampled with cubic B-splines
 (``phantom_twin(interpolation=3)``, the default): with the trilinear warp the bone's interior is blurred by an amount
 that varies with the sub-voxel offset, and an exact rigid motion resampled that way
-registers 0.09 mm / 0.29 deg off; and the loaded images' spline passes through every
-surface voxel of the bones (``bone_surface=True``), else it bends the bones' outer 1 mm
-(docs/inverse.md). Measured: 0.004-0.030 mm, 0.01-0.15 deg."""
+registers 0.09 mm / 0.29 deg off; and every voxel of an imaged bone moves exactly with the
+bone (``rigid_regions=True``, the default, :class:`footfe.studies.twin.TwinRender`), where
+the spline alone bends the bones' outer 1 mm (docs/inverse.md). Measured (session 8,
+without the surface control points the test needed before): 0.002-0.013 mm,
+0.002-0.063 deg (session 7, surface points and the spline's bend: 0.004-0.030 mm,
+0.01-0.15 deg)"""
 
 import numpy as np
 import pytest
@@ -22,7 +25,7 @@ from footfe.model.kinematics import rigid_displacements
 def test_registration_recovers_the_free_bones_of_the_truth_run():
     from footfe.studies.twin import phantom_twin
 
-    tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), bones="free", bone_surface=True)
+    tw = phantom_twin(element_size=8.0, loads_N=(75.0, 150.0), bones="free")
     nodes = foot_nodes(tw.mesh).bone_nodes
     moved = 0.0
     for registered, truth in zip(tw.poses, tw.truth_poses):

@@ -7,16 +7,15 @@ import pytest
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not reached yet (docs/inverse.md, session 7): at 8 mm, 4 levels, E falls "
-                   "99.84 % (22 solves) to skin.mu +11.5 %, skin.alpha -4.7 %, muscle.mu -2.8 %, muscle.alpha +13.8 % "
-                   "(fat on its bounds); asked for 2 %, the verdict determines none: intervals +/- 4.7 % (skin.alpha) "
-                   "and 6.6 % (muscle.mu), the method's bias at the end -0.6 / -2.2 % (+4.9 skin.mu, +10.1 "
-                   "muscle.alpha): the clause's 'at least one determined within 2 %' fails; a third of E(truth) "
-                   "is the posed forward model missing the truth run (up to 0.11 mm at the truth), not the method")
 def test_phantom_twin_recovers_the_determined_parameters():
     """Noise-free, 8 mm, 4 levels: E falls >= 99 %, and every parameter called determined
     within 2 % (the clause's tolerance: interval *and* the method's own bias at the end
-    point, footfe.inverse.bias, within 2 %) is within 2 % of the truth; at least one is."""
+    point, footfe.inverse.bias, within 2 %) is within 2 % of the truth; at least one is.
+
+    Measured (docs/inverse.md, session 8): E 7.893e6 -> 9.018e3 (-99.89 %, 16 solves),
+    2.7 % below E(truth) 9.267e3; determined: skin.alpha only (interval +/- 1.6 %, bias
+    -1.3 %), 1.04 % below the truth. The registered poses reproduce the truth run exactly
+    since the twin's imaged bones move rigidly (studies.twin.TwinRender)."""
     from footfe.inverse import identify
     from footfe.studies.twin import phantom_twin, twin_method_bias
 
@@ -24,6 +23,10 @@ def test_phantom_twin_recovers_the_determined_parameters():
     n = len(tw.mesh.points)
     at_truth = tw.forward.solve(tw.truth)
     e_truth = tw.objective.evaluate([u[:n] for u in at_truth.u]).energy
+    # the forward model with footfe's registered poses reproduces the truth run at the truth
+    # (session 7: up to 0.111 mm apart, the imaged bones bent by the render)
+    miss = max(float(np.abs(u[:n] - t).max()) for u, t in zip(at_truth.u, tw.truth_u))
+    assert miss < 1e-6, miss
     tw.forward.history.clear()
     res = identify(tw.forward, tw.objective, tw.space, start="mean", max_evaluations=40,
                    bias=twin_method_bias(tw.mesh), rel_tol=0.02)
