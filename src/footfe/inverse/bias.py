@@ -57,9 +57,9 @@ class SplineRender:
     nodal displacements: the thin-plate spline through ``controls(displacements)`` (default:
     the nodes themselves), its pre-images through the spline itself
     (:class:`~footfe.imaging.spline_deformation.SplineDeformation`), warped with interpolation ``order``
-    (:func:`~footfe.imaging.warp.warp_image`). The twin passes its own control points
-    (``functools.partial(footfe.studies.twin.bone_controls, mesh, labels=labels)``), which
-    also move the imaged bones rigidly.
+    (:func:`~footfe.imaging.warp.warp_image`). The twin renders with its own recipe instead
+    (:class:`footfe.studies.twin.TwinRender`: bone control points, the imaged bones moved
+    exactly rigidly), which :class:`MethodBias` accepts the same way.
 
     Attributes
     ----------

@@ -7,7 +7,8 @@ or, with ``bones="free"``, on the joint chain at zero joint moments so that they
 real foot's would and the foot is pressed into the cast (``mri_experiment_model(...,
 bones="free")``; the truth's bone poses are then :func:`solved_poses`). The phantom's images are warped by
 those displacements to every load level (cubic B-spline rendering through the spline
-itself, :class:`footfe.imaging.spline_deformation.SplineDeformation`),
+itself, :class:`footfe.imaging.spline_deformation.SplineDeformation`; one recipe,
+:class:`TwinRender`, also simulates the experiment at an estimate: :func:`twin_method_bias`),
 the bone poses are registered from the warped label images, refined on the objective
 images inside each bone, as footfe would from real scans (:func:`footfe.inverse.scenario_poses`;
 never taken from the truth), and the
@@ -38,6 +39,12 @@ The images are made so that the truth is the objective's minimum up to interpola
   the warped bone masks are then not a rigid motion of the unloaded ones and their
   registration returns poses 0.6-0.8 mm off at 225 / 300 N, a residual the truth
   cannot remove (docs/inverse.md).
+* every voxel of an imaged bone moves exactly with the bone's rigid motion
+  (:class:`~footfe.imaging.rigid_regions.RigidRegions`, :class:`TwinRender`): the spline is
+  rigid only at the control points and bends the bone's outer millimetre with the tissue
+  around it; the registration read that bend as a motion (bones at rest registered up to
+  0.09 mm / 0.4 deg off, the posed forward model then up to 0.11 mm from the truth run at
+  the truth; docs/inverse.md, session 8).
 * with ``bones="free"`` the truth run's bones move on the joint chain (the foot pressed by
   the plate into the cast); the same rigid control points carry each bone's solved motion.
 * the loaded images are rendered from the unloaded one, and the objective reads both, by
