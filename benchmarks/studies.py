@@ -18,10 +18,12 @@ Studies (``--studies``, default all three):
 * ``bone_config_solves`` -- the unit costs of that search, for meshes where the search
   itself takes too long: one cold base solve at the mesh's pose under the search's
   conditions (frictionless, vertical GRF, :data:`~footfe.studies.bone_config.SEARCH_OPTIONS`),
-  one warm probe (the first joint + ``--step`` deg, from that base) and one warm trial
-  step (every joint +1 deg); ``extrapolated_search`` multiplies them by the solve counts
-  of a search (``--search-counts BASES,PROBES``, or those of ``bone_config`` in the same
-  run): trial steps at the trial's cost, probes at the probe's, the probes divided over
+  one warm probe (the first joint + ``--step`` deg, from that base) and two warm trial
+  steps (every joint +1 deg; the twin's angles, 1-3 deg per joint); each says whether its
+  warm start fell back to a cold solve (``cold_fallback``); ``extrapolated_search``
+  multiplies them by the solve counts of a search (``--search-counts BASES,PROBES``, or
+  those of ``bone_config`` in the same run): trial steps at the dearer trial's cost,
+  probes at the probe's, the probes divided over
   ``--workers``. It is an extrapolation, and says so.
 
 Each study also has ``ratio = wall / baseline``, the baseline measured in this process
@@ -155,19 +157,23 @@ def _bone_config_solves(mesh, joints, step: float, workers: int, counts) -> dict
         if not o.ok:
             raise RuntimeError(f"solve at {list(angles)} deg failed: {o.reason}")
         return o, {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0, "newton_iterations": o.newton,
-                   "factorizations": o.factorizations}
+                   "factorizations": o.factorizations, "cold_fallback": o.cold_fallback}
 
     base, cold = one(np.zeros(n), None)
     _, probe = one(step * np.eye(n)[0], base.u)
     _, trial = one(np.ones(n), base.u)
+    # a trial step of 1-3 deg per joint, as the search's first (the twin's angles)
+    _, twin = one(np.array([TWIN_DEG[j] for j in setup.joints]), base.u)
     out = {"joints": list(setup.joints), "cold_base": cold, "warm_probe": probe, "warm_trial": trial,
-           "wall_s": cold["wall_s"] + probe["wall_s"] + trial["wall_s"], "solves": 3, "step_deg": step}
+           "warm_trial_twin": twin, "wall_s": cold["wall_s"] + probe["wall_s"] + trial["wall_s"] + twin["wall_s"],
+           "solves": 4, "step_deg": step}
     if counts is not None:
         bases, probes = counts
+        trial = max(trial, twin, key=lambda c: c["cpu_s"])  # the dearer trial step
         est = bases * trial["wall_s"] + probes * probe["wall_s"] / max(workers, 1)
         out["extrapolated_search"] = {
-            "what": "an extrapolation, not a measured search: bases x the warm trial's wall + probes x the warm "
-                    "probe's wall / workers (the first base is cold, the others start from the last base)",
+            "what": "an extrapolation, not a measured search: bases x the dearer warm trial's wall + probes x the "
+                    "warm probe's wall / workers (the first base is cold, the others start from the last base)",
             "bases": bases, "probes": probes, "workers": workers, "wall_s": est,
             "cpu_s": bases * trial["cpu_s"] + probes * probe["cpu_s"] + cold["cpu_s"] - trial["cpu_s"]}
     return out

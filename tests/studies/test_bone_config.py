@@ -63,6 +63,22 @@ def test_serial_and_processes_searches_are_identical(twin):
     assert par.moments_Nmm == serial.moments_Nmm
 
 
+def test_warm_probe_continues_from_the_base_state(phantom):
+    """The phantom at 6 mm, TMT1 +0.1 deg from the mesh's pose: from the base's tissue with
+    the bones turned to the probe's angles Newton ran off and inverted a cell (the warm
+    start then fell back to a cold solve, 18 iterations as the cold one); continued from
+    the base state the probe takes 3 (docs/bone_config.md)."""
+    setup = make_setup(phantom, joints=("TMT1", "MTP1"))
+    b = solve_angles((setup, np.zeros(2), None, False))
+    probe = np.radians([0.1, 0.0])
+    warm = solve_angles((setup, probe, b.u, False))
+    cold = solve_angles((setup, probe, None, False))
+    assert b.ok and warm.ok and cold.ok and not warm.cold_fallback
+    assert warm.newton <= cold.newton // 3, (warm.newton, cold.newton)
+    assert np.abs(warm.u - cold.u).max() < 1e-6 * np.abs(cold.u - b.u).max()
+    assert np.abs(warm.peaks_kpa - cold.peaks_kpa).max() < 1e-6 * np.abs(cold.peaks_kpa - b.peaks_kpa).max()
+
+
 def test_masks_are_fixed_and_separate(phantom):
     setup = make_setup(phantom, joints=("TMT2",))
     stack = np.array([setup.masks[m] for m in MASKS])

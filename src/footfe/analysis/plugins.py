@@ -225,7 +225,15 @@ class Checkpoint(Plugin):
 class WarmStart(Plugin):
     """Start each step from given nodal displacements (a list of (npoints, 3) arrays, one
     per step, None to skip a step), e.g. the steps of a :class:`RunResult` of a nearby
-    parameter set: :meth:`from_result`. The step is then first tried as one increment."""
+    parameter set: :meth:`from_result`.
+
+    The step then continues from that state: its prescribed values (joint angles, bone
+    poses, travels) are ramped from those the displacements hold to the step's own, its
+    loads are applied in full (they are taken to be those the displacements carry), and
+    the first increment is the whole change; a cutback shortens the change, never
+    restarting from rest. Only if that continuation fails (or the displacements invert an
+    element of this problem) is the step solved cold, from rest; the run's
+    ``solver["timings"]["warm_start_failed"]`` then counts it."""
 
     def __init__(self, displacements):
         self.displacements = list(displacements)

@@ -395,6 +395,37 @@ class Solver(NewtonSolver):
         complete = probes[-1]["share"] >= approach.reach or len(probes) >= approach.probes
         return probes, 1.0 if complete else 1.0 / step.increments
 
+    def _warm_start(self, step: RampStep, guess: np.ndarray, starts: dict) -> dict:
+        """Continue ``step`` from the unknowns ``guess`` (a converged state of a nearby
+        problem, e.g. the same foot at other joint angles): the unknowns are set to it, the
+        step's ramped boundaries start from the values ``guess`` has at their dofs, its
+        ramped items (loads) from their targets (the guess is taken to carry the step's
+        loads). The first increment is then the whole change of the prescribed values
+        from ``guess``; a cutback shortens that change and continues from ``guess`` (or
+        from the last converged part of the continuation), never from rest. Returns the
+        new ``starts`` and whether any prescribed value changes along the step (if none,
+        a cutback cannot help: the solve then starts cold after the first failure), or
+        None if ``guess`` is inadmissible here (an inverted element).
+
+        Why not ``guess`` with the prescribed dofs set to their targets: a turned bone
+        then shears only the layer of cells on its surface, far out of balance in a stiff
+        tissue, and Newton from there runs off and inverts a cell even for 0.1 deg (the
+        phantom's probes, docs/bone_config.md); from ``guess`` itself the first Newton
+        iteration carries the change into the tissue by the tangent."""
+        if self._trial(guess)[0] is None:
+            return None
+        offsets = np.insert(self.field.offsets, 0, 0)
+        starts, ramps = dict(starts), False
+        for obj, target in step.ramp.items():
+            if hasattr(obj, "mask") and hasattr(obj, "dof"):  # felupe.Boundary
+                o = offsets[[obj.field is f for f in self.field.fields].index(True)]
+                starts[id(obj)] = guess[obj.dof + o].copy()
+                ramps = ramps or not np.allclose(starts[id(obj)], target, rtol=0.0, atol=1e-12)
+            else:
+                starts[id(obj)] = np.asarray(target, dtype=float)
+        self._apply(step, starts, 0.0)
+        return starts, ramps
+
     def solve(self, steps, *, first: int = 0, observer=None) -> SolveResult:
         """Run the steps in order; return a :class:`SolveResult` or raise
         :class:`SolveFailed`.
@@ -408,8 +439,8 @@ class Solver(NewtonSolver):
             unknowns are left as they are (restore them first with :meth:`set_state`).
         observer : object or None
             Hooks, each optional: ``guess(solver, index, step)`` returns a full vector of
-            unknowns to start the step from, or None (a warm start: the step is then
-            tried as one increment from that state, with the usual cutback);
+            unknowns to start the step from, or None (a warm start: the step then
+            continues from that state, see :meth:`_warm_start`);
             ``increment(solver, index, step, entry)`` after each converged increment;
             ``step(solver, index, step, result)`` after each converged step (the
             :class:`StepResult`).
@@ -430,11 +461,20 @@ class Solver(NewtonSolver):
             dt_nominal = 1.0 / step.increments
             t, dt, n_cut, n_ok, inc = 0.0, dt_nominal, 0, 0, 0
             guess = hook("guess")(self, index, step) if hook("guess") else None
+            cold = None  # the step's own start, for a cold start if the warm continuation fails
             if guess is not None:
                 guess = np.asarray(guess, dtype=float)
                 if guess.shape != (self.ndof,):
                     raise ValueError(f"warm start of step {step.name!r}: expected {self.ndof} unknowns, got {guess.shape}")
-                dt = 1.0
+                cold = (self.checkpoint(), dict(starts))
+                warm = self._warm_start(step, guess, starts)
+                if warm is None:  # the guess inverts an element here: start cold
+                    self.timings["warm_start_failed"] = self.timings.get("warm_start_failed", 0) + 1
+                    self.restore(cold[0])
+                    guess = cold = None
+                else:
+                    starts, ramps = warm
+                    dt = 1.0
             incs = []
             fallback = None  # the step's start, for a force ramp from it if the probes' rest fails
             if step.approach is not None and guess is None:
@@ -447,9 +487,7 @@ class Solver(NewtonSolver):
                 self._apply(step, starts, t + dt)
                 entry = {"step": step.name, "t": t + dt, "dt": dt}
                 predictor = None
-                if guess is not None:
-                    predictor = guess - cp[0]
-                elif self.extrapolate and self._last_dx is not None:
+                if self.extrapolate and self._last_dx is not None:
                     predictor = (dt / self._last_dt) * self._last_dx
                 try:
                     info = self._increment(boundaries, predictor)
@@ -464,6 +502,26 @@ class Solver(NewtonSolver):
                     n_cut += 1
                     if self.verbose:
                         print(f"[footfe.solve] {step.name} t={t + dt:.4f}: {exc}; cutback {n_cut}")
+                    if cold is not None and (n_cut > self.max_cutbacks or not ramps):
+                        # the continuation from the warm start failed (or, with no prescribed
+                        # value to ramp from the guess, a cutback would repeat it): the step
+                        # from its own start, as without a warm start (the approach's probes
+                        # where it has one)
+                        self.timings["warm_start_failed"] = self.timings.get("warm_start_failed", 0) + 1
+                        self.restore(cold[0])
+                        starts = cold[1]
+                        self._apply(step, starts, 0.0)
+                        self._last_dx = self._last_dt = None
+                        history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
+                                        "reason": "warm start: the continuation failed; cold start"})
+                        if self.verbose:
+                            print(f"[footfe.solve] {step.name}: the continuation from the warm start failed; cold start")
+                        t, inc, incs, cold, n_cut, n_ok, dt = 0.0, 0, [], None, 0, 0, dt_nominal
+                        if step.approach is not None:
+                            fallback = (self.checkpoint(), dict(starts))
+                            probes, dt = self._approach(step, index, boundaries, starts, history, hook)
+                            incs += probes
+                        continue
                     if n_cut > self.max_cutbacks and fallback is not None and t == 0.0:
                         # the rest after the probes failed from their state: the force ramp
                         # from the step's start, in the step's own increments (the path a
@@ -484,21 +542,9 @@ class Solver(NewtonSolver):
                             f"step {step.name!r} failed at fraction {t:.6g} after {n_cut - 1} cutbacks: {exc}",
                             step.name, inc, t, history,
                         ) from None
-                    # a warm start that failed falls back to a cold start: the approach's
-                    # probes where the step has one (a ramp from rest in the step's own
-                    # increments costs several times their iterations), else its increments
-                    if guess is not None:
-                        dt = dt_nominal
-                        if step.approach is not None and t == 0.0:
-                            fallback = (self.checkpoint(), dict(starts))
-                            probes, dt = self._approach(step, index, boundaries, starts, history, hook)
-                            incs += probes
-                    else:
-                        dt *= self.cutback_factor
-                    guess = None
+                    dt *= self.cutback_factor
                     n_ok = 0
                     continue
-                guess = None
                 entry.update(converged=True, reason="", **info)
                 history.append(entry)
                 incs.append({"t": t + dt, "iterations": info["iterations"], "residuals": info["residuals"]})

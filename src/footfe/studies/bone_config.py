@@ -21,8 +21,9 @@ toe2-5) matches the measured peaks:
   formed by forward-difference probes of :data:`STEP_DEG`, one solve per angle (or, opt-in,
   updated by Broyden's rank-one formula between such sweeps: :data:`JACOBIANS`), mapped over a
   :mod:`footfe.analysis.executor` (serial, processes or dask: identical results, to the
-  bit), each probe warm-started from the displacements of the last converged base solve
-  and solved single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
+  bit), each probe and trial step continued from the state of the last converged base
+  solve (its joint angles ramped from the base's, never a ramp from rest) and solved
+  single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
   inputs only, not on the worker that ran it or on what that worker ran before.
 
 The joint moments that hold the optimised angles are the joint chain's reactions of the
@@ -69,12 +70,10 @@ FINAL_FRICTION = 0.5
 #: search is identical serially and on any executor.
 SEARCH_OPTIONS = {"rtol_force": 1e-9, "threads": 1}
 
-#: Forward-difference step of the probes, deg. A probe starts from the base solve's
-#: displacements, and that start only helps within a small neighbourhood: on the 6 mm
-#: phantom a warm TMT2 probe takes 7 Newton iterations at 1 deg but 40-44 at 2 deg (as many
-#: as a cold solve), an MTP1 probe 8 at 0.1 deg, 16 at 0.25 deg, 37 at 1 deg. At
-#: :data:`SEARCH_OPTIONS` a warm and a cold probe agree to 1e-13 kPa, so 0.1 deg is far
-#: above the objective's noise (docs/bone_config.md).
+#: Forward-difference step of the probes, deg. A probe continues from the base solve's
+#: state (:class:`~footfe.analysis.WarmStart`): 3 Newton iterations on the 6 mm phantom
+#: where a cold solve takes 18. At :data:`SEARCH_OPTIONS` a warm and a cold probe agree to
+#: 1e-8 kPa, so 0.1 deg is far above the objective's noise (docs/bone_config.md).
 STEP_DEG = 0.1
 
 
@@ -110,7 +109,8 @@ class ProbeOutcome:
     """One solve: ``peaks_kpa`` per mask (:data:`MASKS` order), ``u`` the displacements (for
     the next warm start), the map image (MPa), joint moments (N mm), Newton iterations,
     wall time, CPU time of the process that ran it (s) and sparse factorizations;
-    ``ok`` False with ``reason`` when the solve failed."""
+    ``cold_fallback`` True when a warm start could not be continued and the solve started
+    from rest; ``ok`` False with ``reason`` when the solve failed."""
 
     ok: bool
     peaks_kpa: np.ndarray | None = None
@@ -122,6 +122,7 @@ class ProbeOutcome:
     reason: str = ""
     cpu_s: float = 0.0
     factorizations: int = 0
+    cold_fallback: bool = False
 
 
 def _model(setup: BoneConfigSetup, angles, final: bool):
@@ -163,7 +164,8 @@ def solve_angles(task) -> ProbeOutcome:
     return ProbeOutcome(True, 1000.0 * np.array([peaks[m] for m in MASKS]), rec.u, pmap.image(),
                         dict(rec.summary.get("joint_moment_Nmm", {})), int(rec.summary["newton_iterations"]),
                         time.perf_counter() - t0, cpu_s=time.process_time() - c0,
-                        factorizations=int(res.solver["timings"].get("n_factorize", 0)))
+                        factorizations=int(res.solver["timings"].get("n_factorize", 0)),
+                        cold_fallback=bool(res.solver["timings"].get("warm_start_failed", 0)))
 
 
 def make_setup(mesh, joints=None, grf_N=STUDY_GRF_N, pitch: float = 5.0, materials=None, increments: int = 5,
