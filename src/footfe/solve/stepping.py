@@ -395,6 +395,18 @@ class Solver(NewtonSolver):
         complete = probes[-1]["share"] >= approach.reach or len(probes) >= approach.probes
         return probes, 1.0 if complete else 1.0 / step.increments
 
+    def _restart(self, step: RampStep, saved: tuple, history: list, reason: str) -> dict:
+        """Go back to ``saved`` = (checkpoint, starts) of the step's start, note ``reason``
+        in the history; returns the starts."""
+        self.restore(saved[0])
+        starts = saved[1]
+        self._apply(step, starts, 0.0)
+        self._last_dx = self._last_dt = None
+        history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False, "reason": reason})
+        if self.verbose:
+            print(f"[footfe.solve] {step.name}: {reason}")
+        return starts
+
     def _warm_start(self, step: RampStep, guess: np.ndarray, starts: dict) -> dict:
         """Continue ``step`` from the unknowns ``guess`` (a converged state of a nearby
         problem, e.g. the same foot at other joint angles): the unknowns are set to it, the
@@ -508,14 +520,7 @@ class Solver(NewtonSolver):
                         # from its own start, as without a warm start (the approach's probes
                         # where it has one)
                         self.timings["warm_start_failed"] = self.timings.get("warm_start_failed", 0) + 1
-                        self.restore(cold[0])
-                        starts = cold[1]
-                        self._apply(step, starts, 0.0)
-                        self._last_dx = self._last_dt = None
-                        history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
-                                        "reason": "warm start: the continuation failed; cold start"})
-                        if self.verbose:
-                            print(f"[footfe.solve] {step.name}: the continuation from the warm start failed; cold start")
+                        starts = self._restart(step, cold, history, "warm start: the continuation failed; cold start")
                         t, inc, incs, cold, n_cut, n_ok, dt = 0.0, 0, [], None, 0, 0, dt_nominal
                         if step.approach is not None:
                             fallback = (self.checkpoint(), dict(starts))
@@ -526,14 +531,8 @@ class Solver(NewtonSolver):
                         # the rest after the probes failed from their state: the force ramp
                         # from the step's start, in the step's own increments (the path a
                         # step without an approach takes)
-                        self.restore(fallback[0])
-                        starts = fallback[1]
-                        self._apply(step, starts, 0.0)
-                        self._last_dx = self._last_dt = None
-                        history.append({"step": step.name, "t": 0.0, "dt": 0.0, "converged": False,
-                                        "reason": "approach: the rest after the probes failed; force ramp from the start"})
-                        if self.verbose:
-                            print(f"[footfe.solve] {step.name}: the rest after the probes failed; force ramp from the start")
+                        starts = self._restart(step, fallback, history,
+                                               "approach: the rest after the probes failed; force ramp from the start")
                         incs = [e for e in incs if not e.get("approach")]
                         fallback, n_cut, dt = None, 0, dt_nominal
                         continue
