@@ -21,9 +21,9 @@ toe2-5) matches the measured peaks:
   formed by forward-difference probes of :data:`STEP_DEG`, one solve per angle (or, opt-in,
   updated by Broyden's rank-one formula between such sweeps: :data:`JACOBIANS`), mapped over a
   :mod:`footfe.analysis.executor` (serial, processes or dask: identical results, to the
-  bit), each probe and trial step continued from the state of the last converged base
-  solve (its joint angles ramped from the base's, never a ramp from rest) and solved
-  single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
+  bit), each probe (and each trial step within :data:`WARM_TRIAL_DEG` of the last base)
+  continued from the state of the last converged base solve (its joint angles ramped from
+  the base's, never a ramp from rest) and solved single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
   inputs only, not on the worker that ran it or on what that worker ran before.
 
 The joint moments that hold the optimised angles are the joint chain's reactions of the
@@ -53,7 +53,8 @@ import numpy as np
 from ..model.spec import STUDY_GRF_N, Floor
 from .bone_config_result import MASKS, BoneConfigResult, rms_kpa
 
-__all__ = ["MASKS", "JACOBIANS", "SEARCH_OPTIONS", "STEP_DEG", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config",
+__all__ = ["MASKS", "JACOBIANS", "SEARCH_OPTIONS", "STEP_DEG", "WARM_TRIAL_DEG", "BoneConfigSetup", "BoneConfigResult",
+           "ProbeOutcome", "fit_bone_config",
            "broyden_update", "make_setup", "read_angles",
            "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
 
@@ -75,6 +76,13 @@ SEARCH_OPTIONS = {"rtol_force": 1e-9, "threads": 1}
 #: where a cold solve takes 18. At :data:`SEARCH_OPTIONS` a warm and a cold probe agree to
 #: 1e-8 kPa, so 0.1 deg is far above the objective's noise (docs/bone_config.md).
 STEP_DEG = 0.1
+
+#: A trial step (a new base) continues from the last base only if no angle moves by more
+#: than this, deg; a longer one is solved cold. Phantom at 26k (docs/bone_config.md): a
+#: cold base takes 20 Newton iterations (the floor's travel probes), a continuation 5 for
+#: 0.1 deg, 25 for +1 deg on every joint and 48 for a step of 1-3 deg per joint. The
+#: crossover lies between 0.1 and 1 deg and was not measured closer: 0.5 is a guess.
+WARM_TRIAL_DEG = 0.5
 
 
 @dataclass(frozen=True)
@@ -324,7 +332,7 @@ def broyden_update(J, dx, df):
 
 def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, executor=None, step_deg: float = STEP_DEG,
                     bound_deg: float = 20.0, max_iterations: int = 10, xtol: float = 1e-3, final: bool = True,
-                    jacobian: str = "fd", log=None) -> BoneConfigResult:
+                    jacobian: str = "fd", warm_trial_deg: float = WARM_TRIAL_DEG, log=None) -> BoneConfigResult:
     """Search the joint angles that match ``measured_kpa`` (10 peaks, :data:`MASKS` order).
 
     Parameters
@@ -343,6 +351,8 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
     final : also solve with friction 0.5 and the full GRF at the optimum (else the
         search result is repeated as ``final``)
     jacobian : one of :data:`JACOBIANS`
+    warm_trial_deg : a trial step continues from the last base if no angle moves farther
+        (deg), else it is solved cold (:data:`WARM_TRIAL_DEG`; ``inf``: always continue)
     log : ``log(text)`` gets one line per solve batch
 
     Raises ValueError when the start or the final solve fails.
@@ -363,10 +373,12 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
         raise ValueError(f"finite-difference step must be > 0 and < the bound {bound_deg:g} deg, got {step_deg!r}")
     if jacobian not in JACOBIANS:
         raise ValueError(f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
+    if not warm_trial_deg >= 0:
+        raise ValueError(f"warm_trial_deg must be >= 0 deg, got {warm_trial_deg!r}")
     t0 = time.perf_counter()
     stats = {"solves": 0, "newton": 0, "cpu": 0.0, "factorizations": 0, "sweeps": 0, "updates": 0, "trials": 0}
     cache: dict = {}
-    warm = {"u": None}
+    warm = {"u": None, "x": None}  # the last base: its displacements and angles
     # the last Jacobian: its point, residuals there, and whether finite differences formed it
     last = {"J": None, "x": None, "f": None, "fd": True, "sweep_next": True, "endgame": False}
     own = executor is None
@@ -385,9 +397,10 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
 
     def base(x):
         if key(x) not in cache:
-            out = _map_tasks(ex, setup, [x], warm["u"])[0]
+            near = warm["x"] is not None and np.abs(x - warm["x"]).max() <= warm_trial_deg
+            out = _map_tasks(ex, setup, [x], warm["u"] if near else None)[0]
             count([out])
-            if not out.ok and warm["u"] is not None:  # a poor warm start: once more from rest
+            if not out.ok and near:  # a poor warm start: once more from rest
                 out = _map_tasks(ex, setup, [x], None)[0]
                 count([out])
             if not out.ok:
@@ -395,7 +408,7 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
                     raise ValueError(f"the model does not solve at the start angles: {out.reason}")
                 return None
             cache[key(x)] = out
-            warm["u"] = out.u
+            warm.update(u=out.u, x=np.array(x, dtype=float))
             say(f"solve {stats['solves']}: angles {np.round(x, 2).tolist()} deg, RMS "
                 f"{rms_kpa(out.peaks_kpa, meas):.1f} kPa")
         return cache[key(x)]
