@@ -22,8 +22,9 @@ Studies (``--studies``, default all three):
   steps (every joint +1 deg; the twin's angles, 1-3 deg per joint); each says whether its
   warm start fell back to a cold solve (``cold_fallback``); ``extrapolated_search``
   multiplies them by the solve counts of a search (``--search-counts BASES,PROBES``, or
-  those of ``bone_config`` in the same run): trial steps at the dearer trial's cost,
-  probes at the probe's, the probes divided over
+  those of ``bone_config`` in the same run): trial steps at the cold base's cost (the
+  search solves a trial step farther than ``WARM_TRIAL_DEG`` cold), probes at the probe's,
+  the probes divided over
   ``--workers``. It is an extrapolation, and says so.
 
 Each study also has ``ratio = wall / baseline``, the baseline measured in this process
@@ -169,13 +170,16 @@ def _bone_config_solves(mesh, joints, step: float, workers: int, counts) -> dict
            "solves": 4, "step_deg": step}
     if counts is not None:
         bases, probes = counts
-        trial = max(trial, twin, key=lambda c: c["cpu_s"])  # the dearer trial step
+        # the search solves a trial step farther than WARM_TRIAL_DEG cold (nearer ones are
+        # cheaper continuations): every trial at the cold base's cost
+        trial = cold
         est = bases * trial["wall_s"] + probes * probe["wall_s"] / max(workers, 1)
         out["extrapolated_search"] = {
-            "what": "an extrapolation, not a measured search: bases x the dearer warm trial's wall + probes x the "
-                    "warm probe's wall / workers (the first base is cold, the others start from the last base)",
+            "what": "an extrapolation, not a measured search: bases x the cold base's wall (a trial step farther "
+                    "than WARM_TRIAL_DEG is solved cold, a nearer one costs less) + probes x the warm probe's wall / "
+                    "workers",
             "bases": bases, "probes": probes, "workers": workers, "wall_s": est,
-            "cpu_s": bases * trial["cpu_s"] + probes * probe["cpu_s"] + cold["cpu_s"] - trial["cpu_s"]}
+            "cpu_s": bases * trial["cpu_s"] + probes * probe["cpu_s"]}
     return out
 
 
