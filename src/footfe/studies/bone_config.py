@@ -21,8 +21,9 @@ toe2-5) matches the measured peaks:
   formed by forward-difference probes of :data:`STEP_DEG`, one solve per angle (or, opt-in,
   updated by Broyden's rank-one formula between such sweeps: :data:`JACOBIANS`), mapped over a
   :mod:`footfe.analysis.executor` (serial, processes or dask: identical results, to the
-  bit), each probe warm-started from the displacements of the last converged base solve
-  and solved single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
+  bit), each probe (and each trial step within :data:`WARM_TRIAL_DEG` of the last base)
+  continued from the state of the last converged base solve (its joint angles ramped from
+  the base's, never a ramp from rest) and solved single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
   inputs only, not on the worker that ran it or on what that worker ran before.
 
 The joint moments that hold the optimised angles are the joint chain's reactions of the
@@ -52,7 +53,8 @@ import numpy as np
 from ..model.spec import STUDY_GRF_N, Floor
 from .bone_config_result import MASKS, BoneConfigResult, rms_kpa
 
-__all__ = ["MASKS", "JACOBIANS", "SEARCH_OPTIONS", "STEP_DEG", "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config",
+__all__ = ["MASKS", "JACOBIANS", "SEARCH_OPTIONS", "STEP_DEG", "WARM_TRIAL_DEG", "BoneConfigSetup", "BoneConfigResult",
+           "ProbeOutcome", "fit_bone_config",
            "broyden_update", "make_setup", "read_angles",
            "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
 
@@ -69,13 +71,18 @@ FINAL_FRICTION = 0.5
 #: search is identical serially and on any executor.
 SEARCH_OPTIONS = {"rtol_force": 1e-9, "threads": 1}
 
-#: Forward-difference step of the probes, deg. A probe starts from the base solve's
-#: displacements, and that start only helps within a small neighbourhood: on the 6 mm
-#: phantom a warm TMT2 probe takes 7 Newton iterations at 1 deg but 40-44 at 2 deg (as many
-#: as a cold solve), an MTP1 probe 8 at 0.1 deg, 16 at 0.25 deg, 37 at 1 deg. At
-#: :data:`SEARCH_OPTIONS` a warm and a cold probe agree to 1e-13 kPa, so 0.1 deg is far
-#: above the objective's noise (docs/bone_config.md).
+#: Forward-difference step of the probes, deg. A probe continues from the base solve's
+#: state (:class:`~footfe.analysis.WarmStart`): 3 Newton iterations on the 6 mm phantom
+#: where a cold solve takes 18. At :data:`SEARCH_OPTIONS` a warm and a cold probe agree to
+#: 1e-8 kPa, so 0.1 deg is far above the objective's noise (docs/bone_config.md).
 STEP_DEG = 0.1
+
+#: A trial step (a new base) continues from the last base only if no angle moves by more
+#: than this, deg; a longer one is solved cold. Phantom at 26k (docs/bone_config.md): a
+#: cold base takes 20 Newton iterations (the floor's travel probes), a continuation 5 for
+#: 0.1 deg, 25 for +1 deg on every joint and 48 for a step of 1-3 deg per joint. The
+#: crossover lies between 0.1 and 1 deg and was not measured closer: 0.5 is a guess.
+WARM_TRIAL_DEG = 0.5
 
 
 @dataclass(frozen=True)
@@ -110,7 +117,8 @@ class ProbeOutcome:
     """One solve: ``peaks_kpa`` per mask (:data:`MASKS` order), ``u`` the displacements (for
     the next warm start), the map image (MPa), joint moments (N mm), Newton iterations,
     wall time, CPU time of the process that ran it (s) and sparse factorizations;
-    ``ok`` False with ``reason`` when the solve failed."""
+    ``cold_fallback`` True when a warm start could not be continued and the solve started
+    from rest; ``ok`` False with ``reason`` when the solve failed."""
 
     ok: bool
     peaks_kpa: np.ndarray | None = None
@@ -122,6 +130,7 @@ class ProbeOutcome:
     reason: str = ""
     cpu_s: float = 0.0
     factorizations: int = 0
+    cold_fallback: bool = False
 
 
 def _model(setup: BoneConfigSetup, angles, final: bool):
@@ -163,7 +172,8 @@ def solve_angles(task) -> ProbeOutcome:
     return ProbeOutcome(True, 1000.0 * np.array([peaks[m] for m in MASKS]), rec.u, pmap.image(),
                         dict(rec.summary.get("joint_moment_Nmm", {})), int(rec.summary["newton_iterations"]),
                         time.perf_counter() - t0, cpu_s=time.process_time() - c0,
-                        factorizations=int(res.solver["timings"].get("n_factorize", 0)))
+                        factorizations=int(res.solver["timings"].get("n_factorize", 0)),
+                        cold_fallback=bool(res.solver["timings"].get("warm_start_failed", 0)))
 
 
 def make_setup(mesh, joints=None, grf_N=STUDY_GRF_N, pitch: float = 5.0, materials=None, increments: int = 5,
@@ -322,7 +332,7 @@ def broyden_update(J, dx, df):
 
 def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, executor=None, step_deg: float = STEP_DEG,
                     bound_deg: float = 20.0, max_iterations: int = 10, xtol: float = 1e-3, final: bool = True,
-                    jacobian: str = "fd", log=None) -> BoneConfigResult:
+                    jacobian: str = "fd", warm_trial_deg: float = WARM_TRIAL_DEG, log=None) -> BoneConfigResult:
     """Search the joint angles that match ``measured_kpa`` (10 peaks, :data:`MASKS` order).
 
     Parameters
@@ -341,6 +351,8 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
     final : also solve with friction 0.5 and the full GRF at the optimum (else the
         search result is repeated as ``final``)
     jacobian : one of :data:`JACOBIANS`
+    warm_trial_deg : a trial step continues from the last base if no angle moves farther
+        (deg), else it is solved cold (:data:`WARM_TRIAL_DEG`; ``inf``: always continue)
     log : ``log(text)`` gets one line per solve batch
 
     Raises ValueError when the start or the final solve fails.
@@ -361,10 +373,12 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
         raise ValueError(f"finite-difference step must be > 0 and < the bound {bound_deg:g} deg, got {step_deg!r}")
     if jacobian not in JACOBIANS:
         raise ValueError(f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
+    if not warm_trial_deg >= 0:
+        raise ValueError(f"warm_trial_deg must be >= 0 deg, got {warm_trial_deg!r}")
     t0 = time.perf_counter()
     stats = {"solves": 0, "newton": 0, "cpu": 0.0, "factorizations": 0, "sweeps": 0, "updates": 0, "trials": 0}
     cache: dict = {}
-    warm = {"u": None}
+    warm = {"u": None, "x": None}  # the last base: its displacements and angles
     # the last Jacobian: its point, residuals there, and whether finite differences formed it
     last = {"J": None, "x": None, "f": None, "fd": True, "sweep_next": True, "endgame": False}
     own = executor is None
@@ -383,9 +397,10 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
 
     def base(x):
         if key(x) not in cache:
-            out = _map_tasks(ex, setup, [x], warm["u"])[0]
+            near = warm["x"] is not None and np.abs(x - warm["x"]).max() <= warm_trial_deg
+            out = _map_tasks(ex, setup, [x], warm["u"] if near else None)[0]
             count([out])
-            if not out.ok and warm["u"] is not None:  # a poor warm start: once more from rest
+            if not out.ok and near:  # a poor warm start: once more from rest
                 out = _map_tasks(ex, setup, [x], None)[0]
                 count([out])
             if not out.ok:
@@ -393,7 +408,7 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
                     raise ValueError(f"the model does not solve at the start angles: {out.reason}")
                 return None
             cache[key(x)] = out
-            warm["u"] = out.u
+            warm.update(u=out.u, x=np.array(x, dtype=float))
             say(f"solve {stats['solves']}: angles {np.round(x, 2).tolist()} deg, RMS "
                 f"{rms_kpa(out.peaks_kpa, meas):.1f} kPa")
         return cache[key(x)]
