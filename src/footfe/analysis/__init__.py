@@ -6,7 +6,7 @@
   re-solves the same problem with other tissue parameters.
 * :class:`Job` (:mod:`.job`) -- runs a Problem and calls its plugins
   (:mod:`.plugins`: :class:`FieldCollector`, :class:`VTUWriter`, :class:`SummaryWriter`,
-  :class:`Checkpoint`, :class:`WarmStart`).
+  :class:`Checkpoint`, :class:`WarmStart`, :class:`ContinueFrom`).
 * :class:`RunResult` (:mod:`.results`) -- per step the summary (:mod:`.summary`), the
   displacements, element stresses and strains, contact pressure and shear; saved and
   loaded with :meth:`RunResult.save` / :meth:`RunResult.load`.
@@ -26,7 +26,7 @@ Reading the fields (plain arrays in and out; ``docs/analysis.md``):
 
 from .compile import check, compile
 from .job import Job, Plugin
-from .plugins import Checkpoint, FieldCollector, SummaryWriter, VTUWriter, WarmStart, spec_hash
+from .plugins import Checkpoint, ContinueFrom, FieldCollector, SummaryWriter, VTUWriter, WarmStart, spec_hash
 from .problem import Penalties, Problem
 from .results import ContactFields, RunResult, StepRecord
 from .sensitivity import Sensitivity
@@ -47,6 +47,7 @@ __all__ = [
     "SummaryWriter",
     "VTUWriter",
     "WarmStart",
+    "ContinueFrom",
     "check",
     "compile",
     "run",

@@ -16,6 +16,9 @@ warm start (mm, N, MPa).
   hash of the model spec and solver options; a re-run of the same spec resumes after
   the last saved step and gives the state an uninterrupted run gives.
 * :class:`WarmStart` -- start each step from given displacements (a nearby solution).
+* :class:`ContinueFrom` -- take the first steps as converged in a solver state of another
+  problem on the same unknowns (e.g. the same case with its joints held instead of
+  moment-controlled): the unknowns and the contacts' friction anchors carry over.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from ..solve.results import evaluate, tissue_ids
 from .job import Job, Plugin
 from .results import CELL_FIELDS, ContactFields, RunResult, StepRecord
 
-__all__ = ["Checkpoint", "FieldCollector", "SummaryWriter", "VTUWriter", "WarmStart", "spec_hash"]
+__all__ = ["Checkpoint", "ContinueFrom", "FieldCollector", "SummaryWriter", "VTUWriter", "WarmStart", "spec_hash"]
 
 
 def contact_fields(problem) -> dict:
@@ -243,3 +246,39 @@ class WarmStart(Plugin):
             raise ValueError(f"warm start of step {index + 1}: displacements of shape {u.shape}, the problem has "
                              f"{job.problem.field[0].values.shape}")
         return u.ravel()
+
+
+class ContinueFrom(Plugin):
+    """Take the first ``steps`` steps as converged in ``state`` (a
+    :meth:`footfe.solve.Solver.state` of another problem with the same unknowns, e.g.
+    ``job.solver.state()`` after its run) and solve the rest from there.
+
+    Unlike :class:`WarmStart` (displacements only) this carries every item's internal
+    state, above all the friction anchors of the contacts: a frictional support restarted
+    from displacements alone has lost its tangential forces and starts far from balance.
+    The items that keep a state are matched in order; the two problems must have the same
+    ones (they may differ in loads and boundaries, e.g. a joint held by its angle in one
+    and loaded by a moment in the other). The last increment is not carried (the next step
+    ramps other loads, so it is no predictor). The run's result holds only the solved steps.
+    """
+
+    def __init__(self, state: dict, steps: int):
+        if int(steps) < 1:
+            raise ValueError(f"ContinueFrom needs at least one converged step, got {steps}")
+        self.state, self.steps = state, int(steps)
+
+    def resume(self, job: Job):
+        if self.steps >= len(job.problem.steps):
+            raise ValueError(f"ContinueFrom: {self.steps} converged steps leave none of the problem's "
+                             f"{len(job.problem.steps)} to solve")
+        x = np.asarray(self.state["x"], dtype=float)
+        if x.shape != (job.solver.ndof,):
+            raise ValueError(f"ContinueFrom: the state has {x.size} unknowns, the problem {job.solver.ndof}")
+        saved = [c for c in self.state["items"] if c is not None]
+        keeps = [hasattr(item, "checkpoint") for item in job.solver.items]
+        if len(saved) != sum(keeps):
+            raise ValueError(f"ContinueFrom: the state has {len(saved)} items with an internal state, "
+                             f"the problem {sum(keeps)}")
+        it = iter(saved)
+        items = [next(it) if keep else None for keep in keeps]
+        return self.steps, {"x": x, "items": items}, []

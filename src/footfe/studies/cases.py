@@ -37,7 +37,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..analysis import FieldCollector, Job, WarmStart, compile
+from ..analysis import ContinueFrom, FieldCollector, Job, WarmStart, compile
 from ..analysis.case_outputs import case_outputs
 from ..analysis.executor import check_executor, make_executor
 from ..model.spec import Model, lateral_y
@@ -72,8 +72,11 @@ class ModelCase:
     """One named case to solve anywhere (picklable): its ``model``, solver ``options``,
     whether its increments are reported on stderr (``progress``, :class:`CaseIncrements`),
     ``warm`` (nodal displacements, mm, to start each step from, None to skip one:
-    :class:`~footfe.analysis.WarmStart`) and whether the result keeps every step's
-    displacements under ``"displacements_mm"`` (``keep_displacements``, for a later warm start)."""
+    :class:`~footfe.analysis.WarmStart`), ``start`` (a solver state, e.g. another case's
+    ``"solver_state"``: every step but the last is taken as converged there and only the
+    last is solved, :class:`~footfe.analysis.ContinueFrom`), whether the result keeps every
+    step's displacements under ``"displacements_mm"`` (``keep_displacements``) and the final
+    solver state under ``"solver_state"`` (``keep_state``), each for a later start."""
 
     name: str
     model: Model
@@ -81,24 +84,34 @@ class ModelCase:
     progress: bool = False
     warm: list | None = None
     keep_displacements: bool = False
+    start: dict | None = None
+    keep_state: bool = False
 
 
 def solve_model_case(task: ModelCase) -> dict:
     """Compile and solve one case; its :func:`~footfe.analysis.case_outputs.case_outputs` on
-    the model's support, plus the applied GRF of the last step (N)."""
+    the model's support, plus the applied GRF of the last step (N), the joints' angles and
+    moments, and ``"newton_iterations"`` / ``"increments"`` of the solved steps."""
     problem = compile(task.model)
     plugins = [FieldCollector()] + ([CaseIncrements(task.name)] if task.progress else [])
     if task.warm is not None:
         plugins.append(WarmStart(task.warm))
-    res = Job(problem, plugins, options=task.options).run()
+    if task.start is not None:
+        plugins.append(ContinueFrom(task.start, len(task.model.steps) - 1))
+    job = Job(problem, plugins, options=task.options)
+    res = job.run()
     out = case_outputs(problem, res, task.model.support().name)
     grf = task.model.steps[-1].grf_xyz(lateral_y(task.model.mesh))
     out["grf_N"] = [float(v) for v in grf]
     s = res.steps[-1].summary
     out["joints"] = {"angle_rad": {k: float(v) for k, v in s.get("joint_angle_rad", {}).items()},
                      "moment_Nmm": {k: float(v) for k, v in s.get("joint_moment_Nmm", {}).items()}}
+    out["newton_iterations"] = int(sum(st.summary.get("newton_iterations", 0) for st in res.steps))
+    out["increments"] = int(sum(st.summary.get("increments", 0) for st in res.steps))
     if task.keep_displacements:
         out["displacements_mm"] = [np.array(st.u) for st in res.steps]
+    if task.keep_state:
+        out["solver_state"] = job.solver.state()
     return out
 
 
@@ -114,9 +127,10 @@ def with_joint_moments(model: Model, moments: dict, start: dict | None = None) -
     Without ``start`` every step applies ``moments`` (ramped from zero with the load).
     With ``start`` (name -> N mm: the moments that held this model's own angles, its
     angle-controlled solve's reactions) the steps apply those, which leaves the foot where
-    the angle-held solve put it (warm-start them from it), and one more step,
-    :data:`RELEASE_STEP`, at the last step's load turns them into ``moments`` (adaptive
-    increments). Ramped from zero, the moments meet a joint whose rotational stiffness
+    the angle-held solve put it (continue from that solve's state:
+    ``ModelCase(start=its "solver_state")``, which carries the friction anchors too), and
+    one more step, :data:`RELEASE_STEP`, at the last step's load turns them into
+    ``moments`` (adaptive increments). Ramped from zero, the moments meet a joint whose rotational stiffness
     grows steeply with the load (the bones shear the tissue between them, docs/cases.md):
     at a small load the proportional moment overshoots the angle by far, and the phantom's
     solve crawls or fails.
@@ -171,7 +185,7 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
     if bad:
         raise ValueError(f"moment-controlled cases must be cases other than the base, got {bad}")
     names = [base] + [n for n in models if n != base]
-    tasks = [ModelCase(n, models[n], dict(options or {}), progress, keep_displacements=n in moment_controlled)
+    tasks = [ModelCase(n, models[n], dict(options or {}), progress, keep_state=n in moment_controlled)
              for n in names]
     t0 = time.perf_counter()
     if log is not None:
@@ -179,12 +193,13 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
     with make_executor(executor, workers, scheduler) as ex:
         outs = ex.map(solve_model_case, tasks)
         if moment_controlled:
-            # each starts where its angle-held solve ended, held there by that solve's own
-            # moments, then turns them into the base's (with_joint_moments)
+            # each continues from its angle-held solve's state (friction anchors included),
+            # held there by that solve's own moments, and turns them into the base's
+            # (with_joint_moments): a path that starts in balance
             moments = outs[0]["joints"]["moment_Nmm"]
             held = {n: o for n, o in zip(names, outs) if n in moment_controlled}
             extra = [ModelCase(n + MOMENTS_SUFFIX, with_joint_moments(models[n], moments, held[n]["joints"]["moment_Nmm"]),
-                               dict(options or {}), progress, warm=held[n].pop("displacements_mm") + [None])
+                               dict(options or {}), progress, start=held[n].pop("solver_state"))
                      for n in moment_controlled]
             if log is not None:
                 log(f"{len(extra)} cases with the joints at the {base} moments")
