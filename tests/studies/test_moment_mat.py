@@ -84,3 +84,18 @@ def test_continue_from_checks_the_state_against_the_problem():
     with pytest.raises(ValueError, match="unknowns|internal state"):
         Job(compile(with_joint_moments(bare, {"TMT2": 0.0}, start={"TMT2": 0.0})),
             [ContinueFrom(held["solver_state"], 1)]).run()
+
+
+def test_posture_rows_are_the_cases_joint_angles_and_moments(comparison):
+    head, rows = comparison.posture_rows()
+    post = comparison.posture()
+    assert len(head) == 3 + 3 * (len(comparison.names) - 1)
+    assert [r[0] for r in rows] == list(post["barefoot"])
+    name = "flat_mat" + MOMENTS_SUFFIX
+    i = comparison.names.index(name)
+    for r in rows:
+        a0, m0 = post["barefoot"][r[0]]
+        a, m = post[name][r[0]]
+        assert r[1:3] == [a0, m0]
+        assert r[3 * i:3 * i + 3] == [a, pytest.approx(a - a0), m]
+    assert all(f"{r[0]} |" in comparison.posture_table() for r in rows)

@@ -274,23 +274,37 @@ class CaseComparison:
             out[c["case"]] = {k: (float(np.degrees(ang[k])), float(mom.get(k, float("nan")))) for k in ang}
         return out
 
-    def posture_table(self) -> str:
-        """Markdown: per joint and case the angle (deg), its change against the base case
-        (deg) and the joint moment (N mm); empty when the cases have no joints."""
+    def posture_rows(self) -> tuple[list, list]:
+        """(header, rows) of the joint posture as plain values (for CSV): per joint the base
+        case's angle (deg) and moment (N mm), and per other case its angle, the change
+        against the base (deg) and its moment; no rows when the cases have no joints."""
         post = self.posture()
-        joints = list(post.get(self.base, {}))
-        if not joints:
+        head = ["joint", f"{self.base}: angle deg", f"{self.base}: moment N mm"]
+        for n in self.names[1:]:
+            head += [f"{n}: angle deg", f"{n}: angle change deg", f"{n}: moment N mm"]
+        rows = []
+        for k in post.get(self.base, {}):
+            a0, m0 = post[self.base][k]
+            row = [k, a0, m0]
+            for n in self.names[1:]:
+                a, m = post[n].get(k, (float("nan"), float("nan")))
+                row += [a, a - a0, m]
+            rows.append(row)
+        return head, rows
+
+    def posture_table(self) -> str:
+        """Markdown of :meth:`posture_rows`: per joint and case the angle (deg), its change
+        against the base case (deg) and the joint moment (N mm); empty without joints."""
+        _, rows = self.posture_rows()
+        if not rows:
             return ""
         head = ["joint", f"{self.base}: angle deg, moment N mm"] + [f"{n}: angle deg (change), moment N mm"
                                                                     for n in self.names[1:]]
         lines = [f"Joint angles and moments (positive dorsiflexes; change against {self.base})", "",
                  "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for k in joints:
-            a0, m0 = post[self.base][k]
-            cells = [k, f"{a0:+.2f}, {m0:.0f}"]
-            for n in self.names[1:]:
-                a, m = post[n].get(k, (float("nan"), float("nan")))
-                cells.append(f"{a:+.2f} ({a - a0:+.2f}), {m:.0f}")
+        for row in rows:
+            cells = [row[0], f"{row[1]:+.2f}, {row[2]:.0f}"]
+            cells += [f"{a:+.2f} ({d:+.2f}), {m:.0f}" for a, d, m in zip(row[3::3], row[4::3], row[5::3])]
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines)
 

@@ -6,7 +6,8 @@ Off unless ``[interventions] enabled = true``. Barefoot on the rigid floor and e
 total_contact, on the ``mat`` hyperfoam set; with ``moments`` each also with the joints
 moment-controlled at the barefoot moments) are solved on the subject's mesh with the
 ``[gait_instant]`` GRF and increments, on the study file's executor. Writes
-``interventions.json``, Table 4.5 (CSV) and the %-change figure. Units mm, N, MPa.
+``interventions.json``, Table 4.5 (CSV), with ``moments`` the joint posture (CSV), and
+the %-change figure. Units mm, N, MPa.
 """
 
 from __future__ import annotations
@@ -52,6 +53,12 @@ def interventions_stage(ctx) -> dict:
               f"Table 4.5: each section-2 variable (per tissue peaks, the peak plantar pressure and the plantar skin's "
               f"von Mises stress under it) barefoot on the rigid floor and on the mat ({cfg['mat']}) with "
               f"{', '.join(names)}, at the gait instant's GRF: value, change against barefoot and location.")
+    if cfg["moments"]:
+        head, rows = comp.posture_rows()
+        ctx.table("interventions_posture", head, rows,
+                  "Joint angles (deg, positive dorsiflexes) and moments (N mm) per case: held at the barefoot angles, "
+                  "or, in the cases with the joints at the barefoot moments, where the foot settled on the support "
+                  "and its change against barefoot.")
     worst = max(comp.load_balance().values())
     ctx.text(f"Each case's support (the floor, the mat) carries the applied GRF to {100 * worst:.2g} %. "
              f"{len(comp.cases)} solves, {comp.wall_s:.0f} s, executor {comp.executor}.")
