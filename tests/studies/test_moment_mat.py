@@ -99,3 +99,21 @@ def test_posture_rows_are_the_cases_joint_angles_and_moments(comparison):
         assert r[1:3] == [a0, m0]
         assert r[3 * i:3 * i + 3] == [a, pytest.approx(a - a0), m]
     assert all(f"{r[0]} |" in comparison.posture_table() for r in rows)
+
+
+def test_a_failed_moment_case_is_named_by_its_place_among_all_cases(monkeypatch):
+    # the moment cases run in a second round on the executor: a failure there names the
+    # moment case, not the case at the same place in the first round (the base)
+    import footfe.studies.cases as cases_module
+    from footfe.analysis.executor import TaskFailed
+
+    def fake(task):
+        if task.name.endswith(MOMENTS_SUFFIX):
+            raise RuntimeError("no convergence")
+        return {"joints": {"moment_Nmm": {"TMT2": -1.0}, "angle_rad": {"TMT2": 0.0}}, "solver_state": {}}
+
+    monkeypatch.setattr(cases_module, "solve_model_case", fake)
+    cases = _models()
+    with pytest.raises(TaskFailed) as info:
+        compare_cases({"barefoot": cases["barefoot"], "flat_mat": cases["flat_mat"]}, moment_controlled=("flat_mat",))
+    assert info.value.index == 2 and "no convergence" in str(info.value.error)

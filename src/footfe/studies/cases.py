@@ -39,7 +39,7 @@ import numpy as np
 
 from ..analysis import ContinueFrom, FieldCollector, Job, WarmStart, compile
 from ..analysis.case_outputs import case_outputs
-from ..analysis.executor import check_executor, make_executor
+from ..analysis.executor import TaskFailed, check_executor, make_executor
 from ..model.spec import Model, lateral_y
 from .sensitivity_result import PRESSURE, SKIN_UNDER_PEAK, case_entry, change_bars, change_table, json_text, unit
 
@@ -173,6 +173,10 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
         base is solved: a second round on the executor)
     log : ``log(message)`` when the cases start and when they are done
     progress : each case reports its converged increments on stderr (:class:`CaseIncrements`)
+
+    A case that fails raises :class:`~footfe.analysis.executor.TaskFailed` whose ``index``
+    is the case's place in the base-first order of the names, the moment-controlled cases
+    after all the others (as :attr:`CaseComparison.names` would list them).
     """
     check_executor(executor, workers, scheduler)
     if base not in models:
@@ -203,7 +207,10 @@ def compare_cases(models: dict, base: str = "barefoot", *, executor: str = "seri
                      for n in moment_controlled]
             if log is not None:
                 log(f"{len(extra)} cases with the joints at the {base} moments")
-            outs += ex.map(solve_model_case, extra)
+            try:
+                outs += ex.map(solve_model_case, extra)
+            except TaskFailed as exc:  # its place among all the cases, not in this round
+                raise TaskFailed(len(names) + exc.index, exc.error) from exc.error
             names += [t.name for t in extra]
     if log is not None:
         log(f"{len(outs)} cases solved in {time.perf_counter() - t0:.1f} s")

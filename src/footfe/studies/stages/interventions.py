@@ -21,7 +21,7 @@ def interventions_stage(ctx) -> dict:
     """Solve barefoot and the chosen cases; Table 4.5 and the figure."""
     from ...analysis.executor import TaskFailed
     from ...model import FoamMat
-    from ..cases import compare_cases
+    from ..cases import MOMENTS_SUFFIX, compare_cases
     from ..interventions import intervention_cases
     from .bone_config import searched_angles
     from .subject import load_mesh
@@ -40,12 +40,14 @@ def interventions_stage(ctx) -> dict:
     ex = ctx.executor_options()
     ctx.log(f"barefoot and {len(names)} cases: {', '.join(names)} (executor: {ex['kind']})")
     order = ["barefoot"] + names
+    moment_names = [n + MOMENTS_SUFFIX for n in names] if cfg["moments"] else []
     try:
         comp = compare_cases({n: every[n] for n in order}, base="barefoot", executor=ex["kind"],
                              workers=ex["workers"], scheduler=ex["scheduler"],
                              moment_controlled=tuple(names) if cfg["moments"] else (), log=ctx.log)
     except TaskFailed as exc:  # name the case in the section, not the task number
-        case = order[exc.index] if exc.index < len(order) else f"case {exc.index + 1}"
+        every_name = order + moment_names
+        case = every_name[exc.index] if exc.index < len(every_name) else f"case {exc.index + 1}"
         raise ValueError(f"the {case} case did not solve: {exc.error}") from exc
     (ctx.folder / "interventions.json").write_text(comp.to_json())
     head, rows = comp.rows()
