@@ -1,21 +1,26 @@
-"""Benchmark: the gait instant on the 12.7 mm foam mat, the travel probe against the force
-ramp in the same process (issue 12, units mm, N, MPa, s).
+"""Benchmark: the gait instant on the 12.7 mm foam mat, the session-7 default against
+today's in the same process (issue 12, units mm, N, MPa, s).
 
 For each element size and Poron set the scenario (study GRF 11/13/485 N, joint chain,
-first increment ``1 / --increments``) is solved twice, one after the other: ``before``
-with the default ``FoamMat()`` (the GRF ramped from zero; the Job's
-:data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: 1 mm cap, extrapolated predictor, as in
-session 5) and ``after`` with ``FoamMat(approach="travel")`` (the travel probe; the Job's
-:data:`~footfe.analysis.job.FOAM_MAT_TRAVEL_OPTIONS`: 0.5 mm cap, no predictor).
-Prints a JSON list, one object per size and set: per run Newton iterations (per force
-increment, and of the travel probe), factorizations, PARDISO analyses, step-capped
-iterations, line searches, CPU (``time.process_time``) and wall seconds, the load
-average, GRF balance and peak nodal mat pressure; and ``ratio`` (after / before)
-of iterations, CPU and wall, with the relative change of the peak pressure (friction
-makes the result depend on the load path).
+first increment ``1 / --increments``) is solved once per variant, one after the other:
+
+* ``session7``: the default until session 8 -- the penalty joint chain (double
+  precision), a fixed 1 mm Newton step cap, the extrapolated predictor wherever it is
+  admissible, the residual-norm line search (:data:`SESSION7_OPTIONS`);
+* ``default``: ``FoamMat()`` on today's defaults (eliminated bones, single precision,
+  :data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: the cap as a trust region, the energy
+  line-search test, the predictor only where it lowers the residual, the stall cutback);
+* ``travel``: ``FoamMat(approach="travel")`` with its options.
+
+Prints a JSON object per size and set: per run Newton iterations (per increment, and of
+the travel probe), factorizations, PARDISO analyses, step-capped iterations, line
+searches, CPU (``time.process_time``) and wall seconds, the load average, GRF balance,
+peak nodal mat pressure and midfoot height; and ``ratio`` (each variant / the first) of
+iterations, CPU and wall, with the relative change of the peak pressure and the largest
+nodal displacement difference (mm; friction makes the result depend on the load path).
 
 Usage: python benchmarks/foam_mat.py [--element-sizes 6,4] [--materials poron,poron_beta3_0.030]
-       [--increments 5]
+       [--increments 5] [--variants session7,default]
 """
 
 from __future__ import annotations
@@ -28,9 +33,19 @@ import warnings
 
 
 
-def solve(mesh, material: str, increments: int, approach: str) -> dict:
-    """One solve of the gait instant on a FoamMat of ``material`` started by ``approach``
-    with the Job's options; its counters."""
+#: The mat's solver options until session 8 (with ``rigid_bones="penalty"``).
+SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "step_growth": 1.0, "line_search_test": "residual",
+                    "extrapolate": True, "stall_iterations": None}
+VARIANTS = ("session7", "default", "travel")
+
+
+def solve(mesh, material: str, increments: int, variant: str) -> dict:
+    """One solve of the gait instant on a FoamMat of ``material`` as ``variant`` (one of
+    :data:`VARIANTS`) has it; its counters (and ``u``, popped by the caller)."""
+    import dataclasses
+
+    import numpy as np
+
     from footfe.analysis import Job, Plugin, compile
     from footfe.model import FoamMat
     from footfe.studies import gait_instant_model
@@ -42,10 +57,15 @@ def solve(mesh, material: str, increments: int, approach: str) -> dict:
         def increment(self, job, index, entry):
             self.entries.append((round(float(entry["t"]), 4), int(entry["iterations"])))
 
-    problem = compile(gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach), increments=increments))
+    approach = "travel" if variant == "travel" else "force"
+    model = gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach), increments=increments)
+    if variant == "session7":
+        model = dataclasses.replace(model, rigid_bones="penalty", solver=dict(SESSION7_OPTIONS))
+    problem = compile(model)
     log = Increments()
     job = Job(problem, [log])
-    out = {"options": {k: v for k, v in job.options.items() if isinstance(v, (int, float, str, bool, type(None)))},
+    out = {"variant": variant, "rigid_bones": model.rigid_method(),
+           "options": {k: v for k, v in job.options.items() if isinstance(v, (int, float, str, bool, type(None)))},
            "load_before": os.getloadavg()[0]}
     t0, c0 = time.perf_counter(), time.process_time()
     try:
@@ -58,7 +78,9 @@ def solve(mesh, material: str, increments: int, approach: str) -> dict:
                    approach_iterations=s["newton_iterations"] - sum(n for _, n in log.entries),
                    n_factorize=tm.get("n_factorize"), n_analysis=tm.get("n_analysis"),
                    step_limited=tm.get("step_limited", 0), line_searches=tm.get("line_searches", 0),
-                   grf_balance_rel=s["grf_balance_rel"], peak_pressure_MPa=s["contacts"]["mat"]["peak_pressure_MPa"])
+                   extrapolated=tm.get("extrapolated", 0), grf_balance_rel=s["grf_balance_rel"],
+                   peak_pressure_MPa=s["contacts"]["mat"]["peak_pressure_MPa"],
+                   midfoot_z_mm=float(res.steps[0].u[problem.points["midfoot"], 2]), u=np.asarray(res.steps[0].u))
     out.update(cpu_s=time.process_time() - c0, wall_s=time.perf_counter() - t0, load_after=os.getloadavg()[0])
     return out
 
@@ -68,26 +90,38 @@ def main(argv=None) -> int:
     p.add_argument("--element-sizes", default="6,4", help="mm, comma-separated")
     p.add_argument("--materials", default="poron,poron_beta3_0.030")
     p.add_argument("--increments", type=int, default=5)
+    p.add_argument("--variants", default="session7,default", help=f"comma-separated, of {','.join(VARIANTS)}")
     args = p.parse_args(argv)
     try:
         sizes = [float(s) for s in args.element_sizes.split(",")]
     except ValueError:
         p.error(f"--element-sizes must be numbers in mm separated by commas, got {args.element_sizes!r}")
+    variants = args.variants.split(",")
+    if not variants or any(v not in VARIANTS for v in variants):
+        p.error(f"--variants must be some of {', '.join(VARIANTS)} separated by commas, got {args.variants!r}")
+    if args.increments < 1:
+        p.error(f"--increments must be at least 1, got {args.increments}")
     warnings.simplefilter("ignore")
+    import numpy as np
+
     from footfe.studies.scenarios import default_mesh
 
     results = []
     for size in sizes:
         mesh = default_mesh(element_size=size)
         for material in args.materials.split(","):
-            before = solve(mesh, material, args.increments, "force")
-            after = solve(mesh, material, args.increments, "travel")
+            runs = [solve(mesh, material, args.increments, v) for v in variants]
+            us = [r.pop("u", None) for r in runs]
             out = {"benchmark": "foam_mat", "element_size_mm": size, "n_cells": int(mesh.n_cells),
-                   "material": material, "first_increment": 1 / args.increments, "before": before, "after": after}
-            if before.get("converged") and after.get("converged"):
-                out["ratio"] = {"newton_iterations": after["newton_iterations"] / before["newton_iterations"],
-                                "cpu": after["cpu_s"] / before["cpu_s"], "wall": after["wall_s"] / before["wall_s"],
-                                "peak_pressure_rel_change": after["peak_pressure_MPa"] / before["peak_pressure_MPa"] - 1}
+                   "material": material, "first_increment": 1 / args.increments, "runs": runs, "ratio": {}}
+            first = runs[0]
+            for run, u in zip(runs[1:], us[1:]):
+                if first.get("converged") and run.get("converged"):
+                    out["ratio"][run["variant"]] = {
+                        "newton_iterations": run["newton_iterations"] / first["newton_iterations"],
+                        "cpu": run["cpu_s"] / first["cpu_s"], "wall": run["wall_s"] / first["wall_s"],
+                        "peak_pressure_rel_change": run["peak_pressure_MPa"] / first["peak_pressure_MPa"] - 1,
+                        "max_displacement_difference_mm": float(np.abs(u - us[0]).max())}
             results.append(out)
             print(json.dumps(out), flush=True)
     print(json.dumps(results, indent=2))

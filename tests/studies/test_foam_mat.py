@@ -108,7 +108,9 @@ def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
     # the travel probe's mat gets its own set (no predictor, 0.5 mm); the floor neither
     travel = dataclasses.replace(by_hand, contacts=[FoamMat(thickness=6.0, approach="travel")])
     assert {k: Job(compile(travel)).options[k] for k in FOAM_MAT_TRAVEL_OPTIONS} == FOAM_MAT_TRAVEL_OPTIONS
-    assert "extrapolate" not in Job(compile(by_hand)).options and "extrapolate" not in Job(compile(floor)).options
+    # the force-started mat: the trust-region cap, the energy test, the descent predictor
+    assert {k: Job(compile(by_hand)).options[k] for k in FOAM_MAT_OPTIONS} == FOAM_MAT_OPTIONS
+    assert not {"extrapolate", "step_growth", "line_search_test", "stall_iterations"} & set(Job(compile(floor)).options)
     assert Job(compile(own)).options["max_step"] == 3.0
 
 

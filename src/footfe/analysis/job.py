@@ -46,16 +46,20 @@ __all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Jo
 #: them: a force tolerance of 1e-6 of the reaction norm balances forces to ~1e-6 (the
 #: scenarios need 1e-3); 1e-8 costs one more Newton iteration per increment.
 DEFAULT_OPTIONS = {"rtol_force": 1e-6}
-#: Added for a model with a foam mat: on the soft mat the first Newton iterations of an
+#: Added for a model with a foam mat. On the soft mat the first Newton iterations of an
 #: increment would move single skin and mat nodes at the rim of the footprint by tens of
-#: mm and invert elements (cutbacks); a 1 mm cap on a Newton step keeps them admissible
-#: (docs/model.md). Here, not in one scenario, so every model on a mat gets it. Newton
-#: on the foam creeps (line-searched steps while the active set is fixed) for 15-30
-#: iterations near the end of an increment, so 50 iterations before a cutback: a cutback
-#: there restarts the increment. The extrapolated predictor stays on: without it the
-#: phantom takes a third fewer iterations, but the small foot at 60 N (printed set,
-#: perturbed round-off) failed (docs/model.md, "The extrapolated predictor on the mat").
-FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
+#: mm and invert elements, so a Newton step is capped at 1 mm; but a fixed cap crawls
+#: once Newton's direction is right, so the cap is a trust region (``step_growth``: a
+#: capped step taken in full doubles it, a line-searched one sets it back). Steps whose
+#: contact forces first raise the residual norm are let through by the energy test
+#: (``line_search_test``), and the extrapolated predictor is kept only where it lowers the
+#: start's residual (on the softening foam it started increments at 2,000 N against
+#: 40-60 N). 4 mm phantom: 93-95 -> 51-55 Newton iterations (docs/solve.md, "The foot on
+#: the foam mat, session 8"). Here, not in one scenario, so every model on a mat gets it.
+#: Up to 50 iterations before a cutback, but a cutback after 10 without a lower residual
+#: (Newton can cycle there, |r| ~ 0.4 N repeating every 3 iterations).
+FOAM_MAT_OPTIONS = {"max_step": 1.0, "step_growth": 2.0, "line_search_test": "energy",
+                    "extrapolate": "descent", "max_iter": 50, "stall_iterations": 10}
 #: Instead, for a mat started by the travel probe (``FoamMat(approach="travel")``): no
 #: extrapolated predictor (the extrapolated sinking into the softening foam starts an
 #: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
@@ -77,6 +81,8 @@ def default_precision(model) -> str:
     >>> default_precision(Model(mesh=None, materials={}, bones="joints"))
     'single'
     >>> default_precision(Model(mesh=None, materials={}, bones="joints", contacts=[FoamMat()]))
+    'single'
+    >>> default_precision(Model(mesh=None, materials={}, bones="joints", rigid_bones="penalty"))
     'double'
     """
     return "double" if model.bones == "joints" and model.rigid_method() == "penalty" else "single"

@@ -65,10 +65,10 @@ class NewtonSolver(Assembler):
         x_target = fem.dof.apply(self.field, boundaries)
         dof0, dof1 = self.dof0, self.dof1
         residuals = self._residuals = []  # kept for the history of a failed increment
-        predicted = False
+        predicted, r = False, None
         if predictor is not None:
             x, r, predicted = self._predict(x, x_target, predictor)
-        if not predicted:
+        if r is None:
             self.set_values(x)
             r = self.assemble_vector()
         du0 = x_target[dof0] - x[dof0]
@@ -104,19 +104,14 @@ class NewtonSolver(Assembler):
         stalled = False
         skip_pair = False
         prev_norm = np.inf
+        cap = self.max_step  # the step cap of this increment's iterations (see _limit_step)
         for it in range(1, self.max_iter + 1):
             du1 = self._apply_inverse(pairs, -g)
             if not np.all(np.isfinite(du1)):
                 raise Diverged("non-finite solution of the linear system")
+            limited = False
             if self.max_step is not None:
-                # a step that moves some unknown farther than max_step (mm) is shortened
-                # as a whole: far from the solution a soft support (foam) lets single
-                # nodes of the linearization run off by tens of mm and invert elements
-                # (measured on the nodes: eliminated bones count through their joint angles)
-                big = self.largest_move(du1)
-                if big > self.max_step:
-                    du1 = du1 * (self.max_step / big)
-                    self.timings["step_limited"] = self.timings.get("step_limited", 0) + 1
+                du1, limited = self._limit_step(du1, cap)
             energy = abs(dot(du1, g))
             if energy0 is None:
                 energy0 = max(energy, 1e-300)
@@ -129,12 +124,17 @@ class NewtonSolver(Assembler):
             rnorm = float(norm(r[dof1])) if r is not None else np.inf
             # (in the first iteration, which may also move prescribed dofs, only an
             # inadmissible full step of a purely load-driven increment is searched)
-            if self.line_search and (not rnorm < prev_norm if it > 1 else (r is None and not np.any(du0))):
+            searched = False
+            if self.line_search and (not self._descends(du1, g, r, rnorm, prev_norm) if it > 1
+                                     else (r is None and not np.any(du0))):
                 # the full step raised the residual (or inverted an element): backtrack
                 alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm)
                 du1 = alpha * du1
                 x = x_old.copy()
                 x[dof1] += du1
+                searched = True
+            if cap is not None:
+                cap = self._next_cap(cap, limited, searched or r is None)
             if r is None:
                 raise Diverged(reason)
             g_new = r[dof1]
@@ -166,6 +166,9 @@ class NewtonSolver(Assembler):
                             "extrapolated": predicted}
             if rnorm > 1e8 * fref:
                 raise Diverged(f"residual exploded ({rnorm:.3e} N)")
+            if self.stall_iterations and self._stalled(residuals):
+                raise Diverged(f"stalled: no lower residual in {self.stall_iterations} iterations "
+                               f"(best |r| = {min(residuals):.3e} N)")
             if self.method == "newton":
                 refactor = True
             elif self.method == "modified":
@@ -194,6 +197,37 @@ class NewtonSolver(Assembler):
             prev_norm = rnorm
         raise Diverged(f"no convergence in {self.max_iter} iterations (last |r| = {residuals[-1]:.3e} N)")
 
+    def _stalled(self, residuals) -> bool:
+        """Whether the last ``stall_iterations`` residual norms all stayed above the best
+        one before them: on the foam mat Newton can cycle (|r| ~ 0.4 N repeating every 3
+        iterations, a contact switching at the footprint's rim), and a cutback then costs
+        less than running on to ``max_iter``."""
+        n = self.stall_iterations
+        return len(residuals) > n and min(residuals[-n:]) >= min(residuals[:-n])
+
+    def _limit_step(self, du1, cap):
+        """Shorten a Newton step that moves some node farther than ``cap`` (mm) as a whole:
+        far from the solution a soft support (foam) lets single nodes of the linearization
+        run off by tens of mm and invert elements (measured on the nodes: eliminated bones
+        count through their joint angles). Returns ``(step, limited)``."""
+        big = self.largest_move(du1)
+        if big <= cap:
+            return du1, False
+        self.timings["step_limited"] = self.timings.get("step_limited", 0) + 1
+        return du1 * (cap / big), True
+
+    def _next_cap(self, cap, limited: bool, searched: bool) -> float:
+        """The cap of the next iteration, a trust region on the step length: with
+        ``step_growth`` > 1 a capped step that was taken in full (admissible, lower
+        residual) grows the cap by that factor, a line-searched or inadmissible one sets
+        it back to ``max_step``. A fixed cap (``step_growth`` 1) crawls once Newton's
+        direction is right but longer than the cap (docs/solve.md, the foam mat)."""
+        if searched:
+            return self.max_step
+        if limited and self.step_growth > 1.0:
+            return cap * self.step_growth
+        return cap
+
     def _predict(self, x, x_target, dx):
         """Linear extrapolation of the last converged increment (``dx`` on the free
         dofs, as Abaqus' default ``EXTRAPOLATION=LINEAR``): the predicted state, with the
@@ -206,10 +240,19 @@ class NewtonSolver(Assembler):
         xp[self.dof0] = x_target[self.dof0]
         xp[self.dof1] += dx[self.dof1]
         rp, _ = self._trial(xp)
-        if rp is not None:
-            self.timings["extrapolated"] = self.timings.get("extrapolated", 0) + 1
-            return xp, rp, True
-        return x, None, False
+        if rp is None:
+            return x, None, False
+        if self.extrapolate == "descent" and np.array_equal(x[self.dof0], x_target[self.dof0]):
+            # a load-driven increment: keep the guess only where it lowers the free
+            # residual of the start (on a softening foam the extrapolated sinking starts
+            # far from balance: 2,000 N against 40-60 N unextrapolated, docs/model.md)
+            r0, _ = self._trial(x)
+            if r0 is not None and float(norm(r0[self.dof1])) <= float(norm(rp[self.dof1])):
+                self.timings["extrapolation_rejected"] = self.timings.get("extrapolation_rejected", 0) + 1
+                return x, r0, False
+            self._trial(xp)  # items keep the state of their last evaluation
+        self.timings["extrapolated"] = self.timings.get("extrapolated", 0) + 1
+        return xp, rp, True
 
     def _trial(self, x):
         """Residual at the trial state ``x``: ``(r, None)``, or ``(None, reason)`` when the
@@ -223,6 +266,19 @@ class NewtonSolver(Assembler):
             return self.assemble_vector(), None
         except FloatingPointError as exc:
             return None, str(exc)
+
+    def _descends(self, du, g0, r, n, prev_norm) -> bool:
+        """Whether the trial point ``r`` (None: inadmissible) after the step ``du`` from a
+        state with free residual ``g0`` (norm ``prev_norm``) is taken without a line
+        search: ``line_search_test="residual"``, a lower residual norm; ``"energy"``, the
+        directional residual ``|du . r|`` at most ``0.9 |du . g0|`` (FEBio's line-search
+        tolerance), which lets a step through whose contact forces first raise the
+        residual norm (the foam mat, docs/solve.md)."""
+        if r is None:
+            return False
+        if self.line_search_test == "energy":
+            return abs(dot(du, r[self.dof1])) <= 0.9 * abs(dot(du, g0))
+        return n < prev_norm
 
     def _line_search(self, x_old, du, g0, r1, n1, reason1, prev_norm):
         """Backtracking along ``du`` from ``x_old`` when the full Newton step did not lower
@@ -238,6 +294,9 @@ class NewtonSolver(Assembler):
         best = (1.0, r1, n1, reason1)
         last = 1.0
         a_prev, s_prev = 1.0, (dot(du, r1[dof1]) if r1 is not None else np.inf)
+        energy = self.line_search_test == "energy"
+        if energy:
+            best = (1.0, r1, abs(s_prev), reason1)
         for _ in range(int(self.line_search)):
             if s0 < 0 < s_prev < np.inf:
                 a = a_prev * s0 / (s0 - s_prev)
@@ -249,9 +308,10 @@ class NewtonSolver(Assembler):
             r, reason = self._trial(x)
             n = float(norm(r[dof1])) if r is not None else np.inf
             last = a
-            if n < best[2]:
-                best = (a, r, n, reason)
-            if n < prev_norm:
+            score = abs(dot(du, r[dof1])) if energy and r is not None else n
+            if score < best[2]:
+                best = (a, r, score, reason)
+            if self._descends(du, g0, r, n, prev_norm):
                 break
             a_prev, s_prev = a, (dot(du, r[dof1]) if r is not None else np.inf)
         self.timings["line_searches"] = self.timings.get("line_searches", 0) + 1
@@ -261,6 +321,8 @@ class NewtonSolver(Assembler):
             x[dof1] += best[0] * du
             r, reason = self._trial(x)
             best = (best[0], r, float(norm(r[dof1])) if r is not None else np.inf, reason)
+        elif energy:
+            best = (best[0], best[1], float(norm(best[1][dof1])) if best[1] is not None else np.inf, best[3])
         return best
 
     def _seed_pattern(self):

@@ -206,6 +206,9 @@ class Solver(NewtonSolver):
         energy check.
     max_iter : int
         Newton iterations per increment before a cutback.
+    stall_iterations : int or None
+        Cut back earlier, once that many Newton iterations in a row have not lowered the
+        increment's best residual norm (a cycle; see :meth:`_stalled`); None: never.
     max_cutbacks : int
         Consecutive cutbacks allowed before :class:`SolveFailed`.
     cutback_factor : float
@@ -215,15 +218,25 @@ class Solver(NewtonSolver):
         Trial step lengths per Newton iteration when the full step does not lower the
         residual norm (or inverts an element), from the second iteration of an increment
         on; 0 disables it. Needed for frictional contact (see :meth:`_line_search`).
+    line_search_test : {"residual", "energy"}
+        When a full step needs the line search (see :meth:`_descends`): a residual norm
+        that did not fall, or a directional residual ``|du . r|`` above 0.9 of the
+        start's.
     max_step : float or None
         Largest change of one unknown (mm) in a Newton iteration; a longer step is
         scaled down as a whole before the line search (None: no limit). For soft
         supports, where the first iterations of an increment would run single nodes far
         off (the foam mat).
-    extrapolate : bool
+    step_growth : float
+        With ``max_step``: the cap as a trust region. Each increment starts with the cap
+        at ``max_step``; a capped step taken in full (admissible, lower residual) grows
+        it by this factor, a line-searched or inadmissible one sets it back (see
+        :meth:`_next_cap`); 1 (default) keeps the cap fixed.
+    extrapolate : bool or "descent"
         Start each increment from the linear extrapolation of the last converged one
         (scaled by the ratio of step fractions; across steps too), kept where it is
-        admissible (see :meth:`_predict`).
+        admissible (see :meth:`_predict`); ``"descent"``: in a load-driven increment
+        kept only where it also lowers the free residual of the unextrapolated start.
     grow_iterations : int
         Newton iterations at or below which a ``RampStep(grow=True)`` enlarges its next
         increment.
@@ -262,11 +275,14 @@ class Solver(NewtonSolver):
         atol_force: float = 1e-12,
         rtol_energy: float | None = 1e-14,
         max_iter: int = 25,
+        stall_iterations: int | None = None,
         max_cutbacks: int = 6,
         cutback_factor: float = 0.5,
         max_updates: int = 15,
         line_search: int = 3,
+        line_search_test: str = "residual",
         max_step: float | None = None,
+        step_growth: float = 1.0,
         extrapolate: bool = True,
         grow_iterations: int = 8,
         reuse_factorization: bool = True,
@@ -299,14 +315,25 @@ class Solver(NewtonSolver):
         self.method = method
         self.rtol_force, self.atol_force, self.rtol_energy = rtol_force, atol_force, rtol_energy
         self.max_iter, self.max_cutbacks, self.cutback_factor = max_iter, max_cutbacks, cutback_factor
+        if stall_iterations is not None and int(stall_iterations) < 1:
+            raise ValueError(f"stall_iterations must be >= 1 or None, got {stall_iterations!r}")
+        self.stall_iterations = None if stall_iterations is None else int(stall_iterations)
         self.max_updates = max_updates
         if int(line_search) < 0:
             raise ValueError(f"line_search must be >= 0 trial steps, got {line_search}")
         self.line_search = int(line_search)
+        if line_search_test not in ("residual", "energy"):
+            raise ValueError(f"line_search_test must be 'residual' or 'energy', got {line_search_test!r}")
+        self.line_search_test = line_search_test
         if max_step is not None and not max_step > 0:
             raise ValueError(f"max_step must be > 0 mm or None, got {max_step!r}")
         self.max_step = None if max_step is None else float(max_step)
-        self.extrapolate = bool(extrapolate)
+        if not float(step_growth) >= 1.0:
+            raise ValueError(f"step_growth must be >= 1 (1: a fixed cap), got {step_growth!r}")
+        self.step_growth = float(step_growth)
+        if extrapolate not in (True, False, "descent"):
+            raise ValueError(f"extrapolate must be True, False or 'descent', got {extrapolate!r}")
+        self.extrapolate = extrapolate if extrapolate == "descent" else bool(extrapolate)
         self.grow_iterations = int(grow_iterations)
         self._last_dx = self._last_dt = None
         self._seed_key = None
