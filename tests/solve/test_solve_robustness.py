@@ -34,14 +34,14 @@ class ArctanSpring:
         self.assemble = SimpleNamespace(vector=vector, matrix=matrix)
 
 
-def _arctan_problem():
+def _arctan_problem(root=3.0):
     mesh = fem.Cube(n=2)
     field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
     free = 3 * 7  # x of the last node
     mask = np.ones(mesh.npoints, dtype=bool)
     bcs = {"rest": fem.Boundary(field[0], mask=mask, skip=(1, 0, 0)),
            "others": fem.Boundary(field[0], mask=np.arange(mesh.npoints) != 7, skip=(0, 1, 1))}
-    return field, [ArctanSpring(field, free, root=3.0)], bcs, free
+    return field, [ArctanSpring(field, free, root=root)], bcs, free
 
 
 def test_line_search_rescues_a_diverging_newton_iteration():
@@ -55,6 +55,43 @@ def test_line_search_rescues_a_diverging_newton_iteration():
     s.solve([RampStep("s")])
     assert field[0].values.ravel()[free] == pytest.approx(3.0, abs=1e-8)
     assert s.timings["line_searches"] >= 1
+
+
+def test_a_capped_step_grows_as_a_trust_region_to_the_same_root():
+    """20 mm from the root with a 1 mm Newton step cap: a fixed cap needs at least 20
+    steps (each moves the dof by at most 1 mm); the cap as a trust region (doubled after
+    each capped step taken in full) gets there in far fewer, to the same root, with either
+    line-search test."""
+    runs = {}
+    for growth, test in ((1.0, "residual"), (2.0, "residual"), (2.0, "energy")):
+        field, items, bcs, free = _arctan_problem(root=20.0)
+        s = Solver(field, items, bcs, max_step=1.0, step_growth=growth, line_search_test=test,
+                   max_cutbacks=0, max_iter=60)
+        res = s.solve([RampStep("s")])
+        assert field[0].values.ravel()[free] == pytest.approx(20.0, abs=1e-8)
+        runs[growth, test] = res.steps[0].iterations
+    assert runs[1.0, "residual"] >= 20
+    assert runs[2.0, "residual"] <= runs[1.0, "residual"] / 2 and runs[2.0, "energy"] <= runs[1.0, "residual"] / 2
+    # a step cut short by the cap is judged on the residual norm under either test
+    assert runs[2.0, "energy"] == runs[2.0, "residual"]
+
+
+def test_a_stalled_increment_is_cut_back_before_max_iter():
+    """Plain Newton on the arctan spring from far off: |r| grows every iteration, so after
+    ``stall_iterations`` iterations without a lower residual the increment stops."""
+    field, items, bcs, free = _arctan_problem()
+    with pytest.raises(SolveFailed) as err:
+        Solver(field, items, bcs, line_search=0, max_cutbacks=0, max_iter=40, stall_iterations=4).solve([RampStep("s")])
+    last = err.value.history[-1]
+    assert "stalled" in last["reason"] and len(last["residuals"]) == 5
+
+
+@pytest.mark.parametrize("bad", [{"step_growth": 0.5}, {"line_search_test": "norm"}, {"extrapolate": "yes"},
+                                 {"stall_iterations": 0}])
+def test_new_step_options_are_checked(bad):
+    field, items, bcs, _ = _arctan_problem()
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        Solver(field, items, bcs, **bad)
 
 
 def _tension(extrapolate):
@@ -76,6 +113,19 @@ def test_extrapolated_predictor_saves_iterations_and_changes_nothing():
     pred, s = _tension(True)
     assert s.timings["extrapolated"] == 4  # every increment after the first
     assert pred.steps[0].iterations < plain.steps[0].iterations
+    assert np.allclose(pred.steps[0].u, plain.steps[0].u, rtol=0, atol=1e-9)
+
+
+def test_a_descent_predictor_is_kept_where_it_lowers_the_residual():
+    """``extrapolate="descent"`` decides each increment after the first: on the tension
+    ramp it keeps the guess in two of the four increments (in the other two the guess,
+    though closer, has the larger residual norm), every later increment being no worse than
+    without a predictor, to the same state."""
+    plain, _ = _tension(False)
+    pred, s = _tension("descent")
+    assert s.timings["extrapolated"] + s.timings["extrapolation_rejected"] == 4
+    assert s.timings["extrapolated"] >= 1 and s.timings["extrapolation_rejected"] >= 1
+    assert pred.steps[0].iterations <= plain.steps[0].iterations
     assert np.allclose(pred.steps[0].u, plain.steps[0].u, rtol=0, atol=1e-9)
 
 

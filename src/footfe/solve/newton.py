@@ -125,16 +125,16 @@ class NewtonSolver(Assembler):
             # (in the first iteration, which may also move prescribed dofs, only an
             # inadmissible full step of a purely load-driven increment is searched)
             searched = False
-            if self.line_search and (not self._descends(du1, g, r, rnorm, prev_norm) if it > 1
+            if self.line_search and (not self._descends(du1, g, r, rnorm, prev_norm, limited) if it > 1
                                      else (r is None and not np.any(du0))):
                 # the full step raised the residual (or inverted an element): backtrack
-                alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm)
+                alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm, limited)
                 du1 = alpha * du1
                 x = x_old.copy()
                 x[dof1] += du1
                 searched = True
             if cap is not None:
-                cap = self._next_cap(cap, limited, searched or r is None)
+                cap = self._next_cap(cap, limited, searched or r is None or not rnorm < prev_norm)
             if r is None:
                 raise Diverged(reason)
             g_new = r[dof1]
@@ -216,13 +216,14 @@ class NewtonSolver(Assembler):
         self.timings["step_limited"] = self.timings.get("step_limited", 0) + 1
         return du1 * (cap / big), True
 
-    def _next_cap(self, cap, limited: bool, searched: bool) -> float:
+    def _next_cap(self, cap, limited: bool, failed: bool) -> float:
         """The cap of the next iteration, a trust region on the step length: with
-        ``step_growth`` > 1 a capped step that was taken in full (admissible, lower
-        residual) grows the cap by that factor, a line-searched or inadmissible one sets
-        it back to ``max_step``. A fixed cap (``step_growth`` 1) crawls once Newton's
-        direction is right but longer than the cap (docs/solve.md, the foam mat)."""
-        if searched:
+        ``step_growth`` > 1 a capped step that was taken in full and lowered the residual
+        norm grows the cap by that factor; a line-searched, inadmissible or not descending
+        one (``failed``) sets it back to ``max_step``. A fixed cap (``step_growth`` 1)
+        crawls once Newton's direction is right but longer than the cap (docs/solve.md,
+        the foam mat)."""
+        if failed:
             return self.max_step
         if limited and self.step_growth > 1.0:
             return cap * self.step_growth
@@ -267,20 +268,22 @@ class NewtonSolver(Assembler):
         except FloatingPointError as exc:
             return None, str(exc)
 
-    def _descends(self, du, g0, r, n, prev_norm) -> bool:
+    def _descends(self, du, g0, r, n, prev_norm, limited=False) -> bool:
         """Whether the trial point ``r`` (None: inadmissible) after the step ``du`` from a
         state with free residual ``g0`` (norm ``prev_norm``) is taken without a line
         search: ``line_search_test="residual"``, a lower residual norm; ``"energy"``, the
         directional residual ``|du . r|`` at most ``0.9 |du . g0|`` (FEBio's line-search
         tolerance), which lets a step through whose contact forces first raise the
-        residual norm (the foam mat, docs/solve.md)."""
+        residual norm (the foam mat, docs/solve.md). A step shortened by the cap
+        (``limited``) is judged on the residual norm either way: along a right direction
+        cut short its directional residual need not fall by a tenth."""
         if r is None:
             return False
-        if self.line_search_test == "energy":
+        if self.line_search_test == "energy" and not limited:
             return abs(dot(du, r[self.dof1])) <= 0.9 * abs(dot(du, g0))
         return n < prev_norm
 
-    def _line_search(self, x_old, du, g0, r1, n1, reason1, prev_norm):
+    def _line_search(self, x_old, du, g0, r1, n1, reason1, prev_norm, limited=False):
         """Backtracking along ``du`` from ``x_old`` when the full Newton step did not lower
         the residual norm ``prev_norm``: step lengths from the root of the directional
         residual ``s(a) = du . r(x_old + a du)`` (linear interpolation between the last two
@@ -294,7 +297,7 @@ class NewtonSolver(Assembler):
         best = (1.0, r1, n1, reason1)
         last = 1.0
         a_prev, s_prev = 1.0, (dot(du, r1[dof1]) if r1 is not None else np.inf)
-        energy = self.line_search_test == "energy"
+        energy = self.line_search_test == "energy" and not limited
         if energy:
             best = (1.0, r1, abs(s_prev), reason1)
         for _ in range(int(self.line_search)):
@@ -311,7 +314,7 @@ class NewtonSolver(Assembler):
             score = abs(dot(du, r[dof1])) if energy and r is not None else n
             if score < best[2]:
                 best = (a, r, score, reason)
-            if self._descends(du, g0, r, n, prev_norm):
+            if self._descends(du, g0, r, n, prev_norm, limited):
                 break
             a_prev, s_prev = a, (dot(du, r[dof1]) if r is not None else np.inf)
         self.timings["line_searches"] = self.timings.get("line_searches", 0) + 1
