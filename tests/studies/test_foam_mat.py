@@ -81,6 +81,20 @@ def test_small_foot_at_60_N_converges_whatever_the_round_off(foot, material, see
     _check_conservation(problem, model, result, r, rtol=1e-5)
 
 
+@pytest.mark.parametrize("material", SETS)
+def test_small_foot_at_60_N_in_fifths_converges_on_the_defaults_and_follows_the_step_cap(foot, material):
+    """Regression for the mat's Newton options (issue 12, session 8): the study's first
+    increment (1/5) at 60 N on the 6 mm mat converges on the defaults and conserves the
+    GRF; the trust-region cap lets capped steps grow (a fixed 1 mm cap shortened every
+    long step: the crawl), so fewer than half the iterations are capped."""
+    problem, model, result, r = _solve(foot, material, 5, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS),
+                                       thickness=6.0, layers=3, margin=3.0)
+    _check_conservation(problem, model, result, r, rtol=1e-5)
+    tm = result.solver["timings"]
+    assert tm.get("step_limited", 0) < 0.5 * result.steps[0].summary["newton_iterations"]
+    assert problem.model.rigid_method() == "eliminate"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("material", SETS)
 @pytest.mark.parametrize("increments", [2, 5])
