@@ -48,18 +48,17 @@ __all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Jo
 DEFAULT_OPTIONS = {"rtol_force": 1e-6}
 #: Added for a model with a foam mat. On the soft mat the first Newton iterations of an
 #: increment would move single skin and mat nodes at the rim of the footprint by tens of
-#: mm and invert elements, so a Newton step is capped at 1 mm; but a fixed cap crawls
-#: once Newton's direction is right, so the cap is a trust region (``step_growth``: a
-#: capped step taken in full doubles it, a line-searched one sets it back). Steps whose
-#: contact forces first raise the residual norm are let through by the energy test
-#: (``line_search_test``), and the extrapolated predictor is kept only where it lowers the
-#: start's residual (on the softening foam it started increments at 2,000 N against
-#: 40-60 N). 4 mm phantom: 93-95 -> 51-55 Newton iterations (docs/solve.md, "The foot on
-#: the foam mat, session 8"). Here, not in one scenario, so every model on a mat gets it.
-#: Up to 50 iterations before a cutback, but a cutback after 10 without a lower residual
-#: (Newton can cycle there, |r| ~ 0.4 N repeating every 3 iterations).
-FOAM_MAT_OPTIONS = {"max_step": 1.0, "step_growth": 2.0, "line_search_test": "energy",
-                    "extrapolate": "descent", "max_iter": 50, "stall_iterations": 10}
+#: mm and invert elements, so a Newton step is capped at 1 mm. The extrapolated predictor
+#: is kept only where it lowers the start's residual (on the softening foam it started
+#: increments at ~1,400 N against ~70 N unextrapolated), and an increment whose best
+#: residual has not fallen for 10 iterations is cut back (Newton can cycle there, |r| ~
+#: 0.4 N repeating every 3 iterations) instead of running to ``max_iter``. The cap as a
+#: trust region (``step_growth``) and the energy line-search test are options, off here:
+#: with the energy test the small foot at 60 N on the printed (Drucker-unstable) set
+#: failed; growth alone did not lower the iterations (docs/solve.md, "The foot on the foam
+#: mat: the step cap as a trust region"). Here, not in one scenario, so every model on a
+#: mat gets it.
+FOAM_MAT_OPTIONS = {"max_step": 1.0, "extrapolate": "descent", "max_iter": 50, "stall_iterations": 10}
 #: Instead, for a mat started by the travel probe (``FoamMat(approach="travel")``): no
 #: extrapolated predictor (the extrapolated sinking into the softening foam starts an
 #: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
