@@ -1,15 +1,16 @@
-"""Benchmark: the gait instant on the 12.7 mm foam mat, the session-7 default against
-today's in the same process (issue 12, units mm, N, MPa, s).
+"""Benchmark: the gait instant on the 12.7 mm foam mat, the default against the opt-in
+descent options in the same process (issue 12, units mm, N, MPa, s).
 
 For each element size and Poron set the scenario (study GRF 11/13/485 N, joint chain,
 first increment ``1 / --increments``) is solved once per variant, one after the other:
 
-* ``session7``: the default until session 8 -- the penalty joint chain (double
+* ``session7``: the default of session 7 (and of session 8) -- the penalty joint chain (double
   precision), a fixed 1 mm Newton step cap, the extrapolated predictor wherever it is
   admissible, the residual-norm line search (:data:`SESSION7_OPTIONS`);
-* ``default``: ``FoamMat()`` on today's defaults (eliminated bones, single precision,
-  :data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: the cap as a trust region, the energy
-  line-search test, the predictor only where it lowers the residual, the stall cutback);
+* ``default``: ``FoamMat()`` on today's defaults (the same as ``session7`` in session 8);
+* ``descent``: eliminated bones (single precision) with
+  :data:`footfe.analysis.job.FOAM_MAT_DESCENT_OPTIONS` (the predictor only where it lowers
+  the residual, the stall cutback; opt-in);
 * ``travel``: ``FoamMat(approach="travel")`` with its options.
 
 Prints a JSON object per size and set: per run Newton iterations (per increment, and of
@@ -20,7 +21,7 @@ iterations, CPU and wall, with the relative change of the peak pressure and the 
 nodal displacement difference (mm; friction makes the result depend on the load path).
 
 Usage: python benchmarks/foam_mat.py [--element-sizes 6,4] [--materials poron,poron_beta3_0.030]
-       [--increments 5] [--variants session7,default]
+       [--increments 5] [--variants default,descent]
 """
 
 from __future__ import annotations
@@ -33,10 +34,10 @@ import warnings
 
 
 
-#: The mat's solver options until session 8 (with ``rigid_bones="penalty"``).
+#: The mat's solver options of session 7 (with ``rigid_bones="penalty"``), stated in full.
 SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "step_growth": 1.0, "line_search_test": "residual",
                     "extrapolate": True, "stall_iterations": None}
-VARIANTS = ("session7", "default", "travel")
+VARIANTS = ("session7", "default", "descent", "travel")
 
 
 def solve(mesh, material: str, increments: int, variant: str) -> dict:
@@ -61,6 +62,10 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
     model = gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach), increments=increments)
     if variant == "session7":
         model = dataclasses.replace(model, rigid_bones="penalty", solver=dict(SESSION7_OPTIONS))
+    elif variant == "descent":
+        from footfe.analysis.job import FOAM_MAT_DESCENT_OPTIONS
+
+        model = dataclasses.replace(model, rigid_bones="eliminate", solver=dict(FOAM_MAT_DESCENT_OPTIONS))
     problem = compile(model)
     log = Increments()
     job = Job(problem, [log])
@@ -90,7 +95,7 @@ def main(argv=None) -> int:
     p.add_argument("--element-sizes", default="6,4", help="mm, comma-separated")
     p.add_argument("--materials", default="poron,poron_beta3_0.030")
     p.add_argument("--increments", type=int, default=5)
-    p.add_argument("--variants", default="session7,default", help=f"comma-separated, of {','.join(VARIANTS)}")
+    p.add_argument("--variants", default="default,descent", help=f"comma-separated, of {','.join(VARIANTS)}")
     args = p.parse_args(argv)
     try:
         sizes = [float(s) for s in args.element_sizes.split(",")]

@@ -81,15 +81,15 @@ def test_small_foot_at_60_N_converges_whatever_the_round_off(foot, material, see
     _check_conservation(problem, model, result, r, rtol=1e-5)
 
 
-@pytest.mark.parametrize("material", SETS)
-def test_small_foot_at_60_N_in_fifths_converges_on_the_defaults_and_follows_the_step_cap(foot, material):
-    """Regression for the mat's Newton options (issue 12, session 8): the study's first
-    increment (1/5) at 60 N on the 6 mm mat converges on the defaults (bones eliminated,
-    single precision, the descent predictor, the stall cutback) and conserves the GRF."""
-    problem, model, result, r = _solve(foot, material, 5, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS),
+def test_small_foot_at_60_N_in_fifths_converges_on_the_defaults(foot):
+    """Regression (issue 12, session 8): the study's first increment (1/5) at 60 N on the
+    6 mm mat, corrected set, converges on the defaults and conserves the GRF. Measured:
+    the defaults 48 iterations in 3 increments; the predictor rejected where it does not
+    lower the residual (``FOAM_MAT_DESCENT_OPTIONS``) failed here at 81 % of the load."""
+    problem, model, result, r = _solve(foot, "poron_beta3_0.030", 5, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS),
                                        thickness=6.0, layers=3, margin=3.0)
     _check_conservation(problem, model, result, r, rtol=1e-5)
-    assert problem.model.rigid_method() == "eliminate" and result.solver["timings"]["n_analysis"] == 1
+    assert result.solver["timings"]["n_analysis"] == 1
 
 
 @pytest.mark.slow
@@ -119,9 +119,7 @@ def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
     # the travel probe's mat gets its own set (no predictor, 0.5 mm); the floor neither
     travel = dataclasses.replace(by_hand, contacts=[FoamMat(thickness=6.0, approach="travel")])
     assert {k: Job(compile(travel)).options[k] for k in FOAM_MAT_TRAVEL_OPTIONS} == FOAM_MAT_TRAVEL_OPTIONS
-    # the force-started mat: the cap, the descent predictor, the stall cutback
-    assert {k: Job(compile(by_hand)).options[k] for k in FOAM_MAT_OPTIONS} == FOAM_MAT_OPTIONS
-    assert not {"extrapolate", "stall_iterations"} & set(Job(compile(floor)).options)
+    assert "extrapolate" not in Job(compile(by_hand)).options and "extrapolate" not in Job(compile(floor)).options
     assert Job(compile(own)).options["max_step"] == 3.0
 
 

@@ -40,25 +40,26 @@ from .problem import Problem
 from .results import RunResult, StepRecord
 from .summary import step_summary
 
-__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "Plugin", "default_precision"]
+__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_DESCENT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "Plugin", "default_precision"]
 
 #: Solver options of every Job unless the model's ``solver`` dict or the Job override
 #: them: a force tolerance of 1e-6 of the reaction norm balances forces to ~1e-6 (the
 #: scenarios need 1e-3); 1e-8 costs one more Newton iteration per increment.
 DEFAULT_OPTIONS = {"rtol_force": 1e-6}
-#: Added for a model with a foam mat. On the soft mat the first Newton iterations of an
+#: Added for a model with a foam mat: on the soft mat the first Newton iterations of an
 #: increment would move single skin and mat nodes at the rim of the footprint by tens of
-#: mm and invert elements, so a Newton step is capped at 1 mm. The extrapolated predictor
-#: is kept only where it lowers the start's residual (on the softening foam it started
-#: increments at ~1,400 N against ~70 N unextrapolated), and an increment whose best
-#: residual has not fallen for 10 iterations is cut back (Newton can cycle there, |r| ~
-#: 0.4 N repeating every 3 iterations) instead of running to ``max_iter``. The cap as a
-#: trust region (``step_growth``) and the energy line-search test are options, off here:
-#: with the energy test the small foot at 60 N on the printed (Drucker-unstable) set
-#: failed; growth alone did not lower the iterations (docs/solve.md, "The foot on the foam
-#: mat: the step cap as a trust region"). Here, not in one scenario, so every model on a
-#: mat gets it.
-FOAM_MAT_OPTIONS = {"max_step": 1.0, "extrapolate": "descent", "max_iter": 50, "stall_iterations": 10}
+#: mm and invert elements (cutbacks); a 1 mm cap on a Newton step keeps them admissible
+#: (docs/model.md). Here, not in one scenario, so every model on a mat gets it. Newton
+#: on the foam creeps for 15-30 iterations near the end of an increment, so 50 iterations
+#: before a cutback. The extrapolated predictor stays on: with it rejected where it does
+#: not lower the residual (:data:`FOAM_MAT_DESCENT_OPTIONS`) the small foot at 60 N in
+#: fifths failed (docs/solve.md, "The foot on the foam mat: the step cap as a trust region").
+FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
+#: Opt-in (a model's ``solver`` dict, with ``rigid_bones="eliminate"``): the predictor only
+#: where it lowers the start's residual and a cutback after 10 iterations without a lower
+#: residual; on the 4 mm phantom 73 -> 52 Newton iterations, CPU 0.44x, the same state to
+#: 2e-7 mm, but the small foot at 60 N in fifths fails with it (docs/solve.md).
+FOAM_MAT_DESCENT_OPTIONS = {"max_step": 1.0, "extrapolate": "descent", "max_iter": 50, "stall_iterations": 10}
 #: Instead, for a mat started by the travel probe (``FoamMat(approach="travel")``): no
 #: extrapolated predictor (the extrapolated sinking into the softening foam starts an
 #: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
@@ -80,8 +81,6 @@ def default_precision(model) -> str:
     >>> default_precision(Model(mesh=None, materials={}, bones="joints"))
     'single'
     >>> default_precision(Model(mesh=None, materials={}, bones="joints", contacts=[FoamMat()]))
-    'single'
-    >>> default_precision(Model(mesh=None, materials={}, bones="joints", rigid_bones="penalty"))
     'double'
     """
     return "double" if model.bones == "joints" and model.rigid_method() == "penalty" else "single"

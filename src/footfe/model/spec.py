@@ -365,9 +365,9 @@ class Model:
         (:class:`footfe.solve.reduction.RigidElimination`: rigid to round-off, a smaller
         system, no penalty in the conditioning), or by the penalty ``bone_penalty``
         (measured against each other in docs/model.md). "auto" (the default, resolved by
-        :meth:`rigid_method`): elimination, a foot on a :class:`FoamMat` included (until
-        session 8 the mat kept the penalty chain, a stopgap for its Newton creep;
-        docs/model.md)
+        :meth:`rigid_method`): elimination, except for a foot on a :class:`FoamMat`, which
+        keeps the penalty chain: with elimination the demo's flat mat stalled at 98.75 % of
+        the load (the foam's Newton creep takes another path; docs/model.md)
     bone_penalty : rigid-bone penalty factor times the mean nodal stiffness of the bone
         nodes with the compile-time materials (then fixed; bone rigidity it gives is
         measured in docs/model.md); used with ``rigid_bones="penalty"`` only
@@ -419,14 +419,15 @@ class Model:
         return self.moment_controlled == "all" or joint in self.moment_controlled
 
     def rigid_method(self) -> str:
-        """How the joint chain's bones are held: ``rigid_bones`` resolved ("auto":
-        elimination, on a foam mat too since the mat's Newton steps are a trust region,
-        docs/model.md "Elimination on the mat").
+        """How the joint chain's bones are held: ``rigid_bones`` resolved ("auto": the
+        penalty on a foam mat, elimination otherwise).
 
         >>> Model(mesh=None, materials={}).rigid_method(), Model(mesh=None, materials={}, contacts=[FoamMat()]).rigid_method()
-        ('eliminate', 'eliminate')
+        ('eliminate', 'penalty')
         """
-        return "eliminate" if self.rigid_bones == "auto" else self.rigid_bones
+        if self.rigid_bones != "auto":
+            return self.rigid_bones
+        return "penalty" if any(isinstance(c, FoamMat) for c in self.contacts) else "eliminate"
 
     def support(self):
         """The contact that carries the foot: its one :class:`Plate`, :class:`Floor` or
