@@ -81,6 +81,17 @@ def test_small_foot_at_60_N_converges_whatever_the_round_off(foot, material, see
     _check_conservation(problem, model, result, r, rtol=1e-5)
 
 
+def test_small_foot_at_60_N_in_fifths_converges_on_the_defaults(foot):
+    """Regression (issue 12, session 8): the study's first increment (1/5) at 60 N on the
+    6 mm mat, corrected set, converges on the defaults and conserves the GRF. Measured:
+    the defaults 48 iterations in 3 increments; the predictor rejected where it does not
+    lower the residual (``FOAM_MAT_DESCENT_OPTIONS``) failed here at 81 % of the load."""
+    problem, model, result, r = _solve(foot, "poron_beta3_0.030", 5, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS),
+                                       thickness=6.0, layers=3, margin=3.0)
+    _check_conservation(problem, model, result, r, rtol=1e-5)
+    assert result.solver["timings"]["n_analysis"] == 1
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("material", SETS)
 @pytest.mark.parametrize("increments", [2, 5])

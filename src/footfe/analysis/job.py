@@ -40,7 +40,7 @@ from .problem import Problem
 from .results import RunResult, StepRecord
 from .summary import step_summary
 
-__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "Plugin", "default_precision"]
+__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_DESCENT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "Plugin", "default_precision"]
 
 #: Solver options of every Job unless the model's ``solver`` dict or the Job override
 #: them: a force tolerance of 1e-6 of the reaction norm balances forces to ~1e-6 (the
@@ -50,12 +50,16 @@ DEFAULT_OPTIONS = {"rtol_force": 1e-6}
 #: increment would move single skin and mat nodes at the rim of the footprint by tens of
 #: mm and invert elements (cutbacks); a 1 mm cap on a Newton step keeps them admissible
 #: (docs/model.md). Here, not in one scenario, so every model on a mat gets it. Newton
-#: on the foam creeps (line-searched steps while the active set is fixed) for 15-30
-#: iterations near the end of an increment, so 50 iterations before a cutback: a cutback
-#: there restarts the increment. The extrapolated predictor stays on: without it the
-#: phantom takes a third fewer iterations, but the small foot at 60 N (printed set,
-#: perturbed round-off) failed (docs/model.md, "The extrapolated predictor on the mat").
+#: on the foam creeps for 15-30 iterations near the end of an increment, so 50 iterations
+#: before a cutback. The extrapolated predictor stays on: with it rejected where it does
+#: not lower the residual (:data:`FOAM_MAT_DESCENT_OPTIONS`) the small foot at 60 N in
+#: fifths failed (docs/solve.md, "The foot on the foam mat: the step cap as a trust region").
 FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
+#: Opt-in (a model's ``solver`` dict, with ``rigid_bones="eliminate"``): the predictor only
+#: where it lowers the start's residual and a cutback after 10 iterations without a lower
+#: residual; on the 4 mm phantom 73 -> 52 Newton iterations, CPU 0.44x, the same state to
+#: 2e-7 mm, but the small foot at 60 N in fifths fails with it (docs/solve.md).
+FOAM_MAT_DESCENT_OPTIONS = {"max_step": 1.0, "extrapolate": "descent", "max_iter": 50, "stall_iterations": 10}
 #: Instead, for a mat started by the travel probe (``FoamMat(approach="travel")``): no
 #: extrapolated predictor (the extrapolated sinking into the softening foam starts an
 #: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
