@@ -9,7 +9,8 @@ import scipy.sparse as sp
 
 from footfe import materials as mats
 from footfe.mesh import FootMesh
-from footfe.solve import TissueBodies, LinearSolver, SolveFailed, Solver, RampStep, pardiso_available
+from footfe.solve import (TissueBodies, LinearSolver, PrincipalStretchMaterial, SolveFailed, Solver, RampStep,
+                          pardiso_available)
 from footfe.solve.linear import _embed
 
 
@@ -55,6 +56,44 @@ def test_line_search_rescues_a_diverging_newton_iteration():
     s.solve([RampStep("s")])
     assert field[0].values.ravel()[free] == pytest.approx(3.0, abs=1e-8)
     assert s.timings["line_searches"] >= 1
+
+
+
+def _squeezed_soft_block(increments=1):
+    """A 2x2x2-cell block of a soft stiffening tissue (Ogden mu 0.01 MPa, alpha 6; units
+    mm, N), bottom clamped, top face prescribed in z, a lateral point load on a side node.
+    One increment of "top -0.1 mm, load 0.03 N" moves prescribed dofs and its first full
+    Newton step inverts an element: the linearization at the unloaded state sends the
+    loaded node far, where the stiffening material holds it at 1.24 mm."""
+    mesh = fem.Cube(n=3)
+    field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
+    body = fem.SolidBodyNearlyIncompressible(PrincipalStretchMaterial.ogden(0.01, 6.0), field, bulk=0.3)
+    p = mesh.points
+    side = np.flatnonzero((p[:, 0] == 1) & (p[:, 1] == 0.5) & (p[:, 2] == 0.5))
+    load = fem.PointLoad(field, side)
+    bcs = {"bottom": fem.Boundary(field[0], mask=p[:, 2] == 0),
+           "top": fem.Boundary(field[0], mask=p[:, 2] == 1, skip=(1, 1, 0))}
+    return field, [body, load], bcs, RampStep("squeeze", {load: [0.03, 0.0, 0.0], bcs["top"]: -0.1}, increments)
+
+
+def test_an_inadmissible_first_step_of_a_prescribed_move_is_searched_not_cut_back():
+    field, items, bcs, step = _squeezed_soft_block()
+    with pytest.raises(SolveFailed) as err:  # the full first step (no search) inverts an element
+        Solver(field, items, bcs, line_search=0, max_cutbacks=0, max_iter=1).solve([step])
+    assert "inverted element" in err.value.history[-1]["reason"]
+    assert err.value.history[-1]["residuals"] == []  # in the first iteration
+    field, items, bcs, step = _squeezed_soft_block()
+    s = Solver(field, items, bcs, max_cutbacks=0)
+    res = s.solve([step])
+    assert len(res.steps[0].increments) == 1 and s.timings["line_searches"] >= 1
+    u = field[0].values.copy()
+    # the same equilibrium as a finely incremented path (no cutback, no first-step search)
+    field, items, bcs, step = _squeezed_soft_block(increments=64)
+    fine = Solver(field, items, bcs, max_cutbacks=0)
+    fine.solve([step])
+    assert fine.timings.get("line_searches", 0) == 0
+    assert np.abs(u).max() > 1.0
+    assert np.allclose(u, field[0].values, rtol=0, atol=1e-8)
 
 
 def _tension(extrapolate):

@@ -120,16 +120,23 @@ class NewtonSolver(Assembler):
             energy = abs(dot(du1, g))
             if energy0 is None:
                 energy0 = max(energy, 1e-300)
+            if it == 1:
+                # the prescribed dofs reach their targets in the first iteration; a search
+                # of this step shortens the free part only, from the state with them there
+                x = x.copy()
+                x[dof0] = x_target[dof0]
             x_old = x
             x = x_old.copy()
             x[dof1] += du1
-            if it == 1:
-                x[dof0] = x_target[dof0]
             r, reason = self._trial(x)
             rnorm = float(norm(r[dof1])) if r is not None else np.inf
-            # (in the first iteration, which may also move prescribed dofs, only an
-            # inadmissible full step of a purely load-driven increment is searched)
-            if self.line_search and (not rnorm < prev_norm if it > 1 else (r is None and not np.any(du0))):
+            # In the first iteration there is no residual of this increment to compare
+            # with: only an inadmissible full step (an inverted element, a failed check)
+            # is searched, for a load-driven increment as for one that moves prescribed
+            # dofs (a travel probe, a bone pose). Where a loosely converged probe left an
+            # out-of-balance on the soft fat, its full correction alone inverts an element
+            # whatever the prescribed move (docs/solve.md, session 8).
+            if self.line_search and (not rnorm < prev_norm if it > 1 else r is None):
                 # the full step raised the residual (or inverted an element): backtrack
                 alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm)
                 du1 = alpha * du1

@@ -214,7 +214,9 @@ class Solver(NewtonSolver):
     line_search : int
         Trial step lengths per Newton iteration when the full step does not lower the
         residual norm (or inverts an element), from the second iteration of an increment
-        on; 0 disables it. Needed for frictional contact (see :meth:`_line_search`).
+        on; in the first iteration only a full step that inverts an element (or fails
+        ``check``) is searched, with the prescribed dofs at their targets; 0 disables it.
+        Needed for frictional contact (see :meth:`_line_search`).
     max_step : float or None
         Largest change of one unknown (mm) in a Newton iteration; a longer step is
         scaled down as a whole before the line search (None: no limit). For soft
