@@ -53,7 +53,9 @@ def test_a_cutback_of_a_warm_start_stays_on_the_continuation():
     half, _ = _solve(-0.35)
     cold, _ = _solve(-0.40)
     field, body, bcs = _cube()
-    solver = Solver(field, [body], bcs, rtol_force=1e-12, check=refuse_first, linear_solver="scipy")
+    # no line search: a refused first step is then a failed try (with it, the search
+    # would shorten the step instead of cutting the increment back)
+    solver = Solver(field, [body], bcs, rtol_force=1e-12, check=refuse_first, linear_solver="scipy", line_search=0)
     seen = []
     observer = SimpleNamespace(guess=lambda s, i, st: base.steps[0].u.ravel(),
                                increment=lambda s, i, st, e: seen.append(s.values().copy()))
@@ -81,7 +83,9 @@ def test_a_hopeless_warm_start_falls_back_to_a_cold_start():
     base, _ = _solve(-0.30)
     cold, _ = _solve(-0.35)
     field, body, bcs = _cube()
-    solver = Solver(field, [body], bcs, rtol_force=1e-12, check=refuse_two, linear_solver="scipy")
+    # no line search: a refused first step is then a failed try (with it, the search
+    # would shorten the step instead of cutting the increment back)
+    solver = Solver(field, [body], bcs, rtol_force=1e-12, check=refuse_two, linear_solver="scipy", line_search=0)
     observer = SimpleNamespace(guess=lambda s, i, st: base.steps[0].u.ravel())
     warm = solver.solve([RampStep("compress", {bcs["move"]: -0.35}, increments=4)], observer=observer)
     assert solver.timings["warm_start_failed"] == 1
