@@ -42,7 +42,7 @@ from ..solve.bodies import TissueBodies
 from ..solve.items import NodeToSurfaceContact, RigidChain, RigidDiskContact, RigidPlaneContact, RigidSurfaceContact
 from ..solve.approach import TravelApproach
 from ..solve.reduction import RigidElimination
-from ..solve.stepping import RampStep
+from ..solve.steps import RampStep
 from .geometry import cast_contact_geometry, chain_bones, foot_nodes
 from .mat_shapes import mat_mesh_with, plug_material
 from .problem import Penalties, Problem, resolve_material

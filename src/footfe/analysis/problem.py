@@ -27,7 +27,7 @@ from ..model.spec import Model
 from ..solve.bodies import TissueBodies
 from ..solve.items import RigidChain
 from ..solve.linear import LinearSolver
-from ..solve.stepping import RampStep
+from ..solve.steps import RampStep
 
 __all__ = ["Penalties", "Problem", "resolve_material"]
 

@@ -56,7 +56,8 @@ def homogeneous_case(material, mode: str, stretch: float, *, n: int = 1, increme
     from .. import materials as mats
     from ..mesh import FootMesh
     from .bodies import TissueBodies
-    from .stepping import RampStep, Solver
+    from .stepping import Solver
+    from .steps import RampStep
 
     if mode not in _MODES:
         raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
@@ -109,7 +110,8 @@ def patch_test(material, F, *, n: int = 3, seed: int = 0, distortion: float = 0.
     from ..mesh import FootMesh
     from .bodies import TissueBodies
     from .results import evaluate
-    from .stepping import RampStep, Solver
+    from .stepping import Solver
+    from .steps import RampStep
 
     F = np.asarray(F, dtype=float)
     if F.shape != (3, 3) or np.linalg.det(F) <= 0:
