@@ -112,22 +112,23 @@ def _squeezed_soft_block(increments=1):
     return field, [body, load], bcs, RampStep("squeeze", {load: [0.03, 0.0, 0.0], bcs["top"]: -0.1}, increments)
 
 
-def test_an_inadmissible_first_step_of_a_prescribed_move_is_searched_not_cut_back():
+def test_an_inadmissible_first_step_of_a_prescribed_move_is_cut_back_to_the_same_state():
+    """The first full step of an increment that moves prescribed dofs inverts an element:
+    it is cut back (not searched: a search there took the 40k barefoot gait instant from
+    58 to 100 Newton iterations, docs/solve.md), and the cut-back path ends in the same
+    equilibrium as a finely incremented one."""
     field, items, bcs, step = _squeezed_soft_block()
-    with pytest.raises(SolveFailed) as err:  # the full first step (no search) inverts an element
-        Solver(field, items, bcs, line_search=0, max_cutbacks=0, max_iter=1).solve([step])
+    with pytest.raises(SolveFailed) as err:  # the full first step inverts an element
+        Solver(field, items, bcs, max_cutbacks=0).solve([step])
     assert "inverted element" in err.value.history[-1]["reason"]
     assert err.value.history[-1]["residuals"] == []  # in the first iteration
     field, items, bcs, step = _squeezed_soft_block()
-    s = Solver(field, items, bcs, max_cutbacks=0)
-    res = s.solve([step])
-    assert len(res.steps[0].increments) == 1 and s.timings["line_searches"] >= 1
+    res = Solver(field, items, bcs).solve([step])
+    assert len(res.steps[0].increments) > 1
     u = field[0].values.copy()
-    # the same equilibrium as a finely incremented path (no cutback, no first-step search)
     field, items, bcs, step = _squeezed_soft_block(increments=64)
     fine = Solver(field, items, bcs, max_cutbacks=0)
     fine.solve([step])
-    assert fine.timings.get("line_searches", 0) == 0
     assert np.abs(u).max() > 1.0
     assert np.allclose(u, field[0].values, rtol=0, atol=1e-8)
 

@@ -127,13 +127,13 @@ class NewtonSolver(Assembler):
             rnorm = float(norm(r[dof1])) if r is not None else np.inf
             # In the first iteration there is no residual of this increment to compare
             # with: only an inadmissible full step (an inverted element, a failed check)
-            # is searched, for a load-driven increment as for one that moves prescribed
-            # dofs (a travel probe, a bone pose). Where a loosely converged probe left an
-            # out-of-balance on the soft fat, its full correction alone inverts an element
-            # whatever the prescribed move (docs/solve.md, session 8).
+            # of a load-driven increment is searched. Searching it also where the
+            # increment moves prescribed dofs (a travel probe, a bone pose) lets the 40k
+            # plate probes pass, but it took the 40k barefoot gait instant from 58 to 100
+            # Newton iterations, so such a step is cut back instead (docs/solve.md, session 8).
             searched = False
             if self.line_search and (not self._descends(du1, g, r, rnorm, prev_norm, limited) if it > 1
-                                     else r is None):
+                                     else (r is None and not np.any(du0))):
                 # the full step raised the residual (or inverted an element): backtrack
                 alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm, limited)
                 du1 = alpha * du1

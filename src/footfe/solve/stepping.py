@@ -92,8 +92,8 @@ class Solver(NewtonSolver):
     line_search : int
         Trial step lengths per Newton iteration when the full step does not lower the
         residual norm (or inverts an element), from the second iteration of an increment
-        on; in the first iteration only a full step that inverts an element (or fails
-        ``check``) is searched, with the prescribed dofs at their targets; 0 disables it.
+        on; in the first iteration only a full step of a load-driven increment that
+        inverts an element (or fails ``check``) is searched; 0 disables it.
         Needed for frictional contact (see :meth:`_line_search`).
     line_search_test : {"residual", "energy"}
         When a full step needs the line search (see :meth:`_descends`): a residual norm
