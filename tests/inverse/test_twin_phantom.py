@@ -57,13 +57,14 @@ def test_noisy_twin_reports_intervals_that_hold_the_truth():
     and alpha), against the same twin noise-free. Noise only adds to what the data leave
     open, and the twin's floor (its bias) is common to both, so:
 
-    * the noisy identification reaches its own objective's value at the truth (measured
-      1.7084e6 vs E(truth) 1.7259e6, -1.0 %);
-    * every noisy 95 % interval is at least as wide as the noise-free one (measured 3.4x
-      skin.mu, 3.2x skin.alpha) and holds the noise-free end point (what noise moved);
+    * the noisy identification reaches its own objective's value at the truth;
+    * every noisy 95 % interval is at least as wide as the noise-free one and holds the
+      noise-free end point (what noise moved);
     * the truth lies within the interval of every parameter called determined, and no more
-      are determined than noise-free (at this size none are: the floor puts skin.mu +60 %
-      off, docs/inverse.md).
+      are determined than noise-free.
+
+    (The measured values, made with the session-7 images, are in docs/inverse.md; they
+    were not re-measured with the rigidly moved bones.)
     """
     from footfe.inverse import FEObjective, identify
     from footfe.studies.twin import phantom_twin
