@@ -20,7 +20,7 @@ runs only; ``--no-bias`` skips it (one image rendering per start).
 Usage: python benchmarks/identify_twin.py [--quick] [--element-size 4] [--levels 75,150,225,300]
        [--tissues skin,fat,muscle] [--starts mean] [--methods gauss-newton,study]
        [--noise SNR] [--images recoloured|raw] [--spacing 1] [--interpolation 1|3] [--grid-warp]
-       [--bent-bones] [--rel-tol 0.1] [--no-bias]
+       [--bent-bones] [--rel-tol 0.1] [--no-bias] [--n-cells 26000 --mesh-cache DIR]
 --quick: element size 8 mm, levels 75,150 N, fat only, study method without coordinate sweeps.
 --noise SNR: Rician noise (sigma = fat intensity / SNR) on every scan; --images raw: the
 synthetic raw T1 instead of the recoloured segmentation.
@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 import warnings
 
@@ -38,6 +39,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true")
     p.add_argument("--element-size", type=float, default=4.0)
+    p.add_argument("--n-cells", type=int, default=None,
+                   help="the phantom at this many hexahedra, from --mesh-cache (instead of --element-size)")
+    p.add_argument("--mesh-cache", default=None, help="folder of pickled phantom meshes (benchmarks/scaling.py)")
     p.add_argument("--levels", default="75,150,225,300")
     p.add_argument("--tissues", default="skin,fat,muscle")
     p.add_argument("--starts", default="mean")
@@ -73,6 +77,10 @@ def main(argv=None) -> int:
         p.error(f"--options: not JSON ({exc})")
     if args.noise is not None and not args.noise > 0:
         p.error("--noise: the SNR must be > 0")
+    if (args.n_cells is None) != (args.mesh_cache is None):
+        p.error("--n-cells and --mesh-cache go together")
+    if args.mesh_cache is not None and not os.path.isdir(args.mesh_cache):
+        p.error(f"--mesh-cache {args.mesh_cache}: no such folder")
     if args.quick:
         args.element_size, args.levels, args.tissues = 8.0, "75,150", "fat"
     warnings.simplefilter("ignore")
@@ -97,12 +105,18 @@ def main(argv=None) -> int:
     smooth = SMOOTH_MM if args.smooth_mm is None else args.smooth_mm
     margin = FOV_MARGIN_MM if args.fov_margin is None else args.fov_margin
     kind = "t1" if args.images == "raw" else "recoloured"
+    mesh = None
+    if args.mesh_cache is not None:
+        from scaling import cached_mesh  # the sibling benchmark's pickled meshes
+
+        mesh = cached_mesh(args.n_cells, args.mesh_cache)
     tw = phantom_twin(args.element_size, [float(f) for f in args.levels.split(",")], args.tissues.split(","),
                       spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind, snr=args.noise,
                       seed=args.seed, bones="free" if args.bones == "free" else "poses",
                       interpolation=args.interpolation, exact_spline=not args.grid_warp,
-                      rigid_regions=not args.bent_bones, log=log)
-    out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": args.element_size,
+                      rigid_regions=not args.bent_bones, log=log, mesh=mesh)
+    out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": None if mesh is not None else args.element_size,
+           "n_cells_requested": args.n_cells,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
            "parameters": list(tw.space.names), "truth": tw.truth.tolist(), "smooth_mm": smooth, "fov_margin_mm": margin,
            "images": args.images, "snr": args.noise, "spacing_mm": args.spacing, "bones": args.bones,
@@ -137,7 +151,7 @@ def main(argv=None) -> int:
                 print(f"{method} {label}: E {pt.energy} cached {pt.cached} newton {pt.iterations} "
                       f"cpu {time.process_time() - c1:.1f} p {pt.p.tolist()}", file=sys.stderr, flush=True)
 
-        twin_args = ("element_size", "levels", "tissues", "smooth_mm", "fov_margin", "noise", "images", "spacing",
+        twin_args = ("element_size", "n_cells", "levels", "tissues", "smooth_mm", "fov_margin", "noise", "images", "spacing",
                      "seed", "bones", "bent_bones")  # what makes the twin: a rerun with other options replays its solves
         key = fingerprint("identify_twin", {k: getattr(args, k) for k in twin_args})
         store = EvaluationStore(args.store, key, list(tw.space.names)) if args.store else None
