@@ -15,6 +15,10 @@ Studies (``--studies``, default all three):
   ``--workers`` processes; solves, Newton iterations, factorizations, CPU of all solves
   (whichever process ran them), wall, finite-difference sweeps and rank-one updates, and
   the largest angle error;
+* ``foam_case`` -- Table 4.5's cases (:func:`footfe.studies.cases.compare_cases`): barefoot
+  and the flat Poron mat on ``--workers`` processes (``--foam-moments``: then the mat with
+  the joints moment-controlled at the barefoot moments); wall, Newton iterations per case and the
+  peak pressure's change;
 * ``bone_config_solves`` -- the unit costs of that search, for meshes where the search
   itself takes too long: one cold base solve at the mesh's pose under the search's
   conditions (frictionless, vertical GRF, :data:`~footfe.studies.bone_config.SEARCH_OPTIONS`),
@@ -53,14 +57,14 @@ import warnings
 
 #: The issue's targets at ~26k cells, s.
 TARGETS_S = {"sensitivity": 15 * 60.0, "plane_strain": 120.0, "bone_config": 30 * 60.0,
-             "bone_config_solves": 30 * 60.0}
+             "bone_config_solves": 30 * 60.0, "foam_case": 10 * 60.0}
 
 #: Twin angles (deg) of the bone-configuration benchmark: every ray stays loaded (a lifted
 #: ray leaves its angles undetermined, docs/bone_config.md).
 TWIN_DEG = {"TMT1": -1.5, "MTP1": -3.0, "TMT2": 2.0, "TMT3": -2.0, "TMT4": 1.5, "TMT5": 1.0,
             "MTP2": -1.0, "MTP3": 1.0, "MTP4": -1.0, "MTP5": 1.0}
 
-STUDIES = ("gait_instant", "sensitivity", "plane_strain", "bone_config", "bone_config_solves")
+STUDIES = ("gait_instant", "sensitivity", "plane_strain", "bone_config", "bone_config_solves", "foam_case")
 
 
 def _gait_instant(mesh) -> dict:
@@ -72,6 +76,31 @@ def _gait_instant(mesh) -> dict:
     s = res.steps[-1].summary
     return {"wall_s": time.perf_counter() - t0, "solves": 1, "newton_iterations": s["newton_iterations"],
             "peak_pressure_MPa": s["contacts"]["floor"]["peak_pressure_MPa"]}
+
+
+def _foam_case(mesh, workers: int, moments: bool) -> dict:
+    """Table 4.5's comparison: barefoot and the flat 12.7 mm Poron mat (printed set) under
+    the same GRF and joint angles (:func:`footfe.studies.cases.compare_cases`) on
+    ``workers`` processes; with ``moments`` also the mat with the joints moment-controlled
+    at the barefoot moments."""
+    from footfe.model import FoamMat
+    from footfe.studies import gait_instant_model
+    from footfe.studies.cases import MOMENTS_SUFFIX, compare_cases
+    from footfe.studies.sensitivity_result import PRESSURE
+
+    barefoot = gait_instant_model(mesh)
+    models = {"barefoot": barefoot, "mat": gait_instant_model(mesh, mat=FoamMat(), build_mesh=False)}
+    t0, c0 = time.perf_counter(), time.process_time()
+    cmp = compare_cases(models, executor="processes" if workers > 1 else "serial",
+                        workers=workers if workers > 1 else None, moment_controlled=("mat",) if moments else ())
+    cases = {c["case"]: c for c in cmp.cases}
+    return {"wall_s": time.perf_counter() - t0, "cpu_s_this_process": time.process_time() - c0,
+            "solves": len(cases), "workers": workers,
+            "newton_iterations": {n: c.get("newton_iterations") for n, c in cases.items()},
+            "increments": {n: c.get("increments") for n, c in cases.items()},
+            "peak_pressure_MPa": {n: cmp.value(n, PRESSURE) for n in cases},
+            "peak_pressure_change_pct": {n: cmp.change(n, PRESSURE) for n in cases if n != "barefoot"},
+            "moments_case": "mat" + MOMENTS_SUFFIX if moments else None}
 
 
 def _max_rel_difference(a, b) -> float:
@@ -201,6 +230,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--step", type=float, default=None, help="bone_config: finite-difference step, deg")
     ap.add_argument("--jacobian", default="fd", help="bone_config: fd or broyden")
     ap.add_argument("--max-iterations", type=int, default=15, help="bone_config: trial steps at most")
+    ap.add_argument("--foam-moments", action="store_true",
+                    help="foam_case: also the mat with the joints at the barefoot moments")
     ap.add_argument("--search-counts", default=None, help="bone_config_solves: BASES,PROBES of a search to extrapolate")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
@@ -246,6 +277,7 @@ def main(argv=None) -> dict:
         try:
             r = {"gait_instant": lambda: _gait_instant(mesh), "sensitivity": lambda: _sensitivity(mesh, args.workers),
                  "plane_strain": lambda: _plane_strain(densities),
+                 "foam_case": lambda: _foam_case(mesh, args.workers, args.foam_moments),
                  "bone_config": lambda: _bone_config(mesh, joints, args.workers, step, args.jacobian,
                                                      args.max_iterations),
                  "bone_config_solves": lambda: _bone_config_solves(
