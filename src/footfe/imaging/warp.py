@@ -172,7 +172,7 @@ class DisplacementField:
 
     @classmethod
     def smooth_series_from_nodes(cls, points, displacements, spacing: float = 2.0, margin: float = 6.0,
-                                 chunk: int = 50_000) -> list["DisplacementField"]:
+                                 chunk: int | None = None) -> list["DisplacementField"]:
         """Smooth fields through nodal displacements (mm), one per displacement set: the
         thin-plate-spline interpolant of the nodes (:class:`scipy.interpolate.RBFInterpolator`,
         exact at the nodes, smooth between and beyond them), sampled on a grid of
@@ -198,7 +198,7 @@ class DisplacementField:
         return cls.from_spline(spline, X, spacing, margin, chunk)
 
     @classmethod
-    def from_spline(cls, spline, X, spacing: float, margin: float, chunk: int = 50_000) -> list["DisplacementField"]:
+    def from_spline(cls, spline, X, spacing: float, margin: float, chunk: int | None = None) -> list["DisplacementField"]:
         """``spline``'s displacement sets (:func:`footfe.imaging.thin_plate.fit` through the
         points ``X``, mm) sampled on one grid of ``spacing`` mm reaching ``margin`` mm beyond
         ``X``: one field per set."""

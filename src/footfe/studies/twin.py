@@ -101,6 +101,10 @@ FOV_MARGIN_MM = 5.0
 #: How the twin renders its loaded images and the objective reads them: 3 = cubic B-spline
 #: (module docstring; 1 = trilinear, the session-5 recipe).
 INTERPOLATION = 3
+#: The most mesh nodes the loaded images' spline passes through (:class:`TwinRender`): the
+#: phantom up to ~10k cells keeps all of its nodes; at 26k (29k nodes) the spline gets
+#: 12k of them, a 1.2 GB kernel matrix instead of 8 GB.
+MAX_SPLINE_NODES = 12_000
 
 
 def twin_space(tissues=STUDY_TISSUES) -> ParameterSpace:
@@ -300,7 +304,11 @@ class TwinRender:
     (:class:`~footfe.imaging.rigid_regions.RigidRegions`: the spline is rigid only at its
     points and bends the bone's outer millimetre with the tissue around it, which the
     registration then reads as a pose up to 0.09 mm / 0.4 deg off at rest, docs/inverse.md);
-    intensities warped with interpolation ``order``, labels by nearest voxel.
+    intensities warped with interpolation ``order``, labels by nearest voxel. A mesh of more
+    than ``max_nodes`` nodes gives the spline only that many of them, spread evenly
+    (:func:`~footfe.imaging.thin_plate.thin`; the bones' points are all kept): the fit is a
+    dense solve in its points, which at the 26k phantom's 29k nodes needs 8 GB for the matrix
+    alone, and the FE displacements between 2 mm nodes are smooth on the spline's scale.
 
     Attributes
     ----------
@@ -309,6 +317,7 @@ class TwinRender:
     order : {1, 3}
     field_spacing : float, mm (the spline's grid copy)
     exact, rigid_bones, bone_surface, rigid_regions : bool
+    max_nodes : int, the most mesh nodes the spline passes through
 
     Example: (:func:`twin_method_bias` builds one from the twin's options.)
     """
@@ -321,6 +330,7 @@ class TwinRender:
     rigid_bones: bool = True
     bone_surface: bool = False
     rigid_regions: bool = True
+    max_nodes: int = MAX_SPLINE_NODES
 
     def deformations(self, displacements) -> list:
         """One deformation (for :func:`~footfe.imaging.warp.warp_image`) per level of the
@@ -328,11 +338,15 @@ class TwinRender:
         from ..anatomy import LabelTable
         from ..imaging.rigid_regions import RigidRegions
         from ..imaging.spline_deformation import SplineDeformation
+        from ..imaging.thin_plate import thin
 
         n = len(self.mesh.points)
         us = [np.asarray(u, dtype=float)[:n] for u in displacements]
         ctrl, ctrl_u = (bone_controls(self.mesh, us, labels=self.labels, surface=self.bone_surface)
-                        if self.rigid_bones else (self.mesh.points, us))
+                        if self.rigid_bones else (np.asarray(self.mesh.points, dtype=float), us))
+        if n > self.max_nodes:  # the nodes come first, the bones' points after them
+            keep = np.concatenate([thin(ctrl[:n], self.max_nodes), np.arange(n, len(ctrl))])
+            ctrl, ctrl_u = ctrl[keep], [u[keep] for u in ctrl_u]
         fields = SplineDeformation.series(ctrl, ctrl_u, spacing=self.field_spacing, margin=6.0, exact=self.exact)
         if not self.rigid_regions:
             return fields
