@@ -58,15 +58,28 @@ def _check_conservation(problem, model, result, r, rtol):
 
 
 @pytest.mark.parametrize("material", SETS)
-@pytest.mark.parametrize("increments", [1, 3])
-def test_small_foot_on_the_mat_converges_and_the_mat_carries_the_grf(foot, material, increments):
-    problem, model, result, r = _solve(foot, material, increments, grf=(0.7, 0.8, 30.0), materials=dict(MATERIALS),
-                                       thickness=6.0, layers=3, margin=3.0)
-    _check_conservation(problem, model, result, r, rtol=1e-5)
-    # the skin really presses into the mat (a soft support: the foot sinks)
-    assert problem.contacts["mat"].results.active.sum() > 50
-    # the contact's seeded pattern holds every tangent of the solve: one symbolic analysis
-    assert result.solver["timings"]["n_analysis"] == 1
+def test_small_foot_on_the_mat_converges_for_every_increment_count_and_the_mat_carries_the_grf(foot, material):
+    """1, 2, 3 and 5 increments at 30 N converge on the defaults, conserve the GRF and end
+    in the same contact: friction and the softening foam make the end state depend on the
+    path, so the states are compared on what the path hardly moves. Measured (session 9):
+    contact area 394.9-396.1 mm^2 (0.3 %), midfoot sinking 1.12-1.26 mm (corrected set)
+    and 1.23-1.40 mm (printed set), while single nodes differ by up to 0.2 mm and the peak
+    nodal pressure at the block's sharp edge by up to 50 %."""
+    runs = {}
+    for increments in (1, 2, 3, 5):
+        problem, model, result, r = _solve(foot, material, increments, grf=(0.7, 0.8, 30.0),
+                                           materials=dict(MATERIALS), thickness=6.0, layers=3, margin=3.0)
+        _check_conservation(problem, model, result, r, rtol=1e-5)
+        # the skin really presses into the mat (a soft support: the foot sinks)
+        assert problem.contacts["mat"].results.active.sum() > 50
+        # the contact's seeded pattern holds every tangent of the solve: one symbolic analysis
+        assert result.solver["timings"]["n_analysis"] == 1
+        s = result.steps[0].summary
+        runs[increments] = (s["contacts"]["mat"]["contact_area_mm2"], result.steps[0].u[problem.points["midfoot"], 2])
+    area, sink = (np.array([v[k] for v in runs.values()]) for k in (0, 1))
+    assert np.all(sink < -1.0)  # mm
+    assert np.ptp(area) <= 0.01 * area.mean()
+    assert np.ptp(sink) <= 0.25
 
 
 @pytest.mark.parametrize("material", SETS)
@@ -79,6 +92,56 @@ def test_small_foot_at_60_N_converges_whatever_the_round_off(foot, material, see
     problem, model, result, r = _solve(foot, material, 3, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS),
                                        perturb=seed, thickness=6.0, layers=3, margin=3.0)
     _check_conservation(problem, model, result, r, rtol=1e-5)
+
+
+@pytest.mark.slow
+def test_printed_set_at_60_N_in_fifths_fails_naming_the_foam_instability(foot):
+    """The printed Poron set at 60 N on the 6 mm mat in fifths: past 0.85 of the load
+    Newton 2-cycles at |r| 0.4-1 N for increments down to 8e-4 of the load, on the
+    defaults, with the bones eliminated, with the descent options and with one jump to
+    the end (session 9, docs/solve.md). The foam is past its Drucker limit there (the
+    converged 3-increment state has 64 of 495 mat cells unstable, volume ratio down to
+    0.02), so the error says so instead of only "no convergence"."""
+    from footfe.solve import SolveFailed
+
+    with pytest.raises(SolveFailed, match=r"Drucker stability limit \(it loses stability at 41% uniaxial"):
+        _solve(foot, "poron", 5, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS), thickness=6.0, layers=3, margin=3.0)
+
+
+@pytest.mark.parametrize("material", SETS)
+def test_mat_drucker_state_under_confined_compression(foot, material):
+    """The mat's Drucker state at a uniform confined compression (stretches 1, 1, l in
+    every mat cell): the volume ratio is l exactly, and every point is unstable exactly
+    where a central finite difference of the Kirchhoff stress in the log strains (not the
+    closed-form tangent the check uses) has a negative eigenvalue."""
+    from footfe.analysis.mat_stability import instability_note, mat_drucker_state
+    from footfe.materials import kirchhoff_stress
+
+    problem = compile(gait_instant_model(foot, grf_N=(0.7, 0.8, 30.0), materials=dict(MATERIALS),
+                                         mat=FoamMat(material=material, thickness=6.0, layers=3, margin=3.0)))
+    mat = problem.materials["mat"]
+
+    def fd_stable(l, h=1e-6):
+        lam, D = np.array([1.0, 1.0, l]), np.empty((3, 3))
+        for j in range(3):
+            d = np.zeros(3)
+            d[j] = h
+            D[:, j] = (kirchhoff_stress(mat, lam * np.exp(d)) - kirchhoff_stress(mat, lam * np.exp(-d))) / (2 * h)
+        return np.linalg.eigvalsh(0.5 * (D + D.T))[0] > 0
+
+    field = problem.bodies.field[0]
+    z = problem.mesh.points[:, 2]
+    assert mat_drucker_state(problem)["n_unstable"] == 0 and instability_note(problem) == ""
+    seen = set()
+    for l in (0.9, 0.7, 0.55, 0.45, 0.35, 0.2):
+        field.values[:] = 0.0
+        field.values[:, 2] = (l - 1.0) * (z - z.min())
+        state = mat_drucker_state(problem)
+        assert state["min_J"] == pytest.approx(l, rel=1e-10)
+        assert state["n_unstable"] == (0 if fd_stable(l) else state["n_points"])
+        assert (instability_note(problem) != "") == (not fd_stable(l))
+        seen.add(fd_stable(l))
+    assert seen == {True, False}  # both sides of the limit were checked
 
 
 def test_small_foot_at_60_N_in_fifths_converges_on_the_defaults(foot):

@@ -36,6 +36,8 @@ import time
 from ..model.spec import FoamMat
 from ..solve.cell_assembly import using_threads
 from ..solve.stepping import Solver
+from ..solve.steps import SolveFailed
+from .mat_stability import instability_note
 from .problem import Problem
 from .results import RunResult, StepRecord
 from .summary import step_summary
@@ -206,6 +208,10 @@ class Job:
             with _thread_limit(self.options.get("threads")):
                 res = solver.solve(p.steps, first=first, observer=_SolverHooks(self))
         except BaseException as exc:  # any stop (a failed solve, an interrupt): plugins mark it
+            if isinstance(exc, SolveFailed) and any(isinstance(c, FoamMat) for c in p.model.contacts):
+                note = instability_note(p)  # the solver is back at its last converged state
+                if note:
+                    exc.args = (f"{exc.args[0]}; {note}",) + exc.args[1:]
             self.call_plugins("fail", exc)
             raise
         timings = {k: float(v) for k, v in res.timings.items()}
