@@ -11,11 +11,14 @@ first increment ``1 / --increments``) is solved once per variant, one after the 
 * ``descent``: eliminated bones (single precision) with
   :data:`footfe.analysis.job.FOAM_MAT_DESCENT_OPTIONS` (the predictor only where it lowers
   the residual, the stall cutback; opt-in);
+* ``eliminate``: eliminated bones (single precision) with the mat's default options
+  (:data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: the predictor kept wherever admissible);
 * ``travel``: ``FoamMat(approach="travel")`` with its options.
 
 Prints a JSON object per size and set: per run Newton iterations (per increment, and of
 the travel probe), factorizations, PARDISO analyses, step-capped iterations, line
-searches, CPU (``time.process_time``) and wall seconds, the load average, GRF balance,
+searches, the mat's Drucker state at the end (integration points past the foam's
+stability limit, smallest volume ratio), CPU (``time.process_time``) and wall seconds, the load average, GRF balance,
 peak nodal mat pressure and midfoot height; and ``ratio`` (each variant / the first) of
 iterations, CPU and wall, with the relative change of the peak pressure and the largest
 nodal displacement difference (mm; friction makes the result depend on the load path).
@@ -35,9 +38,8 @@ import warnings
 
 
 #: The mat's solver options of session 7 (with ``rigid_bones="penalty"``), stated in full.
-SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "step_growth": 1.0, "line_search_test": "residual",
-                    "extrapolate": True, "stall_iterations": None}
-VARIANTS = ("session7", "default", "descent", "travel")
+SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "extrapolate": True, "stall_iterations": None}
+VARIANTS = ("session7", "default", "descent", "eliminate", "travel")
 
 
 def solve(mesh, material: str, increments: int, variant: str) -> dict:
@@ -48,6 +50,7 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
     import numpy as np
 
     from footfe.analysis import Job, Plugin, compile
+    from footfe.analysis.mat_stability import mat_drucker_state
     from footfe.model import FoamMat
     from footfe.studies import gait_instant_model
 
@@ -66,6 +69,8 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
         from footfe.analysis.job import FOAM_MAT_DESCENT_OPTIONS
 
         model = dataclasses.replace(model, rigid_bones="eliminate", solver=dict(FOAM_MAT_DESCENT_OPTIONS))
+    elif variant == "eliminate":
+        model = dataclasses.replace(model, rigid_bones="eliminate")
     problem = compile(model)
     log = Increments()
     job = Job(problem, [log])
@@ -85,7 +90,8 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
                    step_limited=tm.get("step_limited", 0), line_searches=tm.get("line_searches", 0),
                    extrapolated=tm.get("extrapolated", 0), grf_balance_rel=s["grf_balance_rel"],
                    peak_pressure_MPa=s["contacts"]["mat"]["peak_pressure_MPa"],
-                   midfoot_z_mm=float(res.steps[0].u[problem.points["midfoot"], 2]), u=np.asarray(res.steps[0].u))
+                   midfoot_z_mm=float(res.steps[0].u[problem.points["midfoot"], 2]), u=np.asarray(res.steps[0].u),
+                   mat_drucker=mat_drucker_state(problem))
     out.update(cpu_s=time.process_time() - c0, wall_s=time.perf_counter() - t0, load_after=os.getloadavg()[0])
     return out
 

@@ -58,25 +58,6 @@ def test_line_search_rescues_a_diverging_newton_iteration():
     assert s.timings["line_searches"] >= 1
 
 
-def test_a_capped_step_grows_as_a_trust_region_to_the_same_root():
-    """20 mm from the root with a 1 mm Newton step cap: a fixed cap needs at least 20
-    steps (each moves the dof by at most 1 mm); the cap as a trust region (doubled after
-    each capped step taken in full) gets there in far fewer, to the same root, with either
-    line-search test."""
-    runs = {}
-    for growth, test in ((1.0, "residual"), (2.0, "residual"), (2.0, "energy")):
-        field, items, bcs, free = _arctan_problem(root=20.0)
-        s = Solver(field, items, bcs, max_step=1.0, step_growth=growth, line_search_test=test,
-                   max_cutbacks=0, max_iter=60)
-        res = s.solve([RampStep("s")])
-        assert field[0].values.ravel()[free] == pytest.approx(20.0, abs=1e-8)
-        runs[growth, test] = res.steps[0].iterations
-    assert runs[1.0, "residual"] >= 20
-    assert runs[2.0, "residual"] <= runs[1.0, "residual"] / 2 and runs[2.0, "energy"] <= runs[1.0, "residual"] / 2
-    # a step cut short by the cap is judged on the residual norm under either test
-    assert runs[2.0, "energy"] == runs[2.0, "residual"]
-
-
 def test_a_stalled_increment_is_cut_back_before_max_iter():
     """Plain Newton on the arctan spring from far off: |r| grows every iteration, so after
     ``stall_iterations`` iterations without a lower residual the increment stops."""
@@ -87,8 +68,7 @@ def test_a_stalled_increment_is_cut_back_before_max_iter():
     assert "stalled" in last["reason"] and len(last["residuals"]) == 5
 
 
-@pytest.mark.parametrize("bad", [{"step_growth": 0.5}, {"line_search_test": "norm"}, {"extrapolate": "yes"},
-                                 {"stall_iterations": 0}])
+@pytest.mark.parametrize("bad", [{"extrapolate": "yes"}, {"stall_iterations": 0}])
 def test_new_step_options_are_checked(bad):
     field, items, bcs, _ = _arctan_problem()
     with pytest.raises(ValueError, match=next(iter(bad))):

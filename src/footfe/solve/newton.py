@@ -104,14 +104,12 @@ class NewtonSolver(Assembler):
         stalled = False
         skip_pair = False
         prev_norm = np.inf
-        cap = self.max_step  # the step cap of this increment's iterations (see _limit_step)
         for it in range(1, self.max_iter + 1):
             du1 = self._apply_inverse(pairs, -g)
             if not np.all(np.isfinite(du1)):
                 raise Diverged("non-finite solution of the linear system")
-            limited = False
             if self.max_step is not None:
-                du1, limited = self._limit_step(du1, cap)
+                du1 = self._limit_step(du1, self.max_step)
             energy = abs(dot(du1, g))
             if energy0 is None:
                 energy0 = max(energy, 1e-300)
@@ -131,17 +129,13 @@ class NewtonSolver(Assembler):
             # increment moves prescribed dofs (a travel probe, a bone pose) lets the 40k
             # plate probes pass, but it took the 40k barefoot gait instant from 58 to 100
             # Newton iterations, so such a step is cut back instead (docs/solve.md, session 8).
-            searched = False
-            if self.line_search and (not self._descends(du1, g, r, rnorm, prev_norm, limited) if it > 1
+            if self.line_search and (not self._descends(r, rnorm, prev_norm) if it > 1
                                      else (r is None and not np.any(du0))):
                 # the full step raised the residual (or inverted an element): backtrack
-                alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm, limited)
+                alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm)
                 du1 = alpha * du1
                 x = x_old.copy()
                 x[dof1] += du1
-                searched = True
-            if cap is not None:
-                cap = self._next_cap(cap, limited, searched or r is None or not rnorm < prev_norm)
             if r is None:
                 raise Diverged(reason)
             g_new = r[dof1]
@@ -216,25 +210,12 @@ class NewtonSolver(Assembler):
         """Shorten a Newton step that moves some node farther than ``cap`` (mm) as a whole:
         far from the solution a soft support (foam) lets single nodes of the linearization
         run off by tens of mm and invert elements (measured on the nodes: eliminated bones
-        count through their joint angles). Returns ``(step, limited)``."""
+        count through their joint angles)."""
         big = self.largest_move(du1)
         if big <= cap:
-            return du1, False
+            return du1
         self.timings["step_limited"] = self.timings.get("step_limited", 0) + 1
-        return du1 * (cap / big), True
-
-    def _next_cap(self, cap, limited: bool, failed: bool) -> float:
-        """The cap of the next iteration, a trust region on the step length: with
-        ``step_growth`` > 1 a capped step that was taken in full and lowered the residual
-        norm grows the cap by that factor; a line-searched, inadmissible or not descending
-        one (``failed``) sets it back to ``max_step``. A fixed cap (``step_growth`` 1)
-        crawls once Newton's direction is right but longer than the cap (docs/solve.md,
-        the foam mat)."""
-        if failed:
-            return self.max_step
-        if limited and self.step_growth > 1.0:
-            return cap * self.step_growth
-        return cap
+        return du1 * (cap / big)
 
     def _predict(self, x, x_target, dx):
         """Linear extrapolation of the last converged increment (``dx`` on the free
@@ -275,22 +256,13 @@ class NewtonSolver(Assembler):
         except FloatingPointError as exc:
             return None, str(exc)
 
-    def _descends(self, du, g0, r, n, prev_norm, limited=False) -> bool:
-        """Whether the trial point ``r`` (None: inadmissible) after the step ``du`` from a
-        state with free residual ``g0`` (norm ``prev_norm``) is taken without a line
-        search: ``line_search_test="residual"``, a lower residual norm; ``"energy"``, the
-        directional residual ``|du . r|`` at most ``0.9 |du . g0|`` (FEBio's line-search
-        tolerance), which lets a step through whose contact forces first raise the
-        residual norm (the foam mat, docs/solve.md). A step shortened by the cap
-        (``limited``) is judged on the residual norm either way: along a right direction
-        cut short its directional residual need not fall by a tenth."""
-        if r is None:
-            return False
-        if self.line_search_test == "energy" and not limited:
-            return abs(dot(du, r[self.dof1])) <= 0.9 * abs(dot(du, g0))
-        return n < prev_norm
+    def _descends(self, r, n, prev_norm) -> bool:
+        """Whether the trial point ``r`` (None: inadmissible) with free residual norm ``n``
+        is taken without a line search: a residual norm below ``prev_norm``, the norm
+        before the step."""
+        return r is not None and n < prev_norm
 
-    def _line_search(self, x_old, du, g0, r1, n1, reason1, prev_norm, limited=False):
+    def _line_search(self, x_old, du, g0, r1, n1, reason1, prev_norm):
         """Backtracking along ``du`` from ``x_old`` when the full Newton step did not lower
         the residual norm ``prev_norm``: step lengths from the root of the directional
         residual ``s(a) = du . r(x_old + a du)`` (linear interpolation between the last two
@@ -304,9 +276,6 @@ class NewtonSolver(Assembler):
         best = (1.0, r1, n1, reason1)
         last = 1.0
         a_prev, s_prev = 1.0, (dot(du, r1[dof1]) if r1 is not None else np.inf)
-        energy = self.line_search_test == "energy" and not limited
-        if energy:
-            best = (1.0, r1, abs(s_prev), reason1)
         for _ in range(int(self.line_search)):
             if s0 < 0 < s_prev < np.inf:
                 a = a_prev * s0 / (s0 - s_prev)
@@ -318,10 +287,9 @@ class NewtonSolver(Assembler):
             r, reason = self._trial(x)
             n = float(norm(r[dof1])) if r is not None else np.inf
             last = a
-            score = abs(dot(du, r[dof1])) if energy and r is not None else n
-            if score < best[2]:
-                best = (a, r, score, reason)
-            if self._descends(du, g0, r, n, prev_norm, limited):
+            if n < best[2]:
+                best = (a, r, n, reason)
+            if self._descends(r, n, prev_norm):
                 break
             a_prev, s_prev = a, (dot(du, r[dof1]) if r is not None else np.inf)
         self.timings["line_searches"] = self.timings.get("line_searches", 0) + 1
@@ -331,8 +299,6 @@ class NewtonSolver(Assembler):
             x[dof1] += best[0] * du
             r, reason = self._trial(x)
             best = (best[0], r, float(norm(r[dof1])) if r is not None else np.inf, reason)
-        elif energy:
-            best = (best[0], best[1], float(norm(best[1][dof1])) if best[1] is not None else np.inf, best[3])
         return best
 
     def _seed_pattern(self):

@@ -95,20 +95,11 @@ class Solver(NewtonSolver):
         on; in the first iteration only a full step of a load-driven increment that
         inverts an element (or fails ``check``) is searched; 0 disables it.
         Needed for frictional contact (see :meth:`_line_search`).
-    line_search_test : {"residual", "energy"}
-        When a full step needs the line search (see :meth:`_descends`): a residual norm
-        that did not fall, or a directional residual ``|du . r|`` above 0.9 of the
-        start's.
     max_step : float or None
         Largest change of one unknown (mm) in a Newton iteration; a longer step is
         scaled down as a whole before the line search (None: no limit). For soft
         supports, where the first iterations of an increment would run single nodes far
         off (the foam mat).
-    step_growth : float
-        With ``max_step``: the cap as a trust region. Each increment starts with the cap
-        at ``max_step``; a capped step taken in full (admissible, lower residual) grows
-        it by this factor, a line-searched or inadmissible one sets it back (see
-        :meth:`_next_cap`); 1 (default) keeps the cap fixed.
     extrapolate : bool or "descent"
         Start each increment from the linear extrapolation of the last converged one
         (scaled by the ratio of step fractions; across steps too), kept where it is
@@ -157,9 +148,7 @@ class Solver(NewtonSolver):
         cutback_factor: float = 0.5,
         max_updates: int = 15,
         line_search: int = 3,
-        line_search_test: str = "residual",
         max_step: float | None = None,
-        step_growth: float = 1.0,
         extrapolate: bool = True,
         grow_iterations: int = 8,
         reuse_factorization: bool = True,
@@ -199,15 +188,9 @@ class Solver(NewtonSolver):
         if int(line_search) < 0:
             raise ValueError(f"line_search must be >= 0 trial steps, got {line_search}")
         self.line_search = int(line_search)
-        if line_search_test not in ("residual", "energy"):
-            raise ValueError(f"line_search_test must be 'residual' or 'energy', got {line_search_test!r}")
-        self.line_search_test = line_search_test
         if max_step is not None and not max_step > 0:
             raise ValueError(f"max_step must be > 0 mm or None, got {max_step!r}")
         self.max_step = None if max_step is None else float(max_step)
-        if not float(step_growth) >= 1.0:
-            raise ValueError(f"step_growth must be >= 1 (1: a fixed cap), got {step_growth!r}")
-        self.step_growth = float(step_growth)
         if extrapolate not in (True, False, "descent"):
             raise ValueError(f"extrapolate must be True, False or 'descent', got {extrapolate!r}")
         self.extrapolate = extrapolate if extrapolate == "descent" else bool(extrapolate)
