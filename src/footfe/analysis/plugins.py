@@ -268,6 +268,20 @@ class ContinueFrom(Plugin):
     ones (they may differ in loads and boundaries, e.g. a joint held by its angle in one
     and loaded by a moment in the other). The last increment is not carried (the next step
     ramps other loads, so it is no predictor). The run's result holds only the solved steps.
+
+    Example
+    -------
+    The block pressed by a plate (N, mm): the 2 N step continued from a run of the 1 N step
+    alone lands where the uninterrupted 1 N -> 2 N run does.
+
+    >>> from footfe.analysis import Job, compile
+    >>> from footfe.model.examples import plate_block_model
+    >>> first = Job(compile(plate_block_model(loads=(1.0,))))
+    >>> _ = first.run()
+    >>> both = Job(compile(plate_block_model(loads=(1.0, 2.0)))).run()
+    >>> rest = Job(compile(plate_block_model(loads=(1.0, 2.0))), [ContinueFrom(first.solver.state(), 1)]).run()
+    >>> len(rest.steps), bool(np.abs(rest.steps[0].u - both.steps[1].u).max() < 1e-9)
+    (1, True)
     """
 
     def __init__(self, state: dict, steps: int):
