@@ -25,7 +25,8 @@ WITH_EXAMPLES = (
     | {f"footfe.solve.{m}" for m in ("kernels", "linear", "bodies", "results", "sensitivity", "stepping", "assembly",
                                      "verification", "approach")}
     | {f"footfe.solve.items.{m}" for m in ("rigid_contact", "surface_contact", "rigid_chain", "contact_output")}
-    | {f"footfe.analysis.{m}" for m in ("compile", "geometry", "job", "results", "sensitivity", "summary")}
+    | {f"footfe.analysis.{m}" for m in ("compile", "geometry", "job", "plugins", "results", "sensitivity",
+                                        "summary")}
     | {f"footfe.model.{m}" for m in ("spec", "joints", "kinematics", "examples")} | {"footfe.inverse.forward"}
     | {f"footfe.gait.{m}" for m in ("c3d_file", "c3d_units", "forceplate", "grf", "masks", "plate_checks", "pressure",
                                     "scheme", "sync", "trial")}
@@ -34,7 +35,7 @@ WITH_EXAMPLES = (
     | {f"footfe.inverse.{m}" for m in ("identifiability", "identify", "objective", "registration", "store",
                                        "study_optimiser")}
     | {f"footfe.studies.{m}" for m in ("pipeline", "studyfile", "plane_strain", "convergence", "progress",
-                                       "bone_config", "stages.figures", "sensitivity", "sensitivity_result", "cases",
+                                       "bone_config", "bone_config_ident", "stages.figures", "sensitivity", "sensitivity_result", "cases",
                                        "interventions")} | {"footfe.report.html", "footfe.report.provenance"}
     | {f"footfe.phantom.{m}" for m in ("forefoot", "raster", "images", "sdf")}
     | {"footfe.anatomy", "footfe.shapes", "footfe.imaging.warp"}
