@@ -46,6 +46,34 @@ def test_intervals_cover_the_truth_95_percent_of_the_time():
     assert np.all((hits >= lo) & (hits <= hi)), hits / trials
 
 
+def test_known_noise_intervals_cover_the_truth_95_percent_with_as_many_data_as_parameters():
+    """A square system (dof 0) has no residual to estimate the noise from; with the noise
+    given the normal-quantile intervals still cover the truth 95 % of the time."""
+    hits, trials, sigma = np.zeros(3), 400, 0.3
+    for s in range(trials):
+        A, y, p_true = _problem(900 + s, n=3, sigma=sigma)
+        p = np.linalg.solve(A, y)
+        ident = analyse(A, y - A @ p, p=p, noise=sigma)
+        hits += (ident.interval[:, 0] <= p_true) & (p_true <= ident.interval[:, 1])
+    assert ident.dof == 0 and np.allclose(ident.covariance, sigma**2 * np.linalg.inv(A.T @ A))
+    lo, hi = stats.binom.interval(0.999, trials, 0.95)
+    assert np.all((hits >= lo) & (hits <= hi)), hits / trials
+    with pytest.raises(ValueError, match="need more residuals"):
+        analyse(A, y - A @ p, p=p)
+    with pytest.raises(ValueError, match="noise"):
+        analyse(A, y - A @ p, p=p, noise=0.0)
+
+
+def test_absolute_tolerance_calls_a_parameter_at_zero_determined():
+    """Angles may be 0: a relative tolerance can never call them determined, an absolute one can."""
+    J = np.diag([10.0, 0.01])
+    ident = analyse(J, np.zeros(2), p=[0.0, 1.0], names=["a", "b"], noise=1.0)
+    assert ident.determined().tolist() == [False, False]
+    assert ident.determined(abs_tol=0.5).tolist() == [True, False]  # half-widths 0.196 and 196
+    text = ident.verdict(abs_tol=0.5, unit="deg")
+    assert "The data determine: a (+/- 0.2 deg)" in text and "Poorly determined: b (+/- 196 deg)" in text
+
+
 def test_rank_deficient_and_trading_parameters():
     rng = np.random.default_rng(1)
     n = 30

@@ -56,6 +56,9 @@ def bone_config_cmd(
     max_iterations: int = typer.Option(10, help="Trial steps at most (each accepted one: a new Jacobian)."),
     jacobian: str = typer.Option("fd", help="Jacobians: fd (a finite-difference sweep, one probe per joint, every "
                                             "step) or broyden (rank-one updates between sweeps)."),
+    noise: Optional[float] = typer.Option(None, help="Noise of a measured peak for the identifiability section, kPa "
+                                                     "(default: the sensors' 5 kPa step or the RMS residual, the "
+                                                     "larger)."),
     executor: str = typer.Option("serial", help="Where the probes run: serial, processes or dask."),
     workers: Optional[int] = typer.Option(None, help="Processes of the processes / dask executor."),
     scheduler: Optional[str] = typer.Option(None, help="dask scheduler address (with --executor dask)."),
@@ -75,6 +78,7 @@ def bone_config_cmd(
         positive(sensor_pitch, "--sensor-pitch", "mm")
         positive(step, "--step", "deg")
         positive(max_iterations, "--max-iterations", "", integer=True)
+        positive(noise, "--noise", "kPa")
         if jacobian not in JACOBIANS:
             raise ValueError(f"--jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
         if not 2.0 <= element_size <= 10.0:
@@ -142,7 +146,7 @@ def bone_config_cmd(
         con.print("measured peaks (kPa): " + ", ".join(f"{m} {v:.0f}" for m, v in zip(MASKS, measured)))
         with make_executor(executor, workers, scheduler) as ex:
             res = fit_bone_config(setup, measured, executor=ex, step_deg=step, max_iterations=max_iterations,
-                                  jacobian=jacobian, log=con.print)
+                                  jacobian=jacobian, noise_kpa=noise, log=con.print)
     except TaskFailed as exc:
         fail(CMD, f"a probe solve failed: {exc.error}", 1)
     except ValueError as exc:
@@ -153,6 +157,9 @@ def bone_config_cmd(
     if twin is not None:
         err = np.abs(res.angles_deg - np.degrees(truth))
         con.print(f"twin: largest angle error {err.max():.3f} deg")
+        ok = res.identifiability.determined
+        if ok.any():
+            con.print(f"twin: largest error of the determined angles {err[ok].max():.3f} deg")
     con.print(f"{res.solves} solves, {res.newton_iterations} Newton iterations, {res.wall_s:.0f} s; {res.message}")
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

@@ -145,13 +145,18 @@ class Identifiability:
         ok = np.isfinite(self.std_error_noise) & (self.std_error_noise > 0)
         return bool(np.any(self.std_error_blocks[ok] > 2.0 * self.std_error_noise[ok]))
 
-    def determined(self, rel_tol: float = 0.25) -> np.ndarray:
+    def determined(self, rel_tol: float = 0.25, abs_tol: float | None = None) -> np.ndarray:
         """(n,) bool: the parameters the verdict calls determined, i.e. not undetermined,
-        with an interval half-width within ``rel_tol`` of the value and, where the
-        method's bias is known (:meth:`with_bias`), a bias within ``rel_tol`` too."""
+        with an interval half-width within ``rel_tol`` of the value (or, with ``abs_tol``,
+        within ``abs_tol`` in the parameter's own unit: for parameters whose value may be 0,
+        such as angles) and, where the method's bias is known (:meth:`with_bias`), a bias
+        within ``rel_tol`` too."""
         half = 0.5 * (self.interval[:, 1] - self.interval[:, 0])
         with np.errstate(invalid="ignore"):
-            ok = (~self.undetermined) & (np.abs(self.p) > 0) & (half <= rel_tol * np.abs(self.p))
+            if abs_tol is None:
+                ok = (~self.undetermined) & (np.abs(self.p) > 0) & (half <= rel_tol * np.abs(self.p))
+            else:
+                ok = (~self.undetermined) & (half <= abs_tol)
             if self.bias is not None:
                 ok &= np.isfinite(self.bias) & (np.abs(self.bias) <= rel_tol)
         return ok
@@ -173,15 +178,21 @@ class Identifiability:
         """Unit eigenvector of the smallest eigenvalue (the least determined combination)."""
         return self.eigenvectors[:, 0].copy()
 
-    def verdict(self, rel_tol: float = 0.25, corr_tol: float = 0.9) -> str:
+    def verdict(self, rel_tol: float = 0.25, corr_tol: float = 0.9, abs_tol: float | None = None,
+                unit: str = "", max_pairs: int | None = None) -> str:
         """Plain-language summary: which parameters the data determine (interval half-width
-        within ``rel_tol`` of the value), which not, which pairs trade off (|correlation| >=
-        ``corr_tol``) and the weakest direction."""
+        within ``rel_tol`` of the value, or within ``abs_tol`` ``unit``), which not, which
+        pairs trade off (|correlation| >= ``corr_tol``; the ``max_pairs`` strongest, if
+        given, and how many more) and the weakest direction."""
         half = 0.5 * (self.interval[:, 1] - self.interval[:, 0])
         pct = int(round(100 * self.confidence))
         good, loose, none, biased = [], [], [], []
-        ok = self.determined(rel_tol)
-        tight = self.without_bias().determined(rel_tol) if self.bias is not None else ok
+        ok = self.determined(rel_tol, abs_tol)
+        tight = self.without_bias().determined(rel_tol, abs_tol) if self.bias is not None else ok
+        unit = f" {unit}" if unit else ""
+
+        def width(i):
+            return f"+/- {half[i]:.2g}{unit}" if abs_tol is not None else f"+/- {100 * half[i] / abs(self.p[i]):.2g} %"
 
         def bias_words(i):
             b = self.bias[i]
@@ -192,11 +203,11 @@ class Identifiability:
                 none.append(n)
             elif ok[i]:
                 extra = "" if self.bias is None else f", {bias_words(i)}"
-                good.append(f"{n} (+/- {100 * half[i] / abs(self.p[i]):.2g} %{extra})")
+                good.append(f"{n} ({width(i)}{extra})")
             elif tight[i]:
-                biased.append(f"{n} ({bias_words(i)}, +/- {100 * half[i] / abs(self.p[i]):.2g} %)")
+                biased.append(f"{n} ({bias_words(i)}, {width(i)})")
             else:
-                loose.append(f"{n} (+/- {half[i]:.3g})")
+                loose.append(f"{n} (+/- {half[i]:.3g}{unit})")
         lines = []
         if self.not_noise:
             ratio = np.nanmax(np.where(self.std_error_noise > 0, self.std_error_blocks / self.std_error_noise, np.nan))
@@ -220,11 +231,17 @@ class Identifiability:
         lines.append(f"Weakest direction: {terms} (eigenvalue {self.eigenvalues[0]:.3g} of J^T J, "
                      f"condition number {self.condition:.3g}).")
         n = len(self.names)
-        for i in range(n):
-            for j in range(i + 1, n):
-                c = self.correlation[i, j]
-                if np.isfinite(c) and abs(c) >= corr_tol:
-                    lines.append(f"{self.names[i]} and {self.names[j]} trade off: correlation {c:.2f}")
+        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)
+                 if np.isfinite(self.correlation[i, j]) and abs(self.correlation[i, j]) >= corr_tol]
+        hidden = 0
+        if max_pairs is not None and len(pairs) > max_pairs:
+            shown = sorted(pairs, key=lambda ij: -abs(self.correlation[ij]))[:max_pairs]
+            hidden = len(pairs) - len(shown)
+            pairs = [ij for ij in pairs if ij in shown]
+        for i, j in pairs:
+            lines.append(f"{self.names[i]} and {self.names[j]} trade off: correlation {self.correlation[i, j]:.2f}")
+        if hidden:
+            lines.append(f"{hidden} more pairs trade off with |correlation| >= {corr_tol:g}.")
         return "\n".join(lines)
 
 
@@ -266,18 +283,26 @@ def _blocks(J, r, groups, V, null):
 
 
 def analyse(J, residuals, p=None, names=None, confidence: float = 0.95, rcond: float = 1e-10,
-            groups=None) -> Identifiability:
+            groups=None, noise: float | None = None) -> Identifiability:
     """:class:`Identifiability` from the residual Jacobian ``J`` (n_res, n_par) and the
     residuals (n_res,) at an optimum ``p`` (in the same parameter scaling as ``J``);
     ``groups`` (n_res,) labels of rows whose errors may be correlated switch on the block
-    jackknife (module docstring; at least 3 groups)."""
+    jackknife (module docstring; at least 3 groups). ``noise``: a known standard deviation
+    of the data (units of the residuals, e.g. a sensor's resolution) instead of the estimate
+    from the residual; the intervals then use normal quantiles and need no more residuals
+    than parameters (``dof`` may be 0).
+
+    >>> ident = analyse(np.array([[2.0, 0.0], [0.0, 0.5]]), np.zeros(2), names=["a", "b"], noise=1.0)
+    >>> np.round(ident.std_error, 3).tolist()
+    [0.5, 2.0]
+    """
     J = np.asarray(J, dtype=float)
     r = np.asarray(residuals, dtype=float).reshape(-1)
     if J.ndim != 2 or J.shape[0] != len(r):
         raise ValueError(f"analyse: J must be (n_res, n_par) with n_res = {len(r)} residuals, got {J.shape}")
     n_res, n_par = J.shape
     dof = n_res - n_par
-    if dof < 1:
+    if dof < 1 and noise is None:
         raise ValueError(f"analyse: need more residuals than parameters (got {n_res} for {n_par})")
     names = [f"p{i}" for i in range(n_par)] if names is None else list(names)
     if len(names) != n_par:
@@ -289,7 +314,9 @@ def analyse(J, residuals, p=None, names=None, confidence: float = 0.95, rcond: f
     undetermined = np.sum(V[:, null] ** 2, axis=1) > 0.01
     inv = np.zeros(n_par)
     inv[~null] = 1.0 / w[~null]
-    sigma2 = float(r @ r) / dof
+    if noise is not None and not (np.isfinite(noise) and noise > 0):
+        raise ValueError(f"analyse: noise must be a standard deviation > 0, got {noise!r}")
+    sigma2 = float(r @ r) / dof if noise is None else float(noise) ** 2
     cov = sigma2 * (V * inv[None, :]) @ V.T
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     se[undetermined] = np.inf
@@ -298,7 +325,7 @@ def analyse(J, residuals, p=None, names=None, confidence: float = 0.95, rcond: f
     corr[undetermined, :] = np.nan
     corr[:, undetermined] = np.nan
     np.fill_diagonal(corr, np.where(undetermined, np.nan, 1.0))
-    q = float(stats.t.ppf(0.5 + confidence / 2.0, dof))
+    q = float(stats.t.ppf(0.5 + confidence / 2.0, dof) if noise is None else stats.norm.ppf(0.5 + confidence / 2.0))
     half = q * se
     se_noise, se_blocks, n_groups = se.copy(), None, 0
     if groups is not None:

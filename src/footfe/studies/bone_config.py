@@ -51,6 +51,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..model.spec import STUDY_GRF_N, Floor
+from .bone_config_ident import angle_identifiability
 from .bone_config_result import MASKS, BoneConfigResult, rms_kpa
 
 __all__ = ["MASKS", "JACOBIANS", "SEARCH_OPTIONS", "STEP_DEG", "WARM_TRIAL_DEG", "BoneConfigSetup", "BoneConfigResult",
@@ -332,7 +333,8 @@ def broyden_update(J, dx, df):
 
 def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, executor=None, step_deg: float = STEP_DEG,
                     bound_deg: float = 20.0, max_iterations: int = 10, xtol: float = 1e-3, final: bool = True,
-                    jacobian: str = "fd", warm_trial_deg: float = WARM_TRIAL_DEG, log=None) -> BoneConfigResult:
+                    jacobian: str = "fd", warm_trial_deg: float = WARM_TRIAL_DEG, noise_kpa: float | None = None,
+                    log=None) -> BoneConfigResult:
     """Search the joint angles that match ``measured_kpa`` (10 peaks, :data:`MASKS` order).
 
     Parameters
@@ -353,7 +355,13 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
     jacobian : one of :data:`JACOBIANS`
     warm_trial_deg : a trial step continues from the last base if no angle moves farther
         (deg), else it is solved cold (:data:`WARM_TRIAL_DEG`; ``inf``: always continue)
+    noise_kpa : noise level of a measured peak for the identifiability section (kPa;
+        default :func:`~footfe.studies.bone_config_ident.default_noise_kpa`: the sensors'
+        resolution or the RMS residual, the larger)
     log : ``log(text)`` gets one line per solve batch
+
+    The result's ``identifiability`` reads the finite-difference Jacobian at the optimum
+    (the search's last sweep, or one more sweep if the last Jacobian was not swept there).
 
     Raises ValueError when the start or the final solve fails.
     """
@@ -375,6 +383,8 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
         raise ValueError(f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
     if not warm_trial_deg >= 0:
         raise ValueError(f"warm_trial_deg must be >= 0 deg, got {warm_trial_deg!r}")
+    if noise_kpa is not None and not (np.isfinite(noise_kpa) and noise_kpa > 0):
+        raise ValueError(f"the noise level must be > 0 kPa, got {noise_kpa!r}")
     t0 = time.perf_counter()
     stats = {"solves": 0, "newton": 0, "cpu": 0.0, "factorizations": 0, "sweeps": 0, "updates": 0, "trials": 0}
     cache: dict = {}
@@ -479,6 +489,9 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
             # stopped on an updated Jacobian: confirm the stop with a finite-difference one
             last["sweep_next"] = True
         best = base(x)
+        swept_here = last["J"] is not None and last["fd"] and key(last["x"]) == key(x)
+        J = last["J"] if swept_here else sweep(x)
+        ident = angle_identifiability(J, best.peaks_kpa - meas, x, setup.joints, noise_kpa)
         fin = best
         if final:
             fin = _map_tasks(ex, setup, [x], best.u, True)[0]
@@ -497,4 +510,4 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
                             tuple(float(v) for v in lay.origin), float(lay.pitch), stats["solves"], stats["newton"],
                             time.perf_counter() - t0, messages[-1], cpu_s=stats["cpu"],
                             factorizations=stats["factorizations"], fd_sweeps=stats["sweeps"],
-                            broyden_updates=stats["updates"])
+                            broyden_updates=stats["updates"], identifiability=ident)

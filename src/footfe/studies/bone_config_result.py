@@ -40,7 +40,8 @@ class BoneConfigResult:
     ``newton_iterations``, ``cpu_s`` (summed over the solves, whichever process ran them)
     and ``factorizations`` count every solve of the search; ``fd_sweeps`` Jacobians were
     formed by finite differences (one probe per joint), ``broyden_updates`` by a rank-one
-    update.
+    update. ``identifiability`` (:class:`~footfe.studies.bone_config_ident.AngleIdentifiability`,
+    or None) says per angle how well the mask peaks fix it at the optimum.
     """
 
     joints: tuple
@@ -64,6 +65,7 @@ class BoneConfigResult:
     factorizations: int = 0
     fd_sweeps: int = 0
     broyden_updates: int = 0
+    identifiability: object | None = None
 
     def show_measured(self, recording, frame: int) -> None:
         """Keep ``frame`` of a grid ``recording`` (kPa) as the measured panel of :meth:`plot`."""
@@ -99,14 +101,16 @@ class BoneConfigResult:
                 "angles_deg": self.angles_deg.tolist(), "joint_moments_Nmm": dict(self.moments_Nmm),
                 "pitch_mm": self.pitch, "solves": self.solves, "newton_iterations": self.newton_iterations,
                 "wall_s": self.wall_s, "cpu_s": self.cpu_s, "factorizations": self.factorizations,
-                "fd_sweeps": self.fd_sweeps, "broyden_updates": self.broyden_updates, "message": self.message}
+                "fd_sweeps": self.fd_sweeps, "broyden_updates": self.broyden_updates, "message": self.message,
+                "identifiability": None if self.identifiability is None else self.identifiability.to_dict()}
 
     def to_json(self) -> str:
         """:meth:`to_dict` as JSON text."""
         return json.dumps(self.to_dict(), indent=1)
 
     def table(self) -> str:
-        """Table 4.2 as markdown (peak per mask and RMS), then the angles and joint moments."""
+        """Table 4.2 as markdown (peak per mask and RMS), then the angles and joint moments, then
+        (when known) which angles the peaks determine."""
         cols = ["mask", "measured kPa", "initial kPa", "optimised kPa", "final (friction 0.5, full GRF) kPa"]
         lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for i, m in enumerate(MASKS):
@@ -118,6 +122,8 @@ class BoneConfigResult:
         for j, a0, a in zip(self.joints, self.angles_initial_deg, self.angles_deg):
             mom = self.moments_Nmm.get(j)
             lines.append(f"| {j} | {a0:.2f} | {a:.2f} | {'' if mom is None else f'{mom:.0f}'} |")
+        if self.identifiability is not None:
+            lines += ["", self.identifiability.table()]
         return "\n".join(lines)
 
     def plot(self, path):

@@ -92,6 +92,14 @@ def bone_config_stage(ctx) -> dict:
               [[j, a0, a, res.moments_Nmm.get(j)] for j, a0, a in zip(res.joints, res.angles_initial_deg,
                                                                        res.angles_deg)],
               "Joint angles (positive: dorsiflexion) and the joint moments that hold them (final solve).")
+    idf = res.identifiability
+    ctx.table("angle_identifiability", ["joint", "optimised deg", "95 % interval +/- deg", "determined"],
+              [[j, a, float(h) if np.isfinite(h) else None, "yes" if d else "no"]
+               for j, a, h, d in zip(res.joints, res.angles_deg, idf.half_width_deg, idf.determined)],
+              f"Which angles the 10 mask peaks fix: Gauss-Newton intervals from the finite-difference Jacobian at "
+              f"the optimum, noise {idf.noise_kpa:.2g} kPa ({idf.noise_source}); determined: within "
+              f"+/- {idf.tol_deg:g} deg.")
+    ctx.text(idf.verdict())
     ctx.figure(res.plot(ctx.path("maps.png")), "Measured, initial and optimised plantar pressure maps (Fig. 4.4).")
     ctx.text(f"{res.solves} solves, {res.newton_iterations} Newton iterations, {res.wall_s:.0f} s; {res.message}")
     if cfg["pressure"] is None:
