@@ -73,10 +73,11 @@ FINAL_FRICTION = 0.5
 SEARCH_OPTIONS = {"rtol_force": 1e-9, "threads": 1}
 
 #: Forward-difference step of the probes, deg. A probe continues from the base solve's
-#: state (:class:`~footfe.analysis.WarmStart`): 3 Newton iterations on the 6 mm phantom
-#: where a cold solve takes 18. At :data:`SEARCH_OPTIONS` a warm and a cold probe agree to
-#: 1e-8 kPa, so 0.1 deg is far above the objective's noise (docs/bone_config.md).
-STEP_DEG = 0.1
+#: state (:class:`~footfe.analysis.WarmStart`). At :data:`SEARCH_OPTIONS` a warm and a cold
+#: probe agree to 1e-8 kPa, so 0.01 deg is far above the objective's noise; a longer step
+#: sees the contact's curvature: on the 4k phantom 0.1 deg misread the weakest direction of
+#: the peaks' Jacobian 3x too flat, and the search crept along it (docs/bone_config.md).
+STEP_DEG = 0.01
 
 #: A trial step (a new base) continues from the last base only if no angle moves by more
 #: than this, deg; a longer one is solved cold. Phantom at 26k (docs/bone_config.md): a
