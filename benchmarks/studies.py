@@ -141,6 +141,8 @@ def _bone_config(mesh, joints, workers: int, step: float, jacobian: str, max_ite
             "cpu_s_solves": res.cpu_s, "fd_sweeps": res.fd_sweeps, "broyden_updates": res.broyden_updates,
             "joints": list(setup.joints), "truth_deg": truth.tolist(), "angles_deg": res.angles_deg.tolist(),
             "max_angle_error_deg": float(np.abs(res.angles_deg - truth).max()), "rms_kPa": res.rms,
+            "identifiability": {k: res.identifiability.to_dict()[k] for k in ("noise_kPa", "half_width_deg",
+                                                                               "determined")},
             "workers": workers, "step_deg": step, "jacobian": jacobian, "message": res.message}
 
 
