@@ -45,6 +45,10 @@ ANGLE_TOL_DEG = 0.5
 PRESSURE_STEP_KPA = 5.0
 
 
+#: :attr:`AngleIdentifiability.noise_source` when the noise level is the optimum's residual.
+RESIDUAL = "the RMS residual"
+
+
 def default_noise_kpa(residual_kpa, step_kpa: float = PRESSURE_STEP_KPA) -> tuple[float, str]:
     """``(noise, source)``: the larger of the quantisation error of a ``step_kpa`` sensor
     (``step / sqrt(12)``, kPa) and the RMS of ``residual_kpa``, and which one it is.
@@ -55,7 +59,7 @@ def default_noise_kpa(residual_kpa, step_kpa: float = PRESSURE_STEP_KPA) -> tupl
     r = np.asarray(residual_kpa, dtype=float).reshape(-1)
     quant = float(step_kpa) / np.sqrt(12.0)
     rms = float(np.sqrt(np.mean(r**2))) if r.size else 0.0
-    return (rms, "the RMS residual") if rms > quant else (quant, "the sensors' resolution")
+    return (rms, RESIDUAL) if rms > quant else (quant, "the sensors' resolution")
 
 
 @dataclass
@@ -72,6 +76,7 @@ class AngleIdentifiability:
     noise_source : where it comes from, in words
     tol_deg : an angle is determined when its interval's half-width is within this
     ident : the :class:`~footfe.inverse.identifiability.Identifiability` behind it
+    residual_rms_kpa : the optimum's RMS residual, kPa
     """
 
     joints: tuple
@@ -81,6 +86,7 @@ class AngleIdentifiability:
     noise_source: str
     tol_deg: float
     ident: Identifiability
+    residual_rms_kpa: float = 0.0
 
     @property
     def half_width_deg(self) -> np.ndarray:
@@ -92,6 +98,12 @@ class AngleIdentifiability:
     def determined(self) -> np.ndarray:
         """(n,) bool: the interval's half-width is within :attr:`tol_deg`."""
         return self.ident.determined(abs_tol=self.tol_deg)
+
+    @property
+    def at_noise_floor(self) -> bool:
+        """The optimum's RMS residual is within the sensors' resolution (else the model does
+        not reach the peaks: a misfit, or a local minimum of the search)."""
+        return bool(self.residual_rms_kpa <= PRESSURE_STEP_KPA / np.sqrt(12.0))
 
     @property
     def singular_values(self) -> np.ndarray:
@@ -106,6 +118,11 @@ class AngleIdentifiability:
         pct = int(round(100 * self.ident.confidence))
         text = text.replace(f"({pct} % intervals).",
                             f"({pct} % intervals, noise {self.noise_kpa:.2g} kPa: {self.noise_source}).")
+        if not self.at_noise_floor:
+            text = (f"The optimum's RMS residual ({self.residual_rms_kpa:.2g} kPa) exceeds the sensors' resolution "
+                    f"({PRESSURE_STEP_KPA / np.sqrt(12.0):.2g} kPa): the model does not reach the measured peaks "
+                    f"here (a misfit of the model, or a local minimum of the search: a twin should reach ~0), and "
+                    f"the intervals take the larger of it and the noise as the noise.\n" + text)
         if not self.determined.any():
             text = (f"No angle is determined to {self.tol_deg:g} deg at a noise of {self.noise_kpa:.2g} kPa "
                     f"({self.noise_source}).\n" + text)
@@ -117,6 +134,7 @@ class AngleIdentifiability:
             return float(v) if np.isfinite(v) else None
 
         return {"noise_kPa": self.noise_kpa, "noise_source": self.noise_source, "tol_deg": self.tol_deg,
+                "at_noise_floor": self.at_noise_floor,
                 "confidence": self.ident.confidence,
                 "half_width_deg": {j: num(h) for j, h in zip(self.joints, self.half_width_deg)},
                 "determined": {j: bool(d) for j, d in zip(self.joints, self.determined)},
@@ -154,4 +172,5 @@ def angle_identifiability(jacobian, residual_kpa, angles_deg, joints, noise_kpa:
     if not tol_deg > 0:
         raise ValueError(f"the angle tolerance must be > 0 deg, got {tol_deg!r}")
     ident = analyse(J, r, p=x, names=list(joints), confidence=confidence, noise=noise)
-    return AngleIdentifiability(tuple(joints), x, J, noise, source, float(tol_deg), ident)
+    return AngleIdentifiability(tuple(joints), x, J, noise, source, float(tol_deg), ident,
+                                float(np.sqrt(np.mean(r**2))))
