@@ -48,6 +48,35 @@ def test_twin_recovers_the_angles(twin):
     assert all(np.isfinite(res.moments_Nmm[j]) and res.moments_Nmm[j] != 0.0 for j in setup.joints)
 
 
+def test_twin_recovers_the_angles_its_identifiability_calls_determined(phantom):
+    """6 mm phantom, TMT1 = -1, MTP1 = -3, TMT2 = +2 deg, a noise of 2 kPa per peak: the analysis
+    at the search's optimum calls TMT1 and TMT2 determined to 0.5 deg (recovered to that) and
+    not MTP1 (reported so). Its interval is checked against FE solves at either end, and a
+    search stopped early (one trial step) misses the determined angles (docs/bone_config.md)."""
+    setup = make_setup(phantom, joints=("TMT1", "MTP1", "TMT2"))
+    truth = np.array([-1.0, -3.0, 2.0])
+    t = solve_angles((setup, np.radians(truth), None, False))
+    assert t.ok, t.reason
+    res = fit_bone_config(setup, t.peaks_kpa, final=False, noise_kpa=2.0)
+    idf = res.identifiability
+    assert idf.at_noise_floor, idf.verdict()
+    assert idf.determined.tolist() == [True, False, True], idf.table()
+    assert np.abs(res.angles_deg - truth)[idf.determined].max() < 0.5, res.angles_deg
+    assert idf.half_width_deg[1] > 0.5 and "Poorly determined: MTP1" in idf.verdict()
+    assert "| MTP1 |" in res.table() and res.to_dict()["identifiability"]["determined"]["MTP1"] is False
+    # the interval against the FE model itself: MTP1 moved to either end of its interval, the
+    # others along with it as the linearisation trades them off, changes the 10 peaks by 1.96
+    # noise (norm) to first order (measured 1.04 / 0.96)
+    C = idf.ident.covariance
+    for side in (1.0, -1.0):
+        dx = side * idf.half_width_deg[1] * C[:, 1] / C[1, 1]
+        moved = solve_angles((setup, np.radians(res.angles_deg + dx), None, False))
+        ratio = np.linalg.norm(moved.peaks_kpa - res.optimised) / (1.96 * idf.noise_kpa)
+        assert 0.8 < ratio < 2.5, (ratio, dx)
+    early = fit_bone_config(setup, t.peaks_kpa, final=False, noise_kpa=2.0, max_iterations=1)
+    assert np.abs(early.angles_deg - truth)[idf.determined].max() > 0.5, early.angles_deg
+
+
 def test_serial_and_processes_searches_are_identical(twin):
     """The same search on 2 worker processes: every angle, peak and count equal to the bit
     (the probes are single-threaded and start from the base state, whichever worker runs them)."""
@@ -136,6 +165,7 @@ def _footfe(*args):
     (("--pressure", "nothing_here.zip"), "no such pressure file"),
     (("--phantom-twin", "TMT2=3", "--grf", "1,2"), "--grf"),
     (("--phantom-twin", "TMT2=3", "--jacobian", "exact"), "--jacobian must be one of fd, broyden"),
+    (("--phantom-twin", "TMT2=3", "--noise", "0"), "--noise must be a positive number of kPa"),
 ])
 def test_cli_errors_are_one_line(args, words, tmp_path):
     r = _footfe(*args)
