@@ -3,6 +3,11 @@ each method from each start, the study's optimiser as the baseline in the same r
 Prints one JSON object: E at the truth, and per method and start the FE solves, evaluations, wall time (s),
 E start -> end, improvement %, parameter errors (% of the truth) and the verdict.
 
+With ``--bones free``, ``pose_errors`` per level: the registered poses against the truth
+run's own (largest node error mm, rotation error deg, the bones where they peak, the largest
+truth motion ``moved_mm``); ``truth_fit_max_du_mm`` per level: the posed forward model at
+the truth against the truth run, largest nodal difference (mm).
+
 E at the truth comes with the linearised shift of the optimum it implies: one Gauss-Newton
 step in ln p from the truth on its own residual floor, where an identification from any
 start should end if the floor is the only error (``footfe.inverse.identifiability.floor_shift``):
@@ -93,7 +98,7 @@ def main(argv=None) -> int:
     from footfe.inverse.identify import DETERMINED_REL
     from footfe.inverse.identifiability import floor_shift
     from footfe.studies.benchmark import peak_rss_mb
-    from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin, twin_method_bias
+    from footfe.studies.twin import FOV_MARGIN_MM, SMOOTH_MM, phantom_twin, pose_errors, twin_method_bias
 
     t0, c0 = time.perf_counter(), time.process_time()
 
@@ -133,6 +138,13 @@ def main(argv=None) -> int:
     fe = FEObjective(tw.forward, tw.objective)
     at_truth = fe(tw.truth)
     out["E_truth"] = at_truth.energy if at_truth.ok else None
+    if tw.truth_poses is not None:  # the registered free poses against the truth run's own
+        out["pose_errors"] = [{k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()}
+                              for row in pose_errors(tw.mesh, tw.poses, tw.truth_poses)]
+    if at_truth.ok and tw.truth_u is not None:  # the posed forward model at the truth vs the truth run, node by node
+        n = len(tw.mesh.points)
+        out["truth_fit_max_du_mm"] = [round(float(np.linalg.norm(u[:n] - t, axis=1).max()), 4)
+                                      for u, t in zip(tw.forward.history[-1].u, tw.truth_u)]
     if at_truth.ok:
         used = at_truth.used
         shift = floor_shift(at_truth.jacobian[used], at_truth.r[used], tw.truth, names=list(tw.space.names)).to_json()

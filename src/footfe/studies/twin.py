@@ -91,7 +91,7 @@ from .scenarios import STUDY_LOADS_N, default_materials, default_mesh, mri_exper
 
 __all__ = ["TWIN_MU_BOUNDS", "TWIN_ALPHA_BOUNDS", "FOV_MARGIN_MM", "INTERPOLATION", "SMOOTH_MM", "Twin", "twin_space", "truth_vector",
            "twin_images", "bone_controls", "bone_motions", "TwinRender", "twin_method_bias", "phantom_twin",
-           "solved_poses", "compression_curves"]
+           "solved_poses", "pose_errors", "compression_curves"]
 
 #: Bounds of the twin's parameter space: mu (MPa), alpha.
 TWIN_MU_BOUNDS, TWIN_ALPHA_BOUNDS = (1e-4, 1.0), (1.0, 30.0)
@@ -155,6 +155,54 @@ def solved_poses(mesh, bone_nodes: dict, displacements) -> list[dict[str, BonePo
             r, t = fit_rigid(X[nodes], X[nodes] + u[nodes], centre=c)
             level[b] = BonePose(tuple(r.tolist()), tuple(t.tolist()), tuple(c.tolist()))
         out.append(level)
+    return out
+
+
+def pose_errors(mesh, registered, truth) -> list[dict]:
+    """How far registered bone poses lie from a run's own poses, per level: ``{"mm": largest
+    node displacement error, "deg": largest rotation error, "moved_mm": largest truth
+    displacement of a bone node, "bone_mm", "bone_deg": the bones where the two errors peak}``.
+
+    Parameters
+    ----------
+    mesh : FootMesh (points, bones)
+    registered, truth : sequences of ``{bone: BonePose}``, one per level (e.g. ``Twin.poses``
+        and ``Twin.truth_poses``); bones missing from ``truth`` are left out
+
+    Example
+    -------
+    >>> from footfe.analysis.geometry import foot_nodes
+    >>> from footfe.model.spec import BonePose
+    >>> from footfe.studies.scenarios import default_mesh
+    >>> mesh = default_mesh(element_size=8.0)
+    >>> b = next(iter(foot_nodes(mesh).bone_nodes))
+    >>> at = dict(centre=(0.0, 0.0, 0.0))
+    >>> e = pose_errors(mesh, [{b: BonePose(translation=(0.1, 0.0, 0.0), **at)}], [{b: BonePose(**at)}])
+    >>> round(e[0]["mm"], 6), round(e[0]["deg"], 6)
+    (0.1, 0.0)
+    """
+    from scipy.spatial.transform import Rotation
+
+    from ..analysis.geometry import foot_nodes
+
+    nodes = foot_nodes(mesh).bone_nodes
+    X = np.asarray(mesh.points, dtype=float)
+    out = []
+    for reg, tru in zip(registered, truth):
+        row = {"mm": 0.0, "deg": 0.0, "moved_mm": 0.0, "bone_mm": None, "bone_deg": None}
+        for b, tp in tru.items():
+            rp = reg[b]
+            Xb = X[nodes[b]]
+            want = rigid_displacements(Xb, tp.rotation, tp.centre, tp.translation)
+            got = rigid_displacements(Xb, rp.rotation, rp.centre, rp.translation)
+            mm = float(np.linalg.norm(got - want, axis=1).max())
+            deg = float(np.degrees((Rotation.from_rotvec(rp.rotation) * Rotation.from_rotvec(tp.rotation).inv()).magnitude()))
+            row["moved_mm"] = max(row["moved_mm"], float(np.linalg.norm(want, axis=1).max()))
+            if mm >= row["mm"]:
+                row["mm"], row["bone_mm"] = mm, b
+            if deg >= row["deg"]:
+                row["deg"], row["bone_deg"] = deg, b
+        out.append(row)
     return out
 
 
