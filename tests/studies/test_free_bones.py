@@ -158,3 +158,29 @@ def test_free_bones_input_errors(foot):
         mri_experiment_model(foot, bones="loose", build_mesh=False)
     with pytest.raises(ValueError, match="with bones='free' the bones find their own"):
         mri_experiment_model(foot, loads_N=(1.0,), bone_poses=[{}], bones="free", build_mesh=False)
+
+
+def test_posed_bones_with_shared_nodes_follow_the_chain():
+    """On the 8 mm phantom two metatarsals share nodes (the coarse mesh closes the joint
+    gap). A shared node moves with one bone in the free chain (``chain_bones``: the one
+    taken first); the posed scenario must give it the same bone's pose, or prescribing a
+    free run's own poses moves that node by the difference of the two poses there (measured
+    before: 0.10-0.27 mm at 75-150 N). Frictionless plate: no path memory (see above)."""
+    from footfe.analysis import FieldCollector
+    from footfe.analysis.geometry import foot_nodes
+    from footfe.studies.scenarios import default_mesh
+
+    mesh = default_mesh(element_size=8.0, spacing=1.0)
+    every = foot_nodes(mesh).bone_nodes
+    counts = np.bincount(np.concatenate(list(every.values())), minlength=len(mesh.points))
+    assert (counts > 1).any()  # the case under test: some node belongs to two bones
+    plate = Plate(friction=0.0)
+    free = compile(mri_experiment_model(mesh, loads_N=(75.0,), plate=plate, bones="free"))
+    n = len(mesh.points)
+    u = Job(free, [FieldCollector()]).run().steps[0].u[:n]
+    poses = solved_poses(mesh, free.bone_nodes, [u])
+    posed = compile(mri_experiment_model(mesh, loads_N=(75.0,), plate=plate, bone_poses=poses))
+    got = Job(posed, [FieldCollector()]).run().steps[0].u[:n]
+    shared = np.flatnonzero(counts > 1)
+    assert np.abs(got[shared] - u[shared]).max() < 1e-6
+    assert np.abs(got - u).max() < 1e-6 * np.abs(u).max() + 1e-6

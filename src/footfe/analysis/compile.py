@@ -333,7 +333,13 @@ def _bones_and_joints(model: Model, geo: _Geometry, bodies: TissueBodies, penalt
         prox_soft = np.setdiff1d(geo.proximal, np.flatnonzero(geo.is_bone))
         parts.boundaries["midfoot"] = fem.Boundary(u0, mask=np.isin(idx, np.union1d(prox_soft, [ref])))
     if model.bones == "poses":
-        for b, nodes in geo.bone_nodes.items():
+        # a node shared by two bones (a coarse mesh closing a joint gap) follows the bone the
+        # joint chain gives it (chain_bones), so that prescribing a free run's own poses
+        # reproduces that run; a bone with no node of its own moves with its neighbour
+        own = chain_bones(geo.bone_nodes, geo.mesh.n_points)
+        for b in list(geo.bone_nodes):
+            geo.bone_nodes[b] = own.get(b, np.zeros(0, np.int64))
+        for b, nodes in own.items():
             parts.bone_bcs[b] = fem.Boundary(u0, mask=np.isin(idx, nodes), value=np.zeros(3 * len(nodes)))
         parts.boundaries.update({f"bone:{b}": bc for b, bc in parts.bone_bcs.items()})
         return
@@ -413,6 +419,8 @@ def _steps(model: Model, geo: _Geometry, parts: _Parts) -> list[RampStep]:
             else:
                 ramp[parts.boundaries[f"joint:{j.name}"]] = float(s.joint_angles.get(j.name, 0.0))
         for b, pose in s.bone_poses.items():
+            if b not in parts.bone_bcs:  # no node of its own: its neighbour's pose moves it
+                continue
             centre = pose.centre
             if centre is None:
                 key = f"{b}_base_centre" if b.startswith("MT") else f"MTH{b[2:]}_centre"
