@@ -2,7 +2,8 @@
 ``tolerance`` (it is a start, not a result): it stops early, and the step's end state,
 converged to the solver's tolerance, is the one a fully converged probe reaches (a
 hyperelastic body without friction has one equilibrium per load; the same state also
-checked against a force ramp without any probe)."""
+checked against a force ramp without any probe). A probe whose first Newton step inverts
+an element is cut back, or searched where the approach asks for it (``search_first``)."""
 
 import felupe as fem
 import numpy as np
@@ -86,3 +87,44 @@ def test_probe_options_are_checked():
         TravelApproach(None, None, 0, reach=1.5)
     with pytest.raises(ValueError, match="grow"):
         TravelApproach(None, None, 0, grow=0.5)
+
+
+def _soft_pull(search_first: bool, approach: bool = True):
+    """A soft cube (Ogden mu 0.01 MPa, alpha 6: the fat-like case) pulled up at one top
+    node by 0.005 N and sideways at a side node by 0.03 N, started by two probes that
+    move the side load along (``follow``) and stop at a loose tolerance: the first full
+    Newton step of the first probe inverts an element."""
+    mesh = fem.Cube(n=3)
+    field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
+    body = fem.SolidBodyNearlyIncompressible(PrincipalStretchMaterial.ogden(0.01, 6.0), field, bulk=0.3)
+    p = mesh.points
+    top = np.flatnonzero(p[:, 2] == 1)
+    force = fem.PointLoad(field, top[:1])
+    lateral = fem.PointLoad(field, np.flatnonzero((p[:, 0] == 1) & (p[:, 1] == 0.5) & (p[:, 2] == 0.5)))
+    others = np.isin(np.arange(mesh.npoints), top[1:])
+    fixed = {"bottom": fem.Boundary(field[0], mask=p[:, 2] == 0), "top": fem.Boundary(field[0], mask=others)}
+    probe = fem.Boundary(field[0], mask=np.arange(mesh.npoints) == top[0], skip=(1, 1, 0))
+    app = (TravelApproach(probe, force, 3 * top[0] + 2, axis=2, probes=2, follow=0.05, tolerance=0.05,
+                          search_first=search_first) if approach else None)
+    step = RampStep("pull", {force: [0.0, 0.0, 0.005], lateral: [0.03, 0.0, 0.0]},
+                    increments=1 if approach else 64, approach=app)
+    res = Solver(field, [body, force, lateral], fixed, rtol_force=1e-10, max_cutbacks=0 if not approach else 6
+                 ).solve([step])
+    return res, field[0].values.copy()
+
+
+def test_a_probe_whose_first_step_inverts_a_cell_is_searched_when_asked_and_ends_in_the_force_path_state():
+    """The solver's rule cuts such a probe back (the first step of an increment that moves
+    prescribed dofs is not searched); ``search_first`` (the plate's probes) shortens the
+    free part of that step instead, and the step still ends in the equilibrium of a finely
+    incremented force ramp (no probe, no search)."""
+    cut, u_cut = _soft_pull(False)
+    failed = [h["reason"] for h in cut.history if not h["converged"]]
+    assert failed and all("inverted element" in f for f in failed)
+    searched, u = _soft_pull(True)
+    assert not [h for h in searched.history if not h["converged"]]
+    assert searched.steps[0].increments[0]["approach"]
+    ramp, u_ramp = _soft_pull(False, approach=False)
+    assert np.abs(u_ramp).max() > 0.5  # the soft cube moved far: the comparison is not empty
+    assert np.abs(u - u_ramp).max() == pytest.approx(0.0, abs=1e-8)
+    assert np.abs(u_cut - u_ramp).max() == pytest.approx(0.0, abs=1e-8)

@@ -252,7 +252,10 @@ FLOOR_APPROACH = {"probes": 8, "reach": 0.5, "grow": 2.0, "share": 0.7, "follow"
 #: first level, so where one probe already carries that (~4k cells) the path is the single
 #: probe's; at ~26k, where the first probe (capped at a quarter element edge) carries 15 of
 #: 75 N, the probes follow the stiffening sole (docs/solve.md "Several plate probes").
-PLATE_APPROACH = {"probes": 8, "reach": 0.25, "grow": 2.0, "follow": 0.05}
+#: A probe's inadmissible first step is searched (``search_first``): at ~40k the loose
+#: probe before it leaves an out-of-balance on the soft fat whose full correction inverts
+#: a cell at any travel (docs/solve.md, session 9). The floor's probes keep the cutback.
+PLATE_APPROACH = {"probes": 8, "reach": 0.25, "grow": 2.0, "follow": 0.05, "search_first": True}
 
 
 def _plantar_edge(mesh) -> float:

@@ -107,6 +107,13 @@ class TravelApproach:
         probe is converged again at the same travel with the ramps at the carried share
         (under friction the end state depends on the path: measured in docs/solve.md,
         "The first load level on the floor").
+    search_first : bool
+        Whether a probe's first full Newton step that inverts an element (or fails the
+        solver's ``check``) is searched along its free part (the prescribed travel kept),
+        instead of cutting the probe back. A probe converged to the loose ``tolerance``
+        leaves an out-of-balance that the next probe's first step corrects in full; on
+        the soft fat that alone can invert a cell at any travel (the 40k plate,
+        docs/solve.md). False keeps the solver's rule (cut back).
     """
 
     boundary: object
@@ -120,6 +127,7 @@ class TravelApproach:
     reach: float = 1.0
     grow: float = 1.0
     follow: float | None = None
+    search_first: bool = False
 
     def __post_init__(self):
         if not 0.0 < self.share <= 1.0:
@@ -178,7 +186,7 @@ class TravelApproach:
                     cp = solver.checkpoint()
                     self._apply(solver, step, starts, lam0, t)
                     try:
-                        more = solver._increment(probe, None, accept)
+                        more = solver._increment(probe, None, accept, self.search_first)
                         info = {"iterations": info["iterations"] + more["iterations"],
                                 "residuals": info["residuals"] + more["residuals"]}
                     except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
@@ -247,7 +255,7 @@ class TravelApproach:
             self.boundary.update(x0 + travel)
             self._apply(solver, step, starts, lam0, t1)
             try:
-                return solver._increment(probe, None, accept), travel, t1
+                return solver._increment(probe, None, accept, self.search_first), travel, t1
             except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
                 solver.fresh_tangent = False
                 solver.restore(cp)

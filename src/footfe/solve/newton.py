@@ -53,12 +53,13 @@ class NewtonSolver(Assembler):
 
     fresh_tangent = False
 
-    def _increment(self, boundaries, predictor=None, accept: float | None = None) -> dict:
+    def _increment(self, boundaries, predictor=None, accept: float | None = None, search_first: bool = False) -> dict:
         """Solve one increment to the boundaries' and items' current values from the
         current state (``predictor``: a trial change of the unknowns). ``accept`` (N): an
         intermediate state, not a result, e.g. a probe of the path: converged once the
         free residual norm is at most ``accept`` (or by the usual criteria, whichever
-        comes first)."""
+        comes first). ``search_first``: an inadmissible first full step is searched also
+        where the increment moves prescribed dofs (see the first-iteration branch)."""
         import felupe as fem
 
         x = self.values()
@@ -127,13 +128,14 @@ class NewtonSolver(Assembler):
             rnorm = float(norm(r[dof1])) if r is not None else np.inf
             # In the first iteration there is no residual of this increment to compare
             # with: only an inadmissible full step (an inverted element, a failed check)
-            # of a load-driven increment is searched. Searching it also where the
-            # increment moves prescribed dofs (a travel probe, a bone pose) lets the 40k
-            # plate probes pass, but it took the 40k barefoot gait instant from 58 to 100
-            # Newton iterations, so such a step is cut back instead (docs/solve.md, session 8).
+            # of a load-driven increment is searched. Where the increment moves prescribed
+            # dofs it is searched only on request (``search_first``: the plate's travel
+            # probes, whose loosely converged predecessor leaves an out-of-balance on the
+            # soft fat); everywhere it took the 40k barefoot gait instant from 58 to 100
+            # Newton iterations (docs/solve.md, sessions 8 and 9).
             searched = False
             if self.line_search and (not self._descends(du1, g, r, rnorm, prev_norm, limited) if it > 1
-                                     else (r is None and not np.any(du0))):
+                                     else (r is None and (search_first or not np.any(du0)))):
                 # the full step raised the residual (or inverted an element): backtrack
                 alpha, r, rnorm, reason = self._line_search(x_old, du1, g, r, rnorm, reason, prev_norm, limited)
                 du1 = alpha * du1
