@@ -245,3 +245,35 @@ def test_small_sliding_cast_agrees_with_finite_sliding_when_slip_is_small():
         surf = TriangleSurface([[-10, -10, 0], [10, -10, 0], [10, 10, 0]], [[0, 1, 2]])
         cube, mesh, field, solid, bottom = _block()
         RigidSurfaceContact(field, bottom, cube.npoints, surf, friction=0.5, small_sliding=True)
+
+
+def test_a_rounded_plate_rim_has_a_continuous_gap_whose_derivatives_are_its_normal_and_curvature():
+    """The gap of a rounded rim (edge radius 1 mm on a 10 mm disk) is continuous where
+    the face meets the rim; its normal and curvature are the gap's gradient and Hessian
+    (central differences); a node beside the plate, below the rim, is far; and the sharp
+    rim (edge radius 0) is the plane inside the disk, far outside it."""
+    cube, mesh, field, solid, bottom = _block()
+    plate = RigidDiskContact(field, bottom, cube.npoints, diameter=10.0, edge_radius=1.0)
+    sharp = RigidDiskContact(field, bottom, cube.npoints, diameter=10.0)
+    gap = lambda p, x: p._surface(np.atleast_2d(x))[0]  # noqa: E731
+    # the face meets the rim at rho = 4 mm: the same gap from both sides
+    for gn in (0.3, 0.0, -0.05):
+        lo, hi = gap(plate, [4.0 - 1e-9, 0.0, gn])[0], gap(plate, [4.0 + 1e-9, 0.0, gn])[0]
+        assert lo == pytest.approx(gn, abs=1e-12) and hi == pytest.approx(gn, abs=1e-8)
+    # over the rim: the distance to the torus' surface (core circle rho 4, 1 mm below)
+    assert gap(plate, [5.5, 0.0, 0.0])[0] == pytest.approx(np.hypot(1.5, 1.0) - 1.0)
+    assert gap(plate, [3.0, 3.0, 0.2])[0] == pytest.approx(np.hypot(np.hypot(3, 3) - 4, 1.2) - 1.0)
+    assert gap(plate, [5.5, 0.0, -1.5])[0] > 1e5  # beside the plate
+    assert gap(sharp, [4.9, 0.0, -0.05])[0] == pytest.approx(-0.05) and gap(sharp, [5.1, 0.0, -0.05])[0] > 1e5
+    # normal = grad gap, curvature = Hessian, at points over the rim (sizes in mm)
+    h = 1e-6
+    for x in ([4.6, 0.3, 0.1], [-3.2, 3.0, -0.2], [0.5, -4.9, 0.4]):
+        x = np.array(x)
+        g, n, c = (a[0] for a in plate._surface(x[None]))
+        grad = [(gap(plate, x + h * e)[0] - gap(plate, x - h * e)[0]) / (2 * h) for e in np.eye(3)]
+        hess = np.array([(plate._surface((x + h * e)[None])[1][0] - plate._surface((x - h * e)[None])[1][0]) / (2 * h)
+                         for e in np.eye(3)])
+        assert np.allclose(n, grad, atol=1e-7) and np.linalg.norm(n) == pytest.approx(1.0)
+        assert np.allclose(c, hess, atol=1e-5) and np.allclose(c, c.T, atol=1e-12)
+    with pytest.raises(ValueError, match="edge_radius"):
+        RigidDiskContact(field, bottom, cube.npoints, diameter=10.0, edge_radius=5.0)

@@ -286,7 +286,8 @@ def _contacts(model: Model, geo: _Geometry, bodies: TissueBodies, penalties: Pen
             p = geo.points[c.name]
             if isinstance(c, Plate):
                 force = c.control == "force"
-                item = RigidDiskContact(field_, geo.plantar, p, c.diameter, force_controlled=force, **kw)
+                item = RigidDiskContact(field_, geo.plantar, p, c.diameter, force_controlled=force,
+                                        edge_radius=c.edge_radius, **kw)
                 parts.boundaries[f"{c.name}:xy"] = point_boundary(p, skip=(0, 0, 1))
                 if force:
                     parts.loads[c.name] = fem.PointLoad(field_, [p])

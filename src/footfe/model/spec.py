@@ -123,12 +123,18 @@ class Plate(_RigidSupport):
         of the load as force (:mod:`footfe.solve.approach`; fewer Newton iterations
         while the contact forms); ``"force"`` ramps the force from zero in the step's
         increments (the path before; the same converged states without friction).
+    edge_radius : float, mm
+        Radius of the plate's rounded rim (0: a sharp edge). Over a sharp rim the gap of a
+        skin node that the soft tissue has pressed below the plate's face jumps between a
+        penetration and none, and Newton cycles (the 40k phantom, docs/solve.md); 1 mm
+        rounds it off beyond the 0.4-0.55 mm the sole wraps below the face there.
     """
 
     diameter: float = STUDY_PLATE_DIAMETER
     control: str = "force"
     centre_xy: tuple | None = None
     approach: str = "travel"
+    edge_radius: float = 1.0
     name: str = "plate"
 
     def __post_init__(self):
@@ -138,6 +144,8 @@ class Plate(_RigidSupport):
             raise ValueError(f"Plate.approach must be 'travel' or 'force', got {self.approach!r}")
         if not self.diameter > 0:
             raise ValueError(f"Plate.diameter must be > 0 mm, got {self.diameter!r}")
+        if not 0 <= self.edge_radius < 0.5 * self.diameter:
+            raise ValueError(f"Plate.edge_radius must be in [0, diameter / 2) mm, got {self.edge_radius!r}")
         super().__post_init__()
 
 

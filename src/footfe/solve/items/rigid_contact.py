@@ -223,6 +223,13 @@ class RigidDiskContact(RigidPlaneContact):
     ----------
     diameter : float, mm
         Plate diameter (114.3 mm in the study).
+    edge_radius : float, mm
+        Radius of a rounded rim (0: a sharp edge). With a sharp edge the gap of a node
+        that lies below the plate's face jumps from a penetration to "far" as it crosses
+        the rim, so its contact force jumps and Newton can cycle between the two states
+        (the 40k phantom's first level, docs/solve.md). A rounded rim (a quarter torus
+        of this radius, ending ``diameter / 2`` from the centre) keeps the gap and its
+        normal continuous; inside ``diameter / 2 - edge_radius`` nothing changes.
     Others as :class:`RigidPlaneContact`.
 
     Raises
@@ -232,11 +239,14 @@ class RigidDiskContact(RigidPlaneContact):
     """
 
     def __init__(self, field, points, centerpoint, diameter, normal=(0.0, 0.0, 1.0), friction=0.5,
-                 name="plate", **kwargs):
+                 name="plate", edge_radius=0.0, **kwargs):
         if not np.isfinite(diameter) or not diameter > 0:
             raise ValueError(f"plate diameter must be a positive number of mm, got {diameter!r}")
+        if not 0.0 <= edge_radius < 0.5 * diameter:
+            raise ValueError(f"plate edge_radius must be in [0, diameter / 2) mm, got {edge_radius!r}")
         self.diameter = float(diameter)
         self.radius = 0.5 * self.diameter
+        self.edge_radius = float(edge_radius)
         super().__init__(field, points, centerpoint, normal=normal, friction=friction, name=name, **kwargs)
         if self.force_controlled:
             rho = self._radial(self._gap_vectors())
@@ -252,8 +262,42 @@ class RigidDiskContact(RigidPlaneContact):
 
     def _surface(self, dx):
         gap = dx @ self.normal
-        gap = np.where(self._radial(dx) <= self.radius, gap, FAR)
-        return gap, np.broadcast_to(self.normal, dx.shape), None
+        if self.edge_radius == 0.0:
+            gap = np.where(self._radial(dx) <= self.radius, gap, FAR)
+            return gap, np.broadcast_to(self.normal, dx.shape), None
+        return self._rounded(dx, gap)
+
+    def _rounded(self, dx, gn):
+        """Gap, normal and curvature (the gap's Hessian) with the rounded rim: over the
+        flat face the plane's; over the rim the distance to the torus' core circle (radius
+        ``radius - edge_radius``, ``edge_radius`` below the face) less ``edge_radius``;
+        beside the plate, below the core circle, far."""
+        rf, rc = self.edge_radius, self.radius - self.edge_radius
+        n0 = self.normal
+        inplane = dx - np.outer(gn, n0)
+        rho = np.linalg.norm(inplane, axis=1)
+        dim = dx.shape[1]
+        gap = gn.copy()
+        normal = np.array(np.broadcast_to(n0, dx.shape))
+        curvature = np.zeros((len(dx), dim, dim))
+        rim = rho > rc
+        gap[rim & (gn <= -rf)] = FAR  # beside the plate (a penetration that deep never occurs)
+        on = rim & (gn > -rf)
+        if np.any(on):
+            e_rho = inplane[on] / rho[on, None]
+            d_rho, d_n = rho[on] - rc, gn[on] + rf
+            dist = np.hypot(d_rho, d_n)
+            nrm = (d_rho / dist)[:, None] * e_rho + (d_n / dist)[:, None] * n0
+            gap[on] = dist - rf
+            normal[on] = nrm
+            # Hessian of the distance to a circle: (I - n n - t t) / dist in the meridian
+            # plane, plus the hoop term (n . e_rho) / rho along the tangent t
+            t = np.cross(n0, e_rho)
+            nn = np.einsum("ai,aj->aij", nrm, nrm)
+            tt = np.einsum("ai,aj->aij", t, t)
+            curvature[on] = ((np.eye(dim) - nn - tt) / dist[:, None, None]
+                             + (d_rho / dist / rho[on])[:, None, None] * tt)
+        return gap, normal, curvature
 
 
 class SignedDistanceGrid:
