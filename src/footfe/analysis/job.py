@@ -36,6 +36,8 @@ import time
 from ..model.spec import FoamMat, Plate
 from ..solve.cell_assembly import using_threads
 from ..solve.stepping import Solver
+from ..solve.steps import SolveFailed
+from .mat_stability import instability_note
 from .problem import Problem
 from .results import RunResult, StepRecord
 from .summary import step_summary
@@ -66,11 +68,11 @@ FOAM_MAT_DESCENT_OPTIONS = {"max_step": 1.0, "extrapolate": "descent", "max_iter
 #: phantom); measured in docs/model.md, "Fewer Newton iterations on the mat".
 FOAM_MAT_TRAVEL_OPTIONS = {"max_step": 0.5, "max_iter": 50, "extrapolate": False}
 #: Added for a model on a force-controlled plate (without a mat): a 0.5 mm cap on a
-#: Newton step's largest nodal move, grown by 2 after each capped step that lowered the
-#: residual (a trust region, :meth:`~footfe.solve.Solver._next_cap`). At ~40k full steps
-#: of 20-100 mm in the soft fat inverted cells in the plate's probes and the first level;
-#: with the cap the two probes converge in 4 iterations each (docs/solve.md, session 9).
-PLATE_OPTIONS = {"max_step": 0.5, "step_growth": 2.0}
+#: Newton step's largest nodal move. At ~40k full steps of 20-100 mm in the soft fat
+#: inverted cells in the plate's probes; with the cap (measured as a trust region grown
+#: by 2, before that option was removed; the fixed cap at 4k gives the same iterations)
+#: the two probes converge without a cutback (docs/solve.md, session 9).
+PLATE_OPTIONS = {"max_step": 0.5}
 
 
 def default_precision(model) -> str:
@@ -214,6 +216,10 @@ class Job:
             with _thread_limit(self.options.get("threads")):
                 res = solver.solve(p.steps, first=first, observer=_SolverHooks(self))
         except BaseException as exc:  # any stop (a failed solve, an interrupt): plugins mark it
+            if isinstance(exc, SolveFailed) and any(isinstance(c, FoamMat) for c in p.model.contacts):
+                note = instability_note(p)  # the solver is back at its last converged state
+                if note:
+                    exc.args = (f"{exc.args[0]}; {note}",) + exc.args[1:]
             self.call_plugins("fail", exc)
             raise
         timings = {k: float(v) for k, v in res.timings.items()}
