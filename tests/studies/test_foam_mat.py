@@ -217,3 +217,33 @@ def test_travel_approach_on_the_mat_reaches_the_force_path_state(foot, material)
 def test_mat_approach_is_checked():
     with pytest.raises(ValueError, match="approach"):
         FoamMat(approach="drop")
+
+
+def _unresisted_after_reselection(problem):
+    """Skin nodes that a selection made afresh at the accepted state finds touching the mat
+    but that carried no contact force in it (sunk in unresisted), and all fresh-active ones."""
+    contact = problem.contacts["mat"]
+    held = contact.nodal_forces()
+    carried = np.linalg.norm(held, axis=1) > 0
+    contact.restore(contact.checkpoint())  # new state variables: the next evaluation selects afresh
+    contact.gaps()
+    fresh = contact.results.active.copy()
+    return np.flatnonzero(fresh & ~carried), fresh
+
+
+def test_reselecting_mat_contact_leaves_no_node_sunk_in_unresisted():
+    """Issue 11/12 (session 9): on the 8 mm phantom on the printed mat (default gait instant)
+    the contact keeps each skin node's eligibility from the increment's start, and two
+    nodes sink into the mat unresisted in the last increment (measured: a fresh selection
+    finds them active, 352 N out of balance). With ``FoamMat(reselect=True)`` the
+    acceptance re-selects: every node a fresh selection finds touching carries force, and
+    the mat still carries the GRF."""
+    from footfe.studies.scenarios import default_mesh
+
+    mesh = default_mesh(element_size=8.0)
+    grf = (11.0, 13.0, 485.0)
+    problem, model, result, r = _solve(mesh, "poron", 5, grf=grf, reselect=True)
+    _check_conservation(problem, model, result, r, rtol=1e-5)
+    assert result.solver["timings"].get("reselections", 0) >= 1  # the re-selection was exercised
+    unresisted, fresh = _unresisted_after_reselection(problem)
+    assert fresh.sum() > 20 and unresisted.size == 0

@@ -233,6 +233,14 @@ class FoamMat:
         a third to a half of the Newton iterations, but on the small test foot at 60 N
         it failed, and with friction it ends in a different state (peak nodal mat
         pressure 23-38 % lower on the 4 mm phantom; docs/model.md).
+    reselect : bool
+        Opt-in: before an increment is accepted the contact re-chooses each skin node's
+        mat triangle and whether it may touch at the converged state, and Newton goes on
+        in the same increment where that changes a force
+        (:meth:`footfe.solve.items.NodeToSurfaceContact.reselect`): no node is left sunk
+        into the mat unresisted. Default off: it took the 8 mm phantom 1.8x the Newton
+        iterations and failed the small test foot at 60 N in fifths (docs/solve.md,
+        "session 9: mat contact selection").
     name : str
     """
 
@@ -249,6 +257,7 @@ class FoamMat:
     plug: SoftPlug | None = None
     contour: TotalContact | None = None
     approach: str = "force"
+    reselect: bool = False
 
     def __post_init__(self):
         if self.approach not in ("travel", "force"):

@@ -52,6 +52,10 @@ class NewtonSolver(Assembler):
     then starts from that factorization (without a predictor) instead of repeating it."""
 
     fresh_tangent = False
+    #: re-selections of the items' per-increment choices (contact triangles, see
+    #: ``reselect()`` of :class:`~footfe.solve.items.NodeToSurfaceContact`) allowed in one
+    #: increment before it is given up as not settling (the stepping cuts it back)
+    max_reselections = 8
 
     def _increment(self, boundaries, predictor=None, accept: float | None = None, search_first: bool = False) -> dict:
         """Solve one increment to the boundaries' and items' current values from the
@@ -105,6 +109,8 @@ class NewtonSolver(Assembler):
         stalled = False
         skip_pair = False
         prev_norm = np.inf
+        reselections = 0
+        reselected = False
         for it in range(1, self.max_iter + 1):
             du1 = self._apply_inverse(pairs, -g)
             if not np.all(np.isfinite(du1)):
@@ -157,16 +163,29 @@ class NewtonSolver(Assembler):
                 # mean-dilatation body: Jbar = (v + h.du) / V) are consistent only once
                 # re-evaluated at an unchanged u. Re-assemble and re-check before
                 # accepting, so a step that happened to balance the free dofs with a
-                # stale internal pressure is never accepted.
+                # stale internal pressure is never accepted. Items that fix a choice for
+                # the increment (a contact's triangles and eligible slaves) re-choose it
+                # here: where that changes a force, the re-check is made with the new
+                # choice and Newton goes on in the same increment if it fails.
+                reselected = self._reselect()
                 r = self.assemble_vector()
                 g_new = r[dof1]
                 rnorm = float(norm(g_new))
                 fref = max(float(norm(r[dof0])) if dof0.size else 0.0, fref0)
                 residuals[-1] = rnorm
-                if rnorm <= max(self.rtol_force * fref, self.atol_force, accept or 0.0):
+                ok = rnorm <= max(self.rtol_force * fref, self.atol_force, accept or 0.0)
+                if reselected and not ok:
+                    # only a new choice that breaks the balance counts (and costs iterations)
+                    reselections += 1
+                    self.timings["reselections"] = self.timings.get("reselections", 0) + 1
+                reselected = reselected and not ok
+                if ok:
                     self._last_iterations = it
                     return {"iterations": it, "residuals": residuals, "reused_factorization": reuse,
                             "extrapolated": predicted}
+            if reselected and reselections >= self.max_reselections:
+                raise Diverged(f"the contact selection did not settle in {reselections} re-selections "
+                               f"(|r| = {rnorm:.3e} N)")
             if rnorm > 1e8 * fref:
                 raise Diverged(f"residual exploded ({rnorm:.3e} N)")
             if self.stall_iterations and self._stalled(residuals):
@@ -182,7 +201,8 @@ class NewtonSolver(Assembler):
                     stalled = True
                     pairs = []
                     skip_pair = True  # the stalled step's secant is not used
-            if refactor:
+            if refactor or reselected:
+                reselected = False
                 K = self.assemble_matrix()
                 self._factorize(K[dof1][:, dof1])
                 pairs = []
@@ -199,6 +219,17 @@ class NewtonSolver(Assembler):
             g = g_new
             prev_norm = rnorm
         raise Diverged(f"no convergence in {self.max_iter} iterations (last |r| = {residuals[-1]:.3e} N)")
+
+    def _reselect(self) -> bool:
+        """Ask every item with a ``reselect()`` hook whether its per-increment choice is
+        still valid at the current state (it re-chooses where not); True if any changed."""
+        changed = False
+        for item in self.items:
+            hook = getattr(item, "reselect", None)
+            if hook is not None:
+                item.field.link(self.field)
+                changed = hook() or changed
+        return changed
 
     def _stalled(self, residuals) -> bool:
         """Whether the last ``stall_iterations`` residual norms all stayed above the best

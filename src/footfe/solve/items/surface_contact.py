@@ -4,7 +4,8 @@ The plantar skin nodes (slaves) touch the top facets of the foam mat (masters). 
 master quad is split into two triangles; at the start of each increment a slave picks
 the closest triangle (closest point, current configuration) and keeps it until the
 increment converged (small sliding per increment: the residual stays smooth while the
-mat deforms). The slave meets the plane of that triangle: the gap is
+mat deforms); before an increment is accepted :meth:`NodeToSurfaceContact.reselect` checks
+that a fresh choice at the converged state changes nothing that carries force. The slave meets the plane of that triangle: the gap is
 ``g = (x_s - x_m) . n`` with the triangle's outward normal ``n`` and the projected point
 ``x_m = sum N_a x_a`` (barycentric weights ``N_a``, extended past the triangle's edges).
 Penalty normal force ``-k g n`` (``g < 0``; smoothed quadratically within ``|g| < eps``
@@ -152,11 +153,16 @@ class NodeToSurfaceContact:
         foot on the mat (docs/model.md): 0.1 stops a slave at the cone from flipping
         between stick and slip every Newton iteration, but did not make the increments
         converge faster, and it moved the peak nodal mat pressure by ~10 %.
+    reselect_before_accepting : bool
+        Opt-in: :meth:`reselect` updates the increment's selection before Newton accepts
+        an increment (default False: the selection is kept until the increment converged;
+        measured in docs/solve.md, "session 9: mat contact selection").
     name : str
     """
 
     def __init__(self, field, points, facets, friction=0.0, multiplier=1.0, multiplier_tangential=None,
-                 search=None, smoothing=None, elastic_slip=None, slip_smoothing=0.0, name="surface"):
+                 search=None, smoothing=None, elastic_slip=None, slip_smoothing=0.0, name="surface",
+                 reselect_before_accepting=False):
         self.field = field
         self.mesh = field.region.mesh
         self.points = np.asarray(points, dtype=np.int64)
@@ -186,11 +192,12 @@ class NodeToSurfaceContact:
         self.multiplier = float(multiplier)
         self.multiplier_tangential = float(multiplier if multiplier_tangential is None else multiplier_tangential)
         self.name = name
+        self.reselect_before_accepting = bool(reselect_before_accepting)
         X = self.mesh.points
         edge = np.linalg.norm(X[tris[:, 1]] - X[tris[:, 0]], axis=1).mean()
         self.search = 2.0 * edge if search is None else float(search)
         self.smoothing = 0.01 * edge if smoothing is None else float(smoothing)
-        self._selection = None  # (state variables it was made for, triangles, eligible)
+        self._selection = None  # see _evaluate
         if not self.smoothing > 0:
             raise ValueError(f"contact {name!r}: smoothing must be > 0 mm, got {smoothing!r}")
         # orientation: normals point out of the master body (checked on its cells)
@@ -259,8 +266,10 @@ class NodeToSurfaceContact:
         # deforming mat, and Newton cycles there; the triangles are chosen afresh once
         # the increment converged (new state variables).
         if self._selection is None or self._selection[0] is not self.results.statevars:
-            self._selection = (self.results.statevars, *self._select(xs, xt))
-        _, tri, eligible = self._selection
+            # (the state variables it was made for, triangles, eligible, the
+            # slave * n_triangles + triangle pairs it left in this increment: see reselect)
+            self._selection = (self.results.statevars, *self._select(xs, xt), np.zeros(0, np.int64))
+        _, tri, eligible = self._selection[:3]
         nrm = self._normals(xt[tri])
         gap = np.einsum("ij,ij->i", xs - xt[tri, 0], nrm)
         cp = xs - gap[:, None] * nrm
@@ -328,6 +337,43 @@ class NodeToSurfaceContact:
                            dphi=dphi_, phi_z=phi_z_,
                            old=active & sv["active"], xs=xs)
         return self._trial
+
+    def reselect(self) -> bool:
+        """Whether the increment's selection (each slave's triangle and eligibility, kept
+        from the increment's first evaluation) is stale at the current state in anything
+        that carries force; if so it is updated towards the selection made afresh here.
+
+        The Newton acceptance asks this before accepting a converged increment: a slave
+        held ineligible can sink into the mat unresisted within the increment and would
+        otherwise be found penetrating only in the next increment (docs/solve.md,
+        "session 9: mat contact selection"). A change counts where the slave is in
+        contact with either selection (its force differs). So that the updates end, within
+        one increment eligibility only grows (a slave pushed back out past the mat's
+        border would become ineligible, sink, and be eligible again) and a slave does not
+        return to a triangle it left (on a kink of the faceted mat the equilibrium of a
+        slave on either triangle lies on the other one's side): such a slave keeps the
+        plane of its last triangle, extended past the edge."""
+        if not self.reselect_before_accepting:
+            return False
+        tr = self._evaluate()  # the held selection at the current state
+        held = self._selection
+        x = self.mesh.points + self.field[0].values
+        tri, eligible = self._select(tr["xs"], x[self.triangles])
+        eligible = eligible | held[2]
+        nt = len(self.triangles)
+        left = np.isin(np.arange(len(tri)) * nt + tri, held[3])
+        tri = np.where(left, held[1], tri)
+        xt = x[self.triangles[tri]]
+        gap = np.einsum("ij,ij->i", tr["xs"] - xt[:, 0], self._normals(xt))
+        touches = eligible & (-gap > -self.smoothing)
+        changed = (tr["active"] | touches) & ((tri != held[1]) | (eligible != held[2]))
+        if not np.any(changed):
+            return False
+        moved = np.flatnonzero(changed & (tri != held[1]))
+        visited = np.union1d(held[3], moved * nt + held[1][moved])
+        self._selection = (held[0], np.where(changed, tri, held[1]), np.where(changed, eligible, held[2]), visited)
+        self._trial = None
+        return True
 
     def _dofs(self, tri_idx, on):
         nodes = np.column_stack([self.points[on], self.triangles[tri_idx[on]]])  # (m, 4)
