@@ -13,7 +13,9 @@ first increment ``1 / --increments``) is solved once per variant, one after the 
   the residual, the stall cutback; opt-in);
 * ``eliminate``: eliminated bones (single precision) with the mat's default options
   (:data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: the predictor kept wherever admissible);
-* ``travel``: ``FoamMat(approach="travel")`` with its options.
+* ``travel``: ``FoamMat(approach="travel")`` with its options;
+* ``reselect``: ``FoamMat(reselect=True)`` (the contact re-selects before an increment is
+  accepted), otherwise the default; also counts the re-selections that broke the balance.
 
 Prints a JSON object per size and set: per run Newton iterations (per increment, and of
 the travel probe), factorizations, PARDISO analyses, step-capped iterations, line
@@ -39,7 +41,7 @@ import warnings
 
 #: The mat's solver options of session 7 (with ``rigid_bones="penalty"``), stated in full.
 SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "extrapolate": True, "stall_iterations": None}
-VARIANTS = ("session7", "default", "descent", "eliminate", "travel")
+VARIANTS = ("session7", "default", "descent", "eliminate", "travel", "reselect")
 
 
 def solve(mesh, material: str, increments: int, variant: str) -> dict:
@@ -62,7 +64,8 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
             self.entries.append((round(float(entry["t"]), 4), int(entry["iterations"])))
 
     approach = "travel" if variant == "travel" else "force"
-    model = gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach), increments=increments)
+    model = gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach, reselect=variant == "reselect"),
+                               increments=increments)
     if variant == "session7":
         model = dataclasses.replace(model, rigid_bones="penalty", solver=dict(SESSION7_OPTIONS))
     elif variant == "descent":
@@ -88,7 +91,8 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
                    approach_iterations=s["newton_iterations"] - sum(n for _, n in log.entries),
                    n_factorize=tm.get("n_factorize"), n_analysis=tm.get("n_analysis"),
                    step_limited=tm.get("step_limited", 0), line_searches=tm.get("line_searches", 0),
-                   extrapolated=tm.get("extrapolated", 0), grf_balance_rel=s["grf_balance_rel"],
+                   extrapolated=tm.get("extrapolated", 0), reselections=tm.get("reselections", 0),
+                   grf_balance_rel=s["grf_balance_rel"],
                    peak_pressure_MPa=s["contacts"]["mat"]["peak_pressure_MPa"],
                    midfoot_z_mm=float(res.steps[0].u[problem.points["midfoot"], 2]), u=np.asarray(res.steps[0].u),
                    mat_drucker=mat_drucker_state(problem))

@@ -78,18 +78,18 @@ def _gait_instant(mesh) -> dict:
             "peak_pressure_MPa": s["contacts"]["floor"]["peak_pressure_MPa"]}
 
 
-def _foam_case(mesh, workers: int, moments: bool) -> dict:
+def _foam_case(mesh, workers: int, moments: bool, reselect: bool = False) -> dict:
     """Table 4.5's comparison: barefoot and the flat 12.7 mm Poron mat (printed set) under
     the same GRF and joint angles (:func:`footfe.studies.cases.compare_cases`) on
     ``workers`` processes; with ``moments`` also the mat with the joints moment-controlled
-    at the barefoot moments."""
+    at the barefoot moments; ``reselect``: ``FoamMat(reselect=True)``."""
     from footfe.model import FoamMat
     from footfe.studies import gait_instant_model
     from footfe.studies.cases import MOMENTS_SUFFIX, compare_cases
     from footfe.studies.sensitivity_result import PRESSURE
 
     barefoot = gait_instant_model(mesh)
-    models = {"barefoot": barefoot, "mat": gait_instant_model(mesh, mat=FoamMat(), build_mesh=False)}
+    models = {"barefoot": barefoot, "mat": gait_instant_model(mesh, mat=FoamMat(reselect=reselect), build_mesh=False)}
     t0, c0 = time.perf_counter(), time.process_time()
     cmp = compare_cases(models, executor="processes" if workers > 1 else "serial",
                         workers=workers if workers > 1 else None, moment_controlled=("mat",) if moments else ())
@@ -100,7 +100,7 @@ def _foam_case(mesh, workers: int, moments: bool) -> dict:
             "increments": {n: c.get("increments") for n, c in cases.items()},
             "peak_pressure_MPa": {n: cmp.value(n, PRESSURE) for n in cases},
             "peak_pressure_change_pct": {n: cmp.change(n, PRESSURE) for n in cases if n != "barefoot"},
-            "moments_case": "mat" + MOMENTS_SUFFIX if moments else None}
+            "moments_case": "mat" + MOMENTS_SUFFIX if moments else None, "mat_reselect": reselect}
 
 
 def _max_rel_difference(a, b) -> float:
@@ -234,6 +234,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--max-iterations", type=int, default=15, help="bone_config: trial steps at most")
     ap.add_argument("--foam-moments", action="store_true",
                     help="foam_case: also the mat with the joints at the barefoot moments")
+    ap.add_argument("--mat-reselect", action="store_true",
+                    help="foam_case: the mat contact re-selects before accepting an increment")
     ap.add_argument("--search-counts", default=None, help="bone_config_solves: BASES,PROBES of a search to extrapolate")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
@@ -279,7 +281,7 @@ def main(argv=None) -> dict:
         try:
             r = {"gait_instant": lambda: _gait_instant(mesh), "sensitivity": lambda: _sensitivity(mesh, args.workers),
                  "plane_strain": lambda: _plane_strain(densities),
-                 "foam_case": lambda: _foam_case(mesh, args.workers, args.foam_moments),
+                 "foam_case": lambda: _foam_case(mesh, args.workers, args.foam_moments, args.mat_reselect),
                  "bone_config": lambda: _bone_config(mesh, joints, args.workers, step, args.jacobian,
                                                      args.max_iterations),
                  "bone_config_solves": lambda: _bone_config_solves(
