@@ -207,3 +207,34 @@ def test_bad_input_is_reported():
         NodeToSurfaceContact(field, [0], np.zeros((2, 5), int))
     with pytest.raises(ValueError, match="slave nodes must not"):
         NodeToSurfaceContact(field, [0], [[0, 1, 2, 3]])
+
+
+def test_node_under_a_fold_touches_and_node_past_the_border_does_not():
+    """A node sunk under a valley of the faceted master surface has its closest point on
+    the valley's (inner) edge; it must be resisted like its neighbours, while a node past
+    the master's outer border must not touch (its closest point is on the border). Before
+    session 9 the first was taken for the second and sank in unresisted (issue 11/12)."""
+    mat = fem.Cube(a=(0, 0, 0), b=(2, 2, 1), n=3)
+    pts = mat.points.copy()
+    valley = np.isclose(pts[:, 2], 1.0) & np.isclose(pts[:, 0], 1.0)
+    pts[valley, 2] = 0.8  # a fold along x = 1 (the faces slope 0.2 mm over 1 mm)
+    # slaves: under the valley line (0.05 mm in), beside it on a face (0.15 mm in) and
+    # past the border at x = 2 (below the top plane's extension)
+    slave_xyz = np.array([[1.0, 1.0, 0.75], [0.5, 1.0, 0.75], [2.3, 1.0, 0.9]])
+    pad = fem.Cube(a=(0, 0, 0), b=(0.2, 0.2, 0.2), n=3)  # gives the slaves cells
+    blocks = [pad.points + x - [0.1, 0.1, 0.0] for x in slave_xyz]
+    points = np.vstack([pts] + blocks)
+    cells = np.vstack([mat.cells] + [pad.cells + mat.npoints + i * pad.npoints for i in range(3)])
+    mesh = fem.Mesh(points, cells, "hexahedron")
+    field = fem.FieldContainer([fem.Field(fem.RegionHexahedron(mesh), dim=3)])
+    top = mat.cells[:, 4:][np.all(np.isclose(mat.points[mat.cells[:, 4:], 2], 1.0), axis=1)]
+    base = np.flatnonzero(np.all(np.isclose(pad.points, [0.1, 0.1, 0.0]), axis=1))[0]
+    slaves = mat.npoints + np.arange(3) * pad.npoints + base
+    assert np.allclose(points[slaves], slave_xyz)
+    contact = NodeToSurfaceContact(field, slaves, top, multiplier=1.0, search=2.0)
+    contact.assemble.vector()
+    f = contact.nodal_forces()
+    assert list(contact.results.active) == [True, True, False]
+    # penalty force k * penetration along the normal of the slave's triangle
+    assert np.linalg.norm(f[0]) == pytest.approx(0.05 / np.sqrt(1.04), rel=1e-9)
+    assert np.linalg.norm(f[1]) == pytest.approx(0.15 / np.sqrt(1.04), rel=1e-9)

@@ -231,19 +231,28 @@ def _unresisted_after_reselection(problem):
     return np.flatnonzero(fresh & ~carried), fresh
 
 
-def test_reselecting_mat_contact_leaves_no_node_sunk_in_unresisted():
+def test_converged_increment_on_the_mat_leaves_no_node_sunk_in_unresisted():
     """Issue 11/12 (session 9): on the 8 mm phantom on the printed mat (default gait instant)
-    the contact keeps each skin node's eligibility from the increment's start, and two
-    nodes sink into the mat unresisted in the last increment (measured: a fresh selection
-    finds them active, 352 N out of balance). With ``FoamMat(reselect=True)`` the
-    acceptance re-selects: every node a fresh selection finds touching carries force, and
-    the mat still carries the GRF."""
+    two skin nodes were held ineligible for the whole last increment -- their closest
+    point on the faceted mat lay on an inner edge (a fold), which was taken for the mat's
+    border -- and sank into the mat unresisted: a selection made afresh at the accepted
+    state found them active (352 N out of balance). Now only the border of the master
+    surface excludes a node: every node a fresh selection finds touching carries force."""
     from footfe.studies.scenarios import default_mesh
 
-    mesh = default_mesh(element_size=8.0)
-    grf = (11.0, 13.0, 485.0)
-    problem, model, result, r = _solve(mesh, "poron", 5, grf=grf, reselect=True)
+    problem, model, result, r = _solve(default_mesh(element_size=8.0), "poron", 5, grf=(11.0, 13.0, 485.0))
     _check_conservation(problem, model, result, r, rtol=1e-5)
-    assert result.solver["timings"].get("reselections", 0) >= 1  # the re-selection was exercised
     unresisted, fresh = _unresisted_after_reselection(problem)
     assert fresh.sum() > 20 and unresisted.size == 0
+
+
+def test_reselecting_mat_contact_converges_and_leaves_no_node_unresisted(foot):
+    """``FoamMat(reselect=True)``: Newton re-selects the contact before accepting (at least
+    once here: a change that broke the balance), and the accepted state conserves the GRF
+    with every node a fresh selection finds touching carrying force."""
+    problem, model, result, r = _solve(foot, "poron_beta3_0.030", 1, grf=(0.7, 0.8, 30.0), materials=dict(MATERIALS),
+                                       thickness=6.0, layers=3, margin=3.0, reselect=True)
+    _check_conservation(problem, model, result, r, rtol=1e-5)
+    assert result.solver["timings"].get("reselections", 0) >= 1
+    unresisted, fresh = _unresisted_after_reselection(problem)
+    assert fresh.sum() > 50 and unresisted.size == 0

@@ -205,6 +205,13 @@ class NodeToSurfaceContact:
         if facets.shape[1] == 4:
             tris = np.concatenate([facets[:, [0, 1, 2]], facets[:, [0, 2, 3]]])
         self.triangles = tris
+        # the master surface's border: edges of one triangle only (edge k is opposite
+        # node k) and their nodes
+        edges = np.sort(np.stack([tris[:, [1, 2]], tris[:, [2, 0]], tris[:, [0, 1]]], axis=1), axis=2)
+        _, inv, counts = np.unique(edges.reshape(-1, 2), axis=0, return_inverse=True, return_counts=True)
+        self._border_edge = (counts[inv.ravel()] == 1).reshape(-1, 3)
+        self._border_node = np.zeros(self.mesh.npoints, bool)
+        self._border_node[edges[self._border_edge].ravel()] = True
         pwc = getattr(self.mesh, "points_without_cells", None)
         if pwc is not None and len(pwc):
             self.mesh.points_without_cells = np.setdiff1d(pwc, np.concatenate([self.points, tris.ravel()]))
@@ -234,7 +241,9 @@ class NodeToSurfaceContact:
     def _select(self, xs, xt):
         """Closest master triangle of each slave and whether the slave may touch it in
         this increment (its closest point is inside the master surface, not clamped to
-        its border, and within the search distance)."""
+        its border, and within the search distance). A closest point clamped to an
+        inner edge or node of the faceted surface (a slave over a fold of the mat, or
+        sunk under a ridge) is not on the border: such a slave may touch."""
         k = min(8, len(self.triangles))
         _, cand = cKDTree(xt.mean(axis=1)).query(xs, k=k)
         cand = cand.reshape(len(xs), -1)
@@ -250,6 +259,15 @@ class NodeToSurfaceContact:
         nrm = self._normals(xt[tri])
         gap = np.einsum("ij,ij->i", xs - cp, nrm)
         off = np.linalg.norm((xs - cp) - gap[:, None] * nrm, axis=1) > 1e-6 * (1 + self.search)
+        if np.any(off):
+            i = np.flatnonzero(off)
+            t = self.triangles[tri[i]]
+            w = _barycentric(cp[i], *(xt[tri[i], k] for k in range(3)))
+            zero = w < 1e-8
+            on_node = zero.sum(axis=1) >= 2
+            node = t[np.arange(len(i)), np.argmax(w, axis=1)]
+            edge = self._border_edge[tri[i], np.argmin(w, axis=1)]
+            off[i] = np.where(on_node, self._border_node[node], np.where(zero.any(axis=1), edge, True))
         return tri, ~off & (best < self.search)
 
     def _evaluate(self, field=None):
