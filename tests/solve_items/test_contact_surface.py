@@ -212,8 +212,9 @@ def test_bad_input_is_reported():
 def test_node_under_a_fold_touches_and_node_past_the_border_does_not():
     """A node sunk under a valley of the faceted master surface has its closest point on
     the valley's (inner) edge; it must be resisted like its neighbours, while a node past
-    the master's outer border must not touch (its closest point is on the border). Before
-    session 9 the first was taken for the second and sank in unresisted (issue 11/12)."""
+    the master's outer border must not touch (its closest point is on the border). On the
+    default selection the first is taken for the second and sinks in unresisted (issue
+    11/12); ``reselect_before_accepting`` tells them apart."""
     mat = fem.Cube(a=(0, 0, 0), b=(2, 2, 1), n=3)
     pts = mat.points.copy()
     valley = np.isclose(pts[:, 2], 1.0) & np.isclose(pts[:, 0], 1.0)
@@ -231,7 +232,7 @@ def test_node_under_a_fold_touches_and_node_past_the_border_does_not():
     base = np.flatnonzero(np.all(np.isclose(pad.points, [0.1, 0.1, 0.0]), axis=1))[0]
     slaves = mat.npoints + np.arange(3) * pad.npoints + base
     assert np.allclose(points[slaves], slave_xyz)
-    contact = NodeToSurfaceContact(field, slaves, top, multiplier=1.0, search=2.0)
+    contact = NodeToSurfaceContact(field, slaves, top, multiplier=1.0, search=2.0, reselect_before_accepting=True)
     contact.assemble.vector()
     f = contact.nodal_forces()
     assert list(contact.results.active) == [True, True, False]

@@ -234,12 +234,13 @@ class FoamMat:
         it failed, and with friction it ends in a different state (peak nodal mat
         pressure 23-38 % lower on the 4 mm phantom; docs/model.md).
     reselect : bool
-        Opt-in: before an increment is accepted the contact re-chooses each skin node's
-        mat triangle and whether it may touch at the converged state, and Newton goes on
-        in the same increment where that changes a force
+        Opt-in: a skin node is kept off the mat only past the mat's border (not over or
+        under a fold of its faceted top), and before an increment is accepted the contact
+        re-chooses each node's mat triangle and whether it may touch at the converged
+        state; Newton goes on in the same increment where that changes a force
         (:meth:`footfe.solve.items.NodeToSurfaceContact.reselect`): no node is left sunk
-        into the mat unresisted. Default off: it took the 8 mm phantom 1.8x the Newton
-        iterations and failed the small test foot at 60 N in fifths (docs/solve.md,
+        into the mat unresisted. Default off: the changed path failed the small test foot
+        on the printed set at 60 N in thirds (foam past its Drucker limit; docs/solve.md,
         "session 9: mat contact selection").
     name : str
     """

@@ -154,9 +154,10 @@ class NodeToSurfaceContact:
         between stick and slip every Newton iteration, but did not make the increments
         converge faster, and it moved the peak nodal mat pressure by ~10 %.
     reselect_before_accepting : bool
-        Opt-in: :meth:`reselect` updates the increment's selection before Newton accepts
-        an increment (default False: the selection is kept until the increment converged;
-        measured in docs/solve.md, "session 9: mat contact selection").
+        Opt-in: only the master surface's border (not an inner edge of a fold) excludes a
+        slave, and :meth:`reselect` updates the increment's selection before Newton
+        accepts an increment (default False: the selection is kept until the increment
+        converged; measured in docs/solve.md, "session 9: mat contact selection").
     name : str
     """
 
@@ -241,9 +242,10 @@ class NodeToSurfaceContact:
     def _select(self, xs, xt):
         """Closest master triangle of each slave and whether the slave may touch it in
         this increment (its closest point is inside the master surface, not clamped to
-        its border, and within the search distance). A closest point clamped to an
-        inner edge or node of the faceted surface (a slave over a fold of the mat, or
-        sunk under a ridge) is not on the border: such a slave may touch."""
+        its border, and within the search distance). With ``reselect_before_accepting``
+        a closest point clamped to an inner edge or node of the faceted surface (a slave
+        over a fold of the mat, or sunk under one) is not on the border: such a slave may
+        touch; without, any clamped closest point excludes the slave."""
         k = min(8, len(self.triangles))
         _, cand = cKDTree(xt.mean(axis=1)).query(xs, k=k)
         cand = cand.reshape(len(xs), -1)
@@ -259,7 +261,7 @@ class NodeToSurfaceContact:
         nrm = self._normals(xt[tri])
         gap = np.einsum("ij,ij->i", xs - cp, nrm)
         off = np.linalg.norm((xs - cp) - gap[:, None] * nrm, axis=1) > 1e-6 * (1 + self.search)
-        if np.any(off):
+        if self.reselect_before_accepting and np.any(off):
             i = np.flatnonzero(off)
             t = self.triangles[tri[i]]
             w = _barycentric(cp[i], *(xt[tri[i], k] for k in range(3)))
