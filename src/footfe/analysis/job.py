@@ -33,7 +33,7 @@ from __future__ import annotations
 import contextlib
 import time
 
-from ..model.spec import FoamMat, Plate
+from ..model.spec import FoamMat
 from ..solve.cell_assembly import using_threads
 from ..solve.stepping import Solver
 from ..solve.steps import SolveFailed
@@ -42,7 +42,7 @@ from .problem import Problem
 from .results import RunResult, StepRecord
 from .summary import step_summary
 
-__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_DESCENT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "PLATE_OPTIONS", "Plugin", "default_precision"]
+__all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_DESCENT_OPTIONS", "FOAM_MAT_OPTIONS", "FOAM_MAT_TRAVEL_OPTIONS", "Job", "Plugin", "default_precision"]
 
 #: Solver options of every Job unless the model's ``solver`` dict or the Job override
 #: them: a force tolerance of 1e-6 of the reaction norm balances forces to ~1e-6 (the
@@ -67,12 +67,6 @@ FOAM_MAT_DESCENT_OPTIONS = {"max_step": 1.0, "extrapolate": "descent", "max_iter
 #: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
 #: phantom); measured in docs/model.md, "Fewer Newton iterations on the mat".
 FOAM_MAT_TRAVEL_OPTIONS = {"max_step": 0.5, "max_iter": 50, "extrapolate": False}
-#: Added for a model on a force-controlled plate (without a mat): a 0.5 mm cap on a
-#: Newton step's largest nodal move. At ~40k full steps of 20-100 mm in the soft fat
-#: inverted cells in the plate's probes; with the cap (measured as a trust region grown
-#: by 2, before that option was removed; the fixed cap at 4k gives the same iterations)
-#: the two probes converge without a cutback (docs/solve.md, session 9).
-PLATE_OPTIONS = {"max_step": 0.5}
 
 
 def default_precision(model) -> str:
@@ -151,8 +145,6 @@ class Job:
         self.plugins = list(plugins)
         mats = [c for c in problem.model.contacts if isinstance(c, FoamMat)]
         mat = {} if not mats else FOAM_MAT_TRAVEL_OPTIONS if mats[0].approach == "travel" else FOAM_MAT_OPTIONS
-        if not mats and any(isinstance(c, Plate) and c.control == "force" for c in problem.model.contacts):
-            mat = PLATE_OPTIONS
         self.options = {**DEFAULT_OPTIONS, "precision": default_precision(problem.model), **mat,
                         **dict(problem.model.solver), **dict(options or {})}
         self.verbose = bool(verbose)
