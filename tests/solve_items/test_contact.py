@@ -277,3 +277,37 @@ def test_a_rounded_plate_rim_has_a_continuous_gap_whose_derivatives_are_its_norm
         assert np.allclose(c, hess, atol=1e-5) and np.allclose(c, c.T, atol=1e-12)
     with pytest.raises(ValueError, match="edge_radius"):
         RigidDiskContact(field, bottom, cube.npoints, diameter=10.0, edge_radius=5.0)
+
+
+@pytest.mark.parametrize("friction, smoothing", [(0.0, 0.0), (0.0, 0.05), (0.5, 0.05)])
+def test_the_rounded_rim_tangent_is_the_derivative_of_its_forces(friction, smoothing):
+    """Nodes pressed into a rounded rim (a 5 mm disk with a 1 mm edge radius under a 4 mm
+    block: most bottom nodes lie over the quarter torus): the contact's tangent equals
+    central differences of its forces, with the smoothed penalty and with friction; the
+    lagged curvature term (FElupe's "converged") does not, so the comparison can tell."""
+    def tangent_error(curvature):
+        cube, mesh, field, solid, bottom = _block()
+        plate = RigidDiskContact(field, bottom, cube.npoints, diameter=5.0, edge_radius=1.0, friction=friction,
+                                 multiplier=5.0, multiplier_tangential=5.0, smoothing=smoothing,
+                                 curvature=curvature)
+        u = field[0].values
+        rng = np.random.default_rng(3)
+        u[bottom, 2] = -np.linspace(0.05, 0.4, len(bottom))  # on the face and deep into the rim
+        u[bottom, :2] = rng.uniform(-1e-3, 1e-3, (len(bottom), 2))  # a small slip (sticking)
+        assert np.sum(plate.gaps() < 0) >= 12 and np.sum(np.abs(plate.normals()[:, 2]) < 0.99) >= 6
+        K = plate.assemble.matrix().toarray()
+        h, base, worst = 1e-7, u.copy(), 0.0
+        for d in field[0].indices.dof[bottom].ravel():
+            x = base.ravel().copy()
+            x[d] += h
+            u[:] = x.reshape(u.shape)
+            rp = plate.assemble.vector().toarray()[:, 0]
+            x[d] -= 2 * h
+            u[:] = x.reshape(u.shape)
+            rm = plate.assemble.vector().toarray()[:, 0]
+            u[:] = base
+            worst = max(worst, float(np.abs((rp - rm) / (2 * h) - K[:, d]).max()))
+        return worst
+
+    assert tangent_error("trial") < 1e-6
+    assert tangent_error("converged") > 1e-3

@@ -89,7 +89,7 @@ class _RigidContact(ContactRigidBase):
         if eps == 0 or len(trial.contact) == 0:
             return trial
         k = self.multipliers.normal
-        g_all, n_all, _ = self._kinematics(trial.dx)  # all points: per-point planes index by point
+        g_all, n_all, h_all = self._kinematics(trial.dx)  # all points: per-point planes index by point
         g_eff, n = g_all[trial.contact], np.asarray(n_all)[trial.contact]
         s = -(g_eff + eps)  # true penetration
         band = s < eps
@@ -99,6 +99,10 @@ class _RigidContact(ContactRigidBase):
         force = trial.force + ((-f_true) - k * g_eff)[:, None] * n
         nn = np.einsum("ai,aj->aij", n, n)
         stiffness = trial.stiffness + (df - k)[:, None, None] * nn
+        if h_all is not None and self.curvature == "trial":
+            # on a curved surface the normal force turns with the normal: FElupe's
+            # consistent term is k g_eff H, that of the smoothed force -f_true H
+            stiffness = stiffness + ((-f_true) - k * g_eff)[:, None, None] * h_all[trial.contact]
         return trial._replace(force=force, stiffness=stiffness)
 
     def sparsity(self):
@@ -230,6 +234,12 @@ class RigidDiskContact(RigidPlaneContact):
         (the 40k phantom's first level, docs/solve.md). A rounded rim (a quarter torus
         of this radius, ending ``diameter / 2`` from the centre) keeps the gap and its
         normal continuous; inside ``diameter / 2 - edge_radius`` nothing changes.
+    curvature : "trial", "converged" or None
+        FElupe's choice of the gap in the rim's curvature term of the tangent (the normal
+        force turning with the normal). Default "trial": the consistent linearization, so
+        Newton keeps its quadratic rate while nodes slide over the rim ("converged", FElupe's
+        default, lags that term by an increment and cost the 26k MRI scenario's probes 2
+        Newton iterations each, docs/solve.md "Session 10"). A flat face has no such term.
     Others as :class:`RigidPlaneContact`.
 
     Raises
@@ -239,7 +249,7 @@ class RigidDiskContact(RigidPlaneContact):
     """
 
     def __init__(self, field, points, centerpoint, diameter, normal=(0.0, 0.0, 1.0), friction=0.5,
-                 name="plate", edge_radius=0.0, **kwargs):
+                 name="plate", edge_radius=0.0, curvature="trial", **kwargs):
         if not np.isfinite(diameter) or not diameter > 0:
             raise ValueError(f"plate diameter must be a positive number of mm, got {diameter!r}")
         if not 0.0 <= edge_radius < 0.5 * diameter:
@@ -247,7 +257,8 @@ class RigidDiskContact(RigidPlaneContact):
         self.diameter = float(diameter)
         self.radius = 0.5 * self.diameter
         self.edge_radius = float(edge_radius)
-        super().__init__(field, points, centerpoint, normal=normal, friction=friction, name=name, **kwargs)
+        super().__init__(field, points, centerpoint, normal=normal, friction=friction, name=name,
+                         curvature=curvature, **kwargs)
         if self.force_controlled:
             rho = self._radial(self._gap_vectors())
             if not np.any(rho <= self.radius):
