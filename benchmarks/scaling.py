@@ -7,7 +7,8 @@ point the cells, dofs (all and free), Newton iterations, factorizations, symboli
 analyses, CPU seconds (``time.process_time``, all threads) and wall seconds of the solve
 (mesh and compile timed apart), seconds per Newton iteration, peak RSS (MiB), and the
 fitted exponents ``p`` of ``cost = c n^p`` (least squares in log-log over the points that
-converged) for CPU and wall time over cells, CPU per iteration over free dofs, and RSS.
+converged) for CPU and wall time over cells, CPU per iteration over free dofs, and RSS,
+and the CPU exponent between each pair of neighbouring sizes.
 
 A size is skipped (``"skipped"``, with the reason) when the memory the points so far
 extrapolate to exceeds ``--max-rss-gb`` or the machine's available memory. Wall times on
@@ -124,6 +125,11 @@ def _fits(points: list) -> dict:
                                                             [p["cpu_s_per_iteration"] for p in ok]),
         "iterations_over_cells": growth_exponent(cells, [sum(p["newton_iterations"]) for p in ok]),
         "peak_rss_over_cells": growth_exponent(cells, [p["peak_rss_MB"] for p in ok]),
+        # the fit over three or more points hides a bend: the exponent of each neighbouring pair
+        "cpu_over_cells_between_points": [
+            {"cells": [a["n_cells"], b["n_cells"]], "exponent": growth_exponent([a["n_cells"], b["n_cells"]],
+                                                                               [a["cpu_s"], b["cpu_s"]])}
+            for a, b in zip(ok, ok[1:])],
     }
 
 
