@@ -280,11 +280,12 @@ def test_a_rounded_plate_rim_has_a_continuous_gap_whose_derivatives_are_its_norm
 
 
 @pytest.mark.parametrize("friction, smoothing", [(0.0, 0.0), (0.0, 0.05), (0.5, 0.05)])
-def test_the_rounded_rim_tangent_is_the_derivative_of_its_forces(friction, smoothing):
+def test_the_rounded_rim_with_trial_curvature_has_the_derivative_of_its_forces_as_tangent(friction, smoothing):
     """Nodes pressed into a rounded rim (a 5 mm disk with a 1 mm edge radius under a 4 mm
-    block: most bottom nodes lie over the quarter torus): the contact's tangent equals
-    central differences of its forces, with the smoothed penalty and with friction; the
-    lagged curvature term (FElupe's "converged") does not, so the comparison can tell."""
+    block: most bottom nodes lie over the quarter torus): with ``curvature="trial"`` the
+    contact's tangent equals central differences of its forces, with the smoothed penalty
+    (whose share of the curvature term footfe adds) and with friction; the lagged term
+    (FElupe's "converged", the default) does not, so the comparison can tell."""
     def tangent_error(curvature):
         cube, mesh, field, solid, bottom = _block()
         plate = RigidDiskContact(field, bottom, cube.npoints, diameter=5.0, edge_radius=1.0, friction=friction,

@@ -234,12 +234,13 @@ class RigidDiskContact(RigidPlaneContact):
         (the 40k phantom's first level, docs/solve.md). A rounded rim (a quarter torus
         of this radius, ending ``diameter / 2`` from the centre) keeps the gap and its
         normal continuous; inside ``diameter / 2 - edge_radius`` nothing changes.
-    curvature : "trial", "converged" or None
+    curvature : "converged", "trial" or None
         FElupe's choice of the gap in the rim's curvature term of the tangent (the normal
-        force turning with the normal). Default "trial": the consistent linearization, so
-        Newton keeps its quadratic rate while nodes slide over the rim ("converged", FElupe's
-        default, lags that term by an increment and cost the 26k MRI scenario's probes 2
-        Newton iterations each, docs/solve.md "Session 10"). A flat face has no such term.
+        force turning with the normal). Default "converged" (FElupe's): the term is lagged
+        by an increment, bounded by the converged normal forces. "trial" is the consistent
+        linearization (the smoothed penalty's share included); measured on the 26k MRI
+        scenario it takes more Newton iterations, not fewer (docs/solve.md, "Session 10").
+        A flat face has no such term.
     Others as :class:`RigidPlaneContact`.
 
     Raises
@@ -249,7 +250,7 @@ class RigidDiskContact(RigidPlaneContact):
     """
 
     def __init__(self, field, points, centerpoint, diameter, normal=(0.0, 0.0, 1.0), friction=0.5,
-                 name="plate", edge_radius=0.0, curvature="trial", **kwargs):
+                 name="plate", edge_radius=0.0, curvature="converged", **kwargs):
         if not np.isfinite(diameter) or not diameter > 0:
             raise ValueError(f"plate diameter must be a positive number of mm, got {diameter!r}")
         if not 0.0 <= edge_radius < 0.5 * diameter:
