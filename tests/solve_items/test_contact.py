@@ -27,6 +27,24 @@ def _block(n=(5, 5, 3), size=(4.0, 4.0, 2.0), extra=((2.0, 2.0, 0.0),)):
     return cube, mesh, field, solid, bottom
 
 
+def _tangent_error(item, u, dofs, h=1e-7):
+    """Largest difference between the columns ``dofs`` of ``item``'s tangent and central
+    differences of its residual in the displacements ``u`` (changed in place, restored)."""
+    K = item.assemble.matrix().toarray()
+    base, worst = u.copy(), 0.0
+    for d in dofs:
+        x = base.ravel().copy()
+        x[d] += h
+        u[:] = x.reshape(u.shape)
+        rp = item.assemble.vector().toarray()[:, 0]
+        x[d] -= 2 * h
+        u[:] = x.reshape(u.shape)
+        rm = item.assemble.vector().toarray()[:, 0]
+        u[:] = base
+        worst = max(worst, float(np.abs((rp - rm) / (2 * h) - K[:, d]).max()))
+    return worst
+
+
 def _bottom_facets(cube):
     """Quad facets of the z = 0 face."""
     z0 = np.isclose(cube.points[:, 2], 0.0)
@@ -79,19 +97,7 @@ def test_smoothed_penalty_tangent_matches_finite_differences():
     plate = RigidPlaneContact(field, bottom, cube.npoints, friction=0.0, multiplier=5.0, smoothing=0.05)
     u = field[0].values
     u[bottom, 2] = np.linspace(-0.1, 0.06, len(bottom))  # deep, in the band and free nodes
-    K = plate.assemble.matrix().toarray()
-    h = 1e-7
-    base = u.copy()
-    for d in field[0].indices.dof[bottom, 2]:
-        x = base.ravel().copy()
-        x[d] += h
-        u[:] = x.reshape(u.shape)
-        rp = plate.assemble.vector().toarray()[:, 0]
-        x[d] -= 2 * h
-        u[:] = x.reshape(u.shape)
-        rm = plate.assemble.vector().toarray()[:, 0]
-        u[:] = base
-        assert np.allclose((rp - rm) / (2 * h), K[:, d], atol=1e-6)
+    assert _tangent_error(plate, u, field[0].indices.dof[bottom, 2]) < 1e-6
     # force-gap law: k s for s >= eps, k eps / 4 at s = 0, zero above eps
     f = plate.nodal_forces()[:, 2]
     s = -u[bottom, 2]
@@ -296,19 +302,7 @@ def test_the_rounded_rim_with_trial_curvature_has_the_derivative_of_its_forces_a
         u[bottom, 2] = -np.linspace(0.05, 0.4, len(bottom))  # on the face and deep into the rim
         u[bottom, :2] = rng.uniform(-1e-3, 1e-3, (len(bottom), 2))  # a small slip (sticking)
         assert np.sum(plate.gaps() < 0) >= 12 and np.sum(np.abs(plate.normals()[:, 2]) < 0.99) >= 6
-        K = plate.assemble.matrix().toarray()
-        h, base, worst = 1e-7, u.copy(), 0.0
-        for d in field[0].indices.dof[bottom].ravel():
-            x = base.ravel().copy()
-            x[d] += h
-            u[:] = x.reshape(u.shape)
-            rp = plate.assemble.vector().toarray()[:, 0]
-            x[d] -= 2 * h
-            u[:] = x.reshape(u.shape)
-            rm = plate.assemble.vector().toarray()[:, 0]
-            u[:] = base
-            worst = max(worst, float(np.abs((rp - rm) / (2 * h) - K[:, d]).max()))
-        return worst
+        return _tangent_error(plate, u, field[0].indices.dof[bottom].ravel())
 
     assert tangent_error("trial") < 1e-6
     assert tangent_error("converged") > 1e-3
