@@ -66,6 +66,11 @@ def main(argv=None) -> int:
                    help="render and read the images trilinearly (1, the session-5 recipe) or by cubic B-spline (3)")
     p.add_argument("--grid-warp", action="store_true",
                    help="pre-images on the spline's grid copy only (the session-5 recipe), not through the spline")
+    p.add_argument("--field-spacing", type=float, default=1.0, help="the loaded images' spline copy (mm)")
+    p.add_argument("--spline-inverse", choices=("cubic", "trilinear"), default="cubic",
+                   help="pre-images: the cubic copy, refined on the spline where a two-grid estimate flags it (cubic), "
+                        "or iterated on the spline wherever the trilinear copy is off (trilinear; with --field-spacing 2: "
+                        "the session 7-9 images)")
     p.add_argument("--bones", choices=("rest", "free"), default="rest",
                    help="the truth run's bones: at rest, or free on the joint chain (poses registered either way)")
     p.add_argument("--bent-bones", action="store_true",
@@ -80,6 +85,8 @@ def main(argv=None) -> int:
         extra = json.loads(args.options) if args.options else {}
     except json.JSONDecodeError as exc:
         p.error(f"--options: not JSON ({exc})")
+    if not args.field_spacing > 0:
+        p.error("--field-spacing: a grid spacing in mm, > 0")
     if args.noise is not None and not args.noise > 0:
         p.error("--noise: the SNR must be > 0")
     if (args.n_cells is None) != (args.mesh_cache is None):
@@ -119,7 +126,8 @@ def main(argv=None) -> int:
                       spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind, snr=args.noise,
                       seed=args.seed, bones="free" if args.bones == "free" else "poses",
                       interpolation=args.interpolation, exact_spline=not args.grid_warp,
-                      rigid_regions=not args.bent_bones, log=log, mesh=mesh)
+                      rigid_regions=not args.bent_bones, log=log, mesh=mesh, field_spacing=args.field_spacing,
+                      spline_inverse=args.spline_inverse)
     out = {"benchmark": "identify_twin", "quick": args.quick, "element_size_mm": None if mesh is not None else args.element_size,
            "n_cells_requested": args.n_cells,
            "n_points": int(len(tw.mesh.points)), "n_cells": int(len(tw.mesh.cells)), "levels_N": args.levels,
@@ -127,12 +135,14 @@ def main(argv=None) -> int:
            "images": args.images, "snr": args.noise, "spacing_mm": args.spacing, "bones": args.bones,
            "setup_s": round(time.perf_counter() - t0, 1), "setup_cpu_s": round(time.process_time() - c0, 1),
            "interpolation": args.interpolation, "grid_warp": args.grid_warp, "bent_bones": args.bent_bones,
+           "field_spacing_mm": args.field_spacing, "spline_inverse": args.spline_inverse,
            "truth_solve_s": round(tw.truth_wall_s, 1), "runs": []}
     rel_tol = DETERMINED_REL if args.rel_tol is None else args.rel_tol
     out["rel_tol"] = rel_tol
     bias = None if args.no_bias else twin_method_bias(
         tw.mesh, spacing=args.spacing, fov_margin=margin, smooth_mm=smooth, kind=kind,
-        interpolation=args.interpolation, exact_spline=not args.grid_warp, rigid_regions=not args.bent_bones)
+        interpolation=args.interpolation, exact_spline=not args.grid_warp, rigid_regions=not args.bent_bones,
+        field_spacing=args.field_spacing, spline_inverse=args.spline_inverse)
     # E of the identification model at the truth (registered poses): the floor an unbiased
     # objective would reach; an E below it means the objective's minimum lies elsewhere
     fe = FEObjective(tw.forward, tw.objective)
@@ -164,7 +174,7 @@ def main(argv=None) -> int:
                       f"cpu {time.process_time() - c1:.1f} p {pt.p.tolist()}", file=sys.stderr, flush=True)
 
         twin_args = ("element_size", "n_cells", "levels", "tissues", "smooth_mm", "fov_margin", "noise", "images", "spacing",
-                     "seed", "bones", "bent_bones")  # what makes the twin: a rerun with other options replays its solves
+                     "seed", "bones", "bent_bones", "field_spacing", "spline_inverse")  # what makes the twin: a rerun with other options replays its solves
         key = fingerprint("identify_twin", {k: getattr(args, k) for k in twin_args})
         store = EvaluationStore(args.store, key, list(tw.space.names)) if args.store else None
         res = identify(tw.forward, tw.objective, tw.space, method=method, start=args.starts.split(","),

@@ -6,7 +6,7 @@ Example
 >>> import numpy as np
 >>> from footfe.imaging.spline_deformation import SplineDeformation
 >>> X = np.random.default_rng(0).uniform(0.0, 8.0, (20, 3))
->>> d = SplineDeformation(X, 0.01 * X)
+>>> d = SplineDeformation(X, 0.01 * X, spacing=1.0)
 >>> X1, res = d.inverse_map(X + 0.01 * X)
 >>> bool(np.allclose(X1, X, atol=1e-5)), res < 1e-4
 (True, True)
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .bspline import BSplineImage
 from .image import Image
 from .thin_plate import evaluate, fit
 from .warp import DisplacementField
@@ -28,15 +29,25 @@ class SplineDeformation:
     displacements (mm) of control points (:meth:`DisplacementField.smooth_series_from_nodes`),
     for :func:`warp_image`.
 
-    A voxel centre's pre-image is found by fixed-point iteration on the spline's grid copy
-    (``spacing`` mm, trilinear). Where the spline bends on the scale of that grid (thin
-    tissue squeezed between a bone and the plate) the copy is off the spline: at 2 mm,
-    up to 0.3 mm at the phantom's nodes (docs/inverse.md). With ``exact`` the pre-images of
-    the voxels where the copy's trilinear and cubic B-spline readings differ by more than
-    ``indicator_mm`` (an estimate of the copy's error) are iterated further on the spline
-    itself (Newton, the copy's Jacobian) until the step is below ``refine_tol_mm``; elsewhere the
-    copy is accurate and evaluating the spline at every voxel would cost a kernel sum per
-    control point. ``exact=False``: the grid copy's map everywhere (the twin's first recipe).
+    The spline is sampled once on a grid (``spacing`` mm, its *copy*) and a voxel centre's
+    pre-image is found on that copy; evaluating the spline itself at a point costs a kernel
+    sum over every control point, so it is done only where the copy is off.
+
+    ``inverse="cubic"`` (the default): Newton's method on the copy's cubic B-spline
+    interpolant (exact Jacobian of the copy, from the trilinear copy's fixed point) at every
+    point; then, with ``exact``, ``exact_steps`` Newton steps on the spline itself (the
+    copy's Jacobian) at the points where the copy is off by more than ``indicator_mm`` by a
+    two-grid estimate: the copy read on its every-other-point subgrid (``2 * spacing``)
+    against the copy itself. At 1 mm the cubic copy is as close to the spline's own
+    pre-images as the trilinear recipe's refinement was (docs/inverse.md, session 10).
+
+    ``inverse="trilinear"`` (the session 7-9 recipe, with a 2 mm copy): the fixed point on
+    the trilinear copy; with ``exact`` the points where the copy's trilinear and cubic
+    readings differ by more than ``indicator_mm`` are iterated on the spline itself
+    (Newton, the cubic copy's Jacobian) until the step is below ``refine_tol_mm``. Where
+    the spline bends on the scale of the grid (thin tissue squeezed between a bone and the
+    plate) the trilinear copy is off the spline: at 2 mm, up to 0.3 mm at the phantom's
+    nodes. ``exact=False``: the copy's map alone, everywhere.
 
     Parameters
     ----------
@@ -45,44 +56,52 @@ class SplineDeformation:
     spacing, margin : float
         Grid copy of the spline (mm) and how far it reaches beyond the points (mm).
     exact : bool
-        Iterate on the spline itself where the grid copy is off.
+        Evaluate the spline itself where the grid copy is off.
     indicator_mm : float
-        Threshold (mm) of the copy's estimated error above which a voxel is iterated on the spline.
+        Threshold (mm) of the copy's estimated error above which a point is moved on the spline.
     refine_tol_mm, max_refine : float, int
-        Those iterations stop at a step below ``refine_tol_mm`` (mm) or after ``max_refine``.
-        Where control points of different motion lie closer than the grid (a bone's
-        points next to lifted sole nodes) the copy's Jacobian is poor and each step only
-        gains a factor ~0.3 (docs/inverse.md).
+        ``inverse="trilinear"``: those iterations stop at a step below ``refine_tol_mm``
+        (mm) or after ``max_refine``. Where control points of different motion lie closer
+        than the grid (a bone's points next to lifted sole nodes) the copy's Jacobian is
+        poor and each step only gains a factor ~0.3 (docs/inverse.md).
+    inverse : {"cubic", "trilinear"}
+        The pre-image recipe (above).
+    exact_steps : int
+        ``inverse="cubic"``: Newton steps on the spline itself at the flagged points.
 
     >>> import numpy as np
     >>> from footfe.imaging import Image
     >>> X = np.random.default_rng(1).uniform(0.0, 8.0, (30, 3))
     >>> u = 0.05 * np.sin(3.0 * X[:, [1, 2, 0]])                  # a field curved on the grid's scale
     >>> probe = Image(np.zeros((1, 1, 1)), origin=tuple(X[1] + u[1]))  # a voxel at a point's deformed position
-    >>> err = [float(np.abs(SplineDeformation(X, u, exact=e).preimages(probe)[0][0] - X[1]).max()) for e in (False, True)]
-    >>> err[0] > 1e-3, err[1] < 1e-6
+    >>> def miss(**kw):
+    ...     return float(np.abs(SplineDeformation(X, u, **kw).preimages(probe)[0][0] - X[1]).max())
+    >>> miss(inverse="trilinear", exact=False) > 1e-3, miss(inverse="trilinear") < 1e-6
+    (True, True)
+    >>> miss(exact=False) > 1e-4, miss(exact_steps=3) < 1e-6
     (True, True)
     """
 
     def __init__(self, points, displacements, spacing: float = 2.0, margin: float = 6.0, exact: bool = True,
-                 indicator_mm: float = 1e-3, refine_tol_mm: float = 1e-4, max_refine: int = 25):
+                 indicator_mm: float = 1e-3, refine_tol_mm: float = 1e-4, max_refine: int = 25,
+                 inverse: str = "cubic", exact_steps: int = 1):
         P = np.asarray(points, dtype=float)
         spline = fit(P, [displacements], "SplineDeformation")
         self._setup(P, spline, slice(0, 3), DisplacementField.from_spline(spline, P, spacing, margin)[0], exact, indicator_mm,
-                    refine_tol_mm, max_refine)
+                    refine_tol_mm, max_refine, inverse, exact_steps)
 
     def _setup(self, points, spline, columns, field, exact=True, indicator_mm=1e-3, refine_tol_mm=1e-4,
-               max_refine=25) -> None:
+               max_refine=25, inverse="cubic", exact_steps=1) -> None:
         """The deformation given by ``columns`` of ``spline`` and its grid copy ``field``."""
-        if not indicator_mm > 0:
-            raise ValueError(f"SplineDeformation: indicator_mm must be > 0 mm, got {indicator_mm!r}")
+        _check(indicator_mm, inverse, exact_steps)
         self.points, self.spline, self.columns, self.field = points, spline, columns, field
-        self.exact = bool(exact)
+        self.exact, self.inverse, self.exact_steps = bool(exact), inverse, int(exact_steps)
         self.indicator_mm = float(indicator_mm)
         self.refine_tol_mm, self.max_refine = float(refine_tol_mm), int(max_refine)
-        self.refined = 0  # points iterated on the spline itself by the last inverse_map()
+        self.refined = 0  # points moved on the spline itself by the last inverse_map()
         self._cached = None
         self._copy = None  # the grid copy's cubic B-spline (three components), made on first use
+        self._sub = None  # the copy on its every-other-point subgrid (inverse="cubic", :meth:`_coarse`)
 
     @classmethod
     def series(cls, points, displacements, spacing: float = 2.0, margin: float = 6.0, **options) -> list[
@@ -121,17 +140,17 @@ class SplineDeformation:
         """Reference points ``X`` (n, 3) with ``X + u(X) = x`` for deformed points ``x``
         (n, 3), mm, and the largest residual ``|X + u(X) - x|`` (mm) of the map used: the
         spline's own at the refined points, the grid copy's elsewhere."""
-        from .bspline import BSplineImage
-
         x = np.asarray(x, dtype=float)
         X, res = self.field.inverse_map(x, max_iter=max_iter, tol=tol)
         self.refined = 0
-        if not self.exact or len(x) == 0:
+        if len(x) == 0 or (not self.exact and self.inverse == "trilinear"):
             return X, res
         f = self.field
         if self._copy is None:
             self._copy = BSplineImage(f.grid(), components=[f.vectors[..., c] for c in range(3)])
         copy = self._copy
+        if self.inverse == "cubic":
+            return self._cubic_inverse(x, X, max_iter, tol)
         ids = np.flatnonzero(np.abs(copy.values(X) - f.at(X)).max(axis=1) > self.indicator_mm)
         self.refined = len(ids)
         # Newton on X + u(X) = x with the exact spline's residual and the cubic copy's
@@ -149,3 +168,51 @@ class SplineDeformation:
             res = max(res, float(np.max(np.linalg.norm(
                 X[ids] + evaluate(self.spline, X[ids], columns=self.columns) - x[ids], axis=1))))
         return X, res
+
+    def _cubic_inverse(self, x, X, max_iter, tol):
+        """``inverse="cubic"`` (class docstring) from the trilinear copy's pre-images ``X``."""
+        copy = self._copy
+        # Newton (quadratic, 2-4 steps) only where the trilinear fixed point misses the cubic
+        # copy: most points of a smooth field need no gradient read at all
+        tol = max(tol, 1e-2 * self.indicator_mm)
+        r = np.abs(X + copy.values(X) - x).max(axis=1)
+        active = np.flatnonzero(r >= tol)
+        for _ in range(max_iter):
+            if active.size == 0:
+                break
+            v, G = copy.values_and_gradients(X[active])
+            d = X[active] + v - x[active]
+            r[active] = np.abs(d).max(axis=1)  # before the step: a bound on the residual after it
+            step = np.linalg.solve(np.eye(3) + G, d[..., None])[..., 0]
+            X[active] -= step
+            active = active[np.abs(step).max(axis=1) >= tol]
+        res = float(r.max())
+        if not self.exact:
+            return X, res
+        ids = np.flatnonzero(np.abs(self._coarse().values(X) - copy.values(X)).max(axis=1) > self.indicator_mm)
+        self.refined = len(ids)
+        for _ in range(self.exact_steps if ids.size else 0):
+            d = X[ids] + evaluate(self.spline, X[ids], columns=self.columns) - x[ids]
+            G = copy.values_and_gradients(X[ids])[1]
+            X[ids] -= np.linalg.solve(np.eye(3) + G, d[..., None])[..., 0]
+        # the spline's own residual after the last step is not evaluated (one more kernel
+        # sum per point): ``res`` is the copy's
+        return X, res
+
+    def _coarse(self) -> BSplineImage:
+        """The copy's cubic B-spline on its every-other-point subgrid (the two-grid estimate)."""
+        if self._sub is None:
+            f = self.field
+            sub = f.vectors[::2, ::2, ::2]
+            g = Image(np.zeros(sub.shape[:3], dtype=np.uint8), tuple(2.0 * np.asarray(f.spacing)), f.origin, f.direction)
+            self._sub = BSplineImage(g, components=[sub[..., c] for c in range(3)])
+        return self._sub
+
+
+def _check(indicator_mm, inverse, exact_steps) -> None:
+    if not indicator_mm > 0:
+        raise ValueError(f"SplineDeformation: indicator_mm must be > 0 mm, got {indicator_mm!r}")
+    if inverse not in ("cubic", "trilinear"):
+        raise ValueError(f"SplineDeformation: inverse must be 'cubic' or 'trilinear', got {inverse!r}")
+    if int(exact_steps) < 0:
+        raise ValueError(f"SplineDeformation: exact_steps must be >= 0, got {exact_steps!r}")

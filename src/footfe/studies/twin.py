@@ -366,6 +366,13 @@ class TwinRender:
     field_spacing : float, mm (the spline's grid copy)
     exact, rigid_bones, bone_surface, rigid_regions : bool
     max_nodes : int, the most mesh nodes the spline passes through
+    inverse : {"cubic", "trilinear"}, the pre-image recipe of
+        :class:`~footfe.imaging.spline_deformation.SplineDeformation`: "cubic" (session 10,
+        with the 1 mm copy) inverts the copy's cubic B-spline and moves only the points where
+        a two-grid estimate says the copy is off by one Newton step on the spline itself;
+        "trilinear" (with ``field_spacing=2``: the session 7-9 images) iterates on the spline
+        at every point where the trilinear copy is off, which at the 26k phantom's 15k
+        centres did not finish in 19 CPU minutes for one level (docs/inverse.md)
 
     Example: (:func:`twin_method_bias` builds one from the twin's options.)
     """
@@ -373,12 +380,13 @@ class TwinRender:
     mesh: object
     labels: object
     order: int = INTERPOLATION
-    field_spacing: float = 2.0
+    field_spacing: float = 1.0
     exact: bool = True
     rigid_bones: bool = True
     bone_surface: bool = False
     rigid_regions: bool = True
     max_nodes: int = MAX_SPLINE_NODES
+    inverse: str = "cubic"
 
     def deformations(self, displacements) -> list:
         """One deformation (for :func:`~footfe.imaging.warp.warp_image`) per level of the
@@ -395,7 +403,8 @@ class TwinRender:
         if n > self.max_nodes:  # the nodes come first, the bones' points after them
             keep = np.concatenate([thin(ctrl[:n], self.max_nodes), np.arange(n, len(ctrl))])
             ctrl, ctrl_u = ctrl[keep], [u[keep] for u in ctrl_u]
-        fields = SplineDeformation.series(ctrl, ctrl_u, spacing=self.field_spacing, margin=6.0, exact=self.exact)
+        fields = SplineDeformation.series(ctrl, ctrl_u, spacing=self.field_spacing, margin=6.0, exact=self.exact,
+                                          inverse=self.inverse)
         if not self.rigid_regions:
             return fields
         table = LabelTable.default()
@@ -415,9 +424,9 @@ class TwinRender:
 
 
 def twin_method_bias(mesh, spacing: float = 1.0, fov_margin: float = FOV_MARGIN_MM, smooth_mm: float = SMOOTH_MM,
-                     kind: str = "recoloured", field_spacing: float = 2.0, interpolation: int = INTERPOLATION,
+                     kind: str = "recoloured", field_spacing: float = 1.0, interpolation: int = INTERPOLATION,
                      exact_spline: bool = True, rigid_bones: bool = True, bone_surface: bool = False,
-                     rigid_regions: bool = True) -> MethodBias:
+                     rigid_regions: bool = True, spline_inverse: str = "cubic") -> MethodBias:
     """:class:`~footfe.inverse.bias.MethodBias` of a twin built by :func:`phantom_twin` on
     ``mesh`` with the same image options (same names and defaults): the noise-free
     unloaded image (:func:`twin_images`, rebuilt: the twin keeps only its nodal values) and
@@ -426,16 +435,16 @@ def twin_method_bias(mesh, spacing: float = 1.0, fov_margin: float = FOV_MARGIN_
     method's own bias")."""
     images = twin_images(spacing, fov_margin, smooth_mm, kind)
     render = TwinRender(mesh, images["labels"], interpolation, field_spacing, exact_spline, rigid_bones, bone_surface,
-                        rigid_regions)
+                        rigid_regions, inverse=spline_inverse)
     return MethodBias(images[kind], render)
 
 
 def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY_TISSUES, spacing: float = 1.0,
                  options: dict | None = None, log=None, mesh=None, fov_margin: float = FOV_MARGIN_MM,
-                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 2.0, kind: str = "recoloured",
+                 smooth_mm: float = SMOOTH_MM, field_spacing: float = 1.0, kind: str = "recoloured",
                  snr: float | None = None, seed: int = 0, rigid_bones: bool = True,
                  bones: str = "poses", interpolation: int = INTERPOLATION, exact_spline: bool = True,
-                 bone_surface: bool = False, rigid_regions: bool = True) -> Twin:
+                 bone_surface: bool = False, rigid_regions: bool = True, spline_inverse: str = "cubic") -> Twin:
     """Build the twin experiment (module docstring) on the phantom meshed at ``element_size``
     mm (or on ``mesh``, a :class:`~footfe.mesh.FootMesh` of the phantom), images at
     ``spacing`` mm (:func:`twin_images`, ``kind`` "recoloured" or raw "t1"), the
@@ -458,6 +467,8 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     passes through every surface voxel of the bones (:func:`bone_controls`; docs/inverse.md).
     ``rigid_regions``: every voxel of an imaged bone moves exactly with the bone's rigid
     motion (:class:`TwinRender`; False: the spline's own map there, the session-7 images).
+    ``spline_inverse``: the pre-image recipe (:class:`TwinRender` ``inverse``; "trilinear" with
+    ``field_spacing=2`` gives the session 7-9 images).
     Raises ``ValueError`` if the truth does not solve."""
     import time
 
@@ -473,6 +484,7 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
     if interpolation not in (1, 3):
         raise ValueError(f"phantom_twin: interpolation must be 1 (trilinear) or 3 (cubic B-spline), got {interpolation!r}")
     images = twin_images(spacing, fov_margin, smooth_mm, kind)
+    say(f"unloaded images: {images['labels'].shape} voxels of {spacing} mm")
     n = len(mesh.points)
     problem = compile(mri_experiment_model(mesh, loads_N, bones=bones))
     t0 = time.perf_counter()
@@ -494,9 +506,9 @@ def phantom_twin(element_size: float = 4.0, loads_N=STUDY_LOADS_N, tissues=STUDY
                                    [u[:n] for u in sol.u])
     us = [u[:n] for u in sol.u]
     render = TwinRender(mesh, images["labels"], interpolation, field_spacing, exact_spline, rigid_bones, bone_surface,
-                        rigid_regions)
+                        rigid_regions, inverse=spline_inverse)
     loaded = render.images(images, us)
-    say(f"loaded images: {len(loaded)} levels")
+    say(f"loaded images: {len(loaded)} levels ({field_spacing} mm spline copy, {spline_inverse} pre-images)")
     poses = scenario_poses(images["labels"], [lv["labels"] for lv in loaded], mesh.landmarks,
                            bones=sorted(set(np.unique(mesh.bone).tolist()) - {""}),
                            images=(images[kind], [lv[kind] for lv in loaded]))
