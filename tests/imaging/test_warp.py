@@ -245,8 +245,9 @@ def test_spline_deformation_maps_the_deformed_control_points_back_exactly():
     rng = np.random.default_rng(4)
     X = rng.uniform(0.0, 12.0, (60, 3))
     u = 0.15 * np.sin(1.5 * X[:, [1, 2, 0]])
-    coarse = SplineDeformation(X, u, spacing=2.0, exact=False)
-    exact = SplineDeformation(X, u, spacing=2.0, exact=True, indicator_mm=1e-5, refine_tol_mm=1e-8, max_refine=60)
+    coarse = SplineDeformation(X, u, spacing=2.0, exact=False, inverse="trilinear")
+    exact = SplineDeformation(X, u, spacing=2.0, exact=True, indicator_mm=1e-5, refine_tol_mm=1e-8, max_refine=60,
+                              inverse="trilinear")
     off = np.abs(coarse.inverse_map(X + u)[0] - X).max()
     P, res = exact.inverse_map(X + u)
     assert off > 1e-2
@@ -254,6 +255,16 @@ def test_spline_deformation_maps_the_deformed_control_points_back_exactly():
     assert res < 1e-3 and 0 < exact.refined <= len(X)
     # without refinement it is the grid copy's own fixed point
     np.testing.assert_allclose(coarse.inverse_map(X + u)[0], coarse.field.inverse_map(X + u)[0], atol=0)
+    # the cubic recipe: the cubic copy alone is closer than the trilinear one; its exact
+    # Newton steps at the flagged points bring them back to the points themselves
+    cubic_only = np.abs(SplineDeformation(X, u, spacing=2.0, exact=False).inverse_map(X + u)[0] - X).max()
+    cubic = SplineDeformation(X, u, spacing=2.0, indicator_mm=1e-5, exact_steps=4)
+    P, res = cubic.inverse_map(X + u)
+    assert 1e-4 < cubic_only < off, (cubic_only, off)  # 0.097 vs 0.126 mm: a field bent on 4 mm
+    np.testing.assert_allclose(P, X, atol=1e-6)
+    assert 0 < cubic.refined <= len(X)
+    with pytest.raises(ValueError, match="inverse"):
+        SplineDeformation(X, u, inverse="nearest")
     with pytest.raises(ValueError, match="indicator_mm"):
         SplineDeformation(X, u, indicator_mm=0.0)
 
