@@ -41,7 +41,8 @@ def test_thinned_render_passes_through_its_nodes_and_stays_near_the_full_render(
     """The thinned spline has at most ``max_nodes`` nodes plus every bone point; the
     deformed position of every node it kept maps back onto the node (the spline
     interpolates its points; nodes inside an imaged bone, which move with the bone instead,
-    are left out); and the images stay near the render through every node. At 8 mm
+    are left out: 97.6 % of the kept nodes map back within 1e-3 mm through the full render);
+    and the images stay near the render through every node. At 8 mm
     dropping 20 % of the nodes leaves 10 mm gaps, so "near" is loose: measured pre-images
     0.36 mm apart at most (on tissue next to the bones), the recoloured image 18.9 max /
     0.68 rms of its 1000 range, 81 label voxels of 85k; the bounds are twice those. At 26k
@@ -55,8 +56,10 @@ def test_thinned_render_passes_through_its_nodes_and_stays_near_the_full_render(
     assert len(kept) <= int(0.8 * n) and len(P) - len(kept) == len(full.base.points) - n  # every bone point kept
     back = np.linalg.norm(full.base.inverse_map(X[kept] + u[kept])[0] - X[kept], axis=1) < 1e-3
     assert back.mean() > 0.8, back.mean()
-    miss = np.linalg.norm(thin.base.inverse_map(X[kept][back] + u[kept][back])[0] - X[kept][back], axis=1)
-    assert miss.max() < 2e-3, miss.max()
+    on = X[kept][back]
+    assert np.abs(thin.base.spline(on)[:, :3] - u[kept][back]).max() < 1e-8  # measured 1.2e-11 mm
+    miss = np.linalg.norm(thin.base.inverse_map(on + u[kept][back])[0] - on, axis=1)
+    assert miss.max() < 0.012, miss.max()  # the 1 mm copy with one spline step: measured 0.006 mm
     grid = images["labels"]
     dX = float(np.linalg.norm(full.preimages(grid)[0] - thin.preimages(grid)[0], axis=1).max())
     dI = np.abs(a["recoloured"].array - b["recoloured"].array)

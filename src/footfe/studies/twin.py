@@ -51,10 +51,14 @@ The images are made so that the truth is the objective's minimum up to interpola
   the same cubic B-spline interpolation (``INTERPOLATION``; :class:`footfe.imaging.bspline.BSplineImage`):
   trilinear rendering and reading each err by ~h^2/8 |I''| at different places in the
   voxel. The pre-images go through the spline itself
-  (:class:`~footfe.imaging.spline_deformation.SplineDeformation`) where its 2 mm grid copy is off:
-  next to the bones' control points it bends within the grid, and the copy was up to
-  0.3 mm off at the sole's nodes. Both together lower E(truth) from 1.6 % to 0.08 % of
-  E(start) at 8 mm (docs/inverse.md, "The floor's sources").
+  (:class:`~footfe.imaging.spline_deformation.SplineDeformation`) where its grid copy is off:
+  next to the bones' control points it bends within the grid, and a 2 mm trilinear copy
+  was up to 0.3 mm off at the sole's nodes. Both together lower E(truth) from 1.6 % to
+  0.08 % of E(start) at 8 mm (docs/inverse.md, "The floor's sources"). Since session 10
+  the copy is 1 mm and cubic, and the spline itself is evaluated once, at the points a
+  two-grid estimate flags (docs/inverse.md, session 10): the images equal the earlier
+  recipe's to ~0.015 rms of the 1000 range, and the render no longer scales with the
+  spline's centres times the refined voxels times the Newton steps.
 * the recoloured image is smoothed by a Gaussian of ``SMOOTH_MM`` before it is warped:
   Eq. 3.3 assumes each tissue point carries its intensity, and a sampled image can carry
   that only if the intensity is smooth on the voxel scale (an MRI is band-limited by its
