@@ -26,7 +26,9 @@ Usage: python benchmarks/identify_twin.py [--quick] [--element-size 4] [--levels
        [--tissues skin,fat,muscle] [--starts mean] [--methods gauss-newton,study]
        [--noise SNR] [--images recoloured|raw] [--spacing 1] [--interpolation 1|3] [--grid-warp]
        [--bent-bones] [--rel-tol 0.1] [--no-bias] [--n-cells 26000 --mesh-cache DIR]
+       [--field-spacing 1] [--spline-inverse cubic|trilinear]
 --quick: element size 8 mm, levels 75,150 N, fat only, study method without coordinate sweeps.
+--spline-inverse trilinear --field-spacing 2: the session 7-9 images (docs/inverse.md, session 10).
 --noise SNR: Rician noise (sigma = fat intensity / SNR) on every scan; --images raw: the
 synthetic raw T1 instead of the recoloured segmentation.
 """
