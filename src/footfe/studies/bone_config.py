@@ -51,10 +51,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..model.spec import STUDY_GRF_N, Floor
-from .bone_config_ident import angle_identifiability
+from .bone_config_ident import PRESSURE_STEP_KPA, angle_identifiability
 from .bone_config_result import MASKS, BoneConfigResult, rms_kpa
 
-__all__ = ["MASKS", "JACOBIANS", "SEARCH_OPTIONS", "STEP_DEG", "WARM_TRIAL_DEG", "BoneConfigSetup", "BoneConfigResult",
+__all__ = ["MASKS", "JACOBIANS", "RESTARTS", "RESTART_MAX_DEG", "SEARCH_OPTIONS", "STEP_DEG", "WARM_TRIAL_DEG", "BoneConfigSetup", "BoneConfigResult",
            "ProbeOutcome", "fit_bone_config",
            "broyden_update", "make_setup", "read_angles",
            "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
@@ -85,6 +85,21 @@ STEP_DEG = 0.01
 #: 0.1 deg, 25 for +1 deg on every joint and 48 for a step of 1-3 deg per joint. The
 #: crossover lies between 0.1 and 1 deg and was not measured closer: 0.5 is a guess.
 WARM_TRIAL_DEG = 0.5
+
+
+#: Restarts of a search that converged above the noise (:func:`fit_bone_config`): one from
+#: either side of its optimum along the least-seen direction of the peaks. The mask peaks
+#: are maxima over sensors, so a peak that switches sensors puts a kink, and with it a local
+#: minimum, in the objective; along a direction the peaks see strongly the search does not
+#: stop there, along the weakest it may (6 mm twin TMT1 +2, MTP1 -3, TMT2 -1 deg: a local
+#: minimum at MTP1 -8.5 deg, RMS 4.1 kPa, where the hallux peak changes sensor;
+#: docs/bone_config.md).
+RESTARTS = 2
+
+#: A restart starts at most this far from the optimum, deg: the linearised residual's reach
+#: ``|r| / s_min`` along the weakest singular direction, capped here (a real frame's misfit
+#: would otherwise send it to the bounds).
+RESTART_MAX_DEG = 5.0
 
 
 @dataclass(frozen=True)
@@ -335,7 +350,7 @@ def broyden_update(J, dx, df):
 def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, executor=None, step_deg: float = STEP_DEG,
                     bound_deg: float = 20.0, max_iterations: int = 10, xtol: float = 1e-3, final: bool = True,
                     jacobian: str = "fd", warm_trial_deg: float = WARM_TRIAL_DEG, noise_kpa: float | None = None,
-                    log=None) -> BoneConfigResult:
+                    restarts: int = RESTARTS, log=None) -> BoneConfigResult:
     """Search the joint angles that match ``measured_kpa`` (10 peaks, :data:`MASKS` order).
 
     Parameters
@@ -359,6 +374,11 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
     noise_kpa : noise level of a measured peak for the identifiability section (kPa;
         default :func:`~footfe.studies.bone_config_ident.default_noise_kpa`: the sensors'
         resolution or the RMS residual, the larger)
+    restarts : searches at most started again when one converges above the noise (the
+        RMS residual over ``noise_kpa``, default the sensors' resolution): from either
+        side of its optimum along the Jacobian's weakest singular direction, each with
+        ``max_iterations`` trial steps of its own; the lowest optimum is kept
+        (:data:`RESTARTS`; 0: none). A search ended by its trial budget is not restarted.
     log : ``log(text)`` gets one line per solve batch
 
     The result's ``identifiability`` reads the finite-difference Jacobian at the optimum
@@ -384,9 +404,11 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
         raise ValueError(f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
     if not warm_trial_deg >= 0:
         raise ValueError(f"warm_trial_deg must be >= 0 deg, got {warm_trial_deg!r}")
+    if isinstance(restarts, bool) or not isinstance(restarts, (int, np.integer)) or restarts < 0:
+        raise ValueError(f"restarts must be a whole number >= 0, got {restarts!r}")
     if noise_kpa is not None and not (np.isfinite(noise_kpa) and noise_kpa > 0):
         raise ValueError(f"the noise level must be > 0 kPa, got {noise_kpa!r}")
-    t0 = time.perf_counter()
+    t0, restarted = time.perf_counter(), 0
     stats = {"solves": 0, "newton": 0, "cpu": 0.0, "factorizations": 0, "sweeps": 0, "updates": 0, "trials": 0}
     cache: dict = {}
     warm = {"u": None, "x": None}  # the last base: its displacements and angles
@@ -468,30 +490,66 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
         last.update(J=J, x=np.array(x, dtype=float), f=f, fd=fd, sweep_next=False)
         return J
 
-    try:
-        start = base(x0)
-        x, messages = x0, []
+    def search(x, limit):
+        """The trust-region search from ``x`` until it stops or ``limit`` trial steps (in all)
+        are spent: ``(x, message, converged)``."""
         while True:
-            budget = int(max_iterations) - stats["trials"]
+            budget = limit - stats["trials"]
             try:
                 sol = least_squares(fun, x, jac=jac, bounds=(-bound_deg, bound_deg), method="trf", x_scale=1.0,
                                     xtol=xtol, ftol=1e-4, gtol=1e-8, max_nfev=max(budget, 0) + 1)
             except _StaleJacobian:
                 x = last["x"]
                 last["sweep_next"] = True
-                if int(max_iterations) - stats["trials"] > 0:
+                if limit - stats["trials"] > 0:
                     continue
-                messages.append("trial steps used up")
-                break
-            messages.append(str(sol.message))
+                return x, "trial steps used up", False
             x = sol.x
-            if last["fd"] or stats["trials"] >= int(max_iterations):
-                break
+            if last["fd"] or stats["trials"] >= limit:
+                return x, str(sol.message), bool(sol.status > 0)
             # stopped on an updated Jacobian: confirm the stop with a finite-difference one
             last["sweep_next"] = True
-        best = base(x)
+
+    def jacobian_at(x):
         swept_here = last["J"] is not None and last["fd"] and key(last["x"]) == key(x)
-        J = last["J"] if swept_here else sweep(x)
+        return last["J"] if swept_here else sweep(x)
+
+    def cost(x):
+        return rms_kpa(cache[key(x)].peaks_kpa, meas)
+
+    floor = PRESSURE_STEP_KPA / np.sqrt(12.0) if noise_kpa is None else float(noise_kpa)
+    try:
+        start = base(x0)
+        x, message, converged = search(x0, int(max_iterations))
+        J = jacobian_at(x)
+        while converged and restarted < restarts and cost(x) > floor:
+            # a converged search above the noise: a local minimum along the direction the peaks
+            # see least (a mask's peak switching sensors), or a misfit; search again from either
+            # side of it, as far as the linearised residual reaches along it (docs/bone_config.md)
+            r = cache[key(x)].peaks_kpa - meas
+            _, sv, vt = np.linalg.svd(J, full_matrices=False)
+            reach = RESTART_MAX_DEG if sv[-1] <= 0 else min(float(np.linalg.norm(r)) / sv[-1], RESTART_MAX_DEG)
+            found = (x, message, converged)
+            for side in (1.0, -1.0):
+                if restarted >= restarts or cost(found[0]) <= floor:
+                    break
+                restarted += 1
+                x1 = np.clip(x + side * reach * vt[-1], -bound_deg, bound_deg)
+                say(f"restart {restarted} of {restarts}: RMS {cost(x):.2g} kPa above the noise ({floor:.2g} kPa); "
+                    f"from {np.round(x1, 2).tolist()} deg, {reach:.2g} deg along the least-seen direction")
+                last.update(J=None, x=None, f=None, fd=True, sweep_next=True, endgame=False)
+                if base(x1) is None:
+                    continue
+                y, msg, conv = search(x1, stats["trials"] + int(max_iterations))
+                if cost(y) < cost(found[0]):
+                    found = (y, msg, conv)
+            if key(found[0]) == key(x):
+                break  # neither side found a lower minimum
+            x, message, converged = found
+            J = jacobian_at(x)
+        if restarted:
+            message += f" (after {restarted} restart{'s' * (restarted != 1)})"
+        best = base(x)
         ident = angle_identifiability(J, best.peaks_kpa - meas, x, setup.joints, noise_kpa)
         fin = best
         if final:
@@ -509,6 +567,6 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
     return BoneConfigResult(setup.joints, meas, start.peaks_kpa, best.peaks_kpa, fin.peaks_kpa, x0, np.asarray(x),
                             fin.moments_Nmm, {"initial": start.image, "final": fin.image},
                             tuple(float(v) for v in lay.origin), float(lay.pitch), stats["solves"], stats["newton"],
-                            time.perf_counter() - t0, messages[-1], cpu_s=stats["cpu"],
+                            time.perf_counter() - t0, message, cpu_s=stats["cpu"],
                             factorizations=stats["factorizations"], fd_sweeps=stats["sweeps"],
-                            broyden_updates=stats["updates"], identifiability=ident)
+                            broyden_updates=stats["updates"], identifiability=ident, restarts=restarted)

@@ -40,7 +40,7 @@ class BoneConfigResult:
     ``newton_iterations``, ``cpu_s`` (summed over the solves, whichever process ran them)
     and ``factorizations`` count every solve of the search; ``fd_sweeps`` Jacobians were
     formed by finite differences (one probe per joint), ``broyden_updates`` by a rank-one
-    update. ``identifiability`` (:class:`~footfe.studies.bone_config_ident.AngleIdentifiability`,
+    update; ``restarts`` searches were started again from beside a local minimum. ``identifiability`` (:class:`~footfe.studies.bone_config_ident.AngleIdentifiability`,
     or None) says per angle how well the mask peaks fix it at the optimum.
     """
 
@@ -66,6 +66,7 @@ class BoneConfigResult:
     fd_sweeps: int = 0
     broyden_updates: int = 0
     identifiability: object | None = None
+    restarts: int = 0
 
     def show_measured(self, recording, frame: int) -> None:
         """Keep ``frame`` of a grid ``recording`` (kPa) as the measured panel of :meth:`plot`."""
@@ -101,7 +102,8 @@ class BoneConfigResult:
                 "angles_deg": self.angles_deg.tolist(), "joint_moments_Nmm": dict(self.moments_Nmm),
                 "pitch_mm": self.pitch, "solves": self.solves, "newton_iterations": self.newton_iterations,
                 "wall_s": self.wall_s, "cpu_s": self.cpu_s, "factorizations": self.factorizations,
-                "fd_sweeps": self.fd_sweeps, "broyden_updates": self.broyden_updates, "message": self.message,
+                "fd_sweeps": self.fd_sweeps, "broyden_updates": self.broyden_updates, "restarts": self.restarts,
+                "message": self.message,
                 "identifiability": None if self.identifiability is None else self.identifiability.to_dict()}
 
     def to_json(self) -> str:
