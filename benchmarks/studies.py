@@ -52,6 +52,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 import warnings
 
@@ -163,12 +164,14 @@ def _bone_config(mesh, joints, workers: int, step: float, jacobian: str, max_ite
     t0 = time.perf_counter()
     with make_executor("processes" if workers > 1 else "serial", workers=workers if workers > 1 else None) as ex:
         res = fit_bone_config(setup, twin.peaks_kpa, executor=ex, step_deg=step, jacobian=jacobian,
-                              max_iterations=max_iterations, final=False)
+                              max_iterations=max_iterations, final=False,
+                              log=lambda text: print(f"[{time.strftime('%H:%M:%S')}] {text}", file=sys.stderr,
+                                                     flush=True))
     probes = res.fd_sweeps * len(setup.joints)
     return {"wall_s": time.perf_counter() - t0, "solves": res.solves, "bases": res.solves - probes, "probes": probes,
             "newton_iterations": res.newton_iterations, "factorizations": res.factorizations,
             "cpu_s_solves": res.cpu_s, "fd_sweeps": res.fd_sweeps, "broyden_updates": res.broyden_updates,
-            "joints": list(setup.joints), "truth_deg": truth.tolist(), "angles_deg": res.angles_deg.tolist(),
+            "restarts": res.restarts, "joints": list(setup.joints), "truth_deg": truth.tolist(), "angles_deg": res.angles_deg.tolist(),
             "max_angle_error_deg": float(np.abs(res.angles_deg - truth).max()), "rms_kPa": res.rms,
             "identifiability": {k: res.identifiability.to_dict()[k] for k in ("noise_kPa", "half_width_deg",
                                                                                "determined")},

@@ -87,3 +87,42 @@ def test_broyden_update_secant_and_least_change():
 def test_unknown_jacobian_is_refused():
     with pytest.raises(ValueError, match="jacobian must be one of"):
         fit_bone_config(_setup(2), np.full(len(MASKS), 100.0), executor=SmoothPeaks(2), jacobian="bfgs")
+
+
+class SwitchingPeak(SmoothPeaks):
+    """Two joints: the first seen strongly by MTH1-5, the second weakly by toe2 and by the
+    hallux, whose peak is the larger of two sensors (kPa, deg): one rising slowly with the
+    angle, one falling steeply, taking over below -7.55 deg. Truth (1, -3): zero residual;
+    a second minimum near (1, -8) has toe2 10 kPa off (RMS 3.2 kPa), where the hallux's
+    steep sensor matches."""
+
+    def __init__(self):
+        super().__init__(2)
+
+    def peaks(self, x_deg):
+        x = np.asarray(x_deg, dtype=float)
+        p = np.full(len(MASKS), 200.0)
+        p[:5] += np.array([50.0, 40.0, 30.0, 20.0, 10.0]) * (x[0] - 1.0)
+        p[5] += max(2.0 * (x[1] + 3.0), -20.0 * (x[1] + 8.0))
+        p[6] += 2.0 * (x[1] + 3.0)
+        return p
+
+
+def test_a_search_stuck_beside_a_switching_peak_is_restarted():
+    """Started in the second minimum's basin the search stops there; restarted from either side
+    along the weakly seen direction it reaches the truth (and keeps the lower optimum)."""
+    truth, x0 = np.array([1.0, -3.0]), [0.0, -9.0]
+    meas = SwitchingPeak().peaks(truth)
+    stuck = fit_bone_config(_setup(2), meas, x0, executor=SwitchingPeak(), restarts=0, final=False)
+    assert abs(stuck.angles_deg[1] + 8.0) < 0.1 and stuck.rms["optimised"] > 3.0, (stuck.angles_deg, stuck.rms)
+    ex = SwitchingPeak()
+    res = fit_bone_config(_setup(2), meas, x0, executor=ex, final=False)
+    assert np.abs(res.angles_deg - truth).max() < 1e-3, res.angles_deg
+    assert res.restarts >= 1 and "restart" in res.message and res.solves == ex.calls > stuck.solves
+    assert res.to_dict()["restarts"] == res.restarts
+    # a search that reaches the noise floor is not restarted, nor one ended by its trial budget
+    assert fit_bone_config(_setup(2), meas, executor=SwitchingPeak(), final=False).restarts == 0
+    short = fit_bone_config(_setup(2), meas, x0, executor=SwitchingPeak(), max_iterations=1, final=False)
+    assert short.restarts == 0 and short.rms["optimised"] > 3.0
+    with pytest.raises(ValueError, match="restarts must be a whole number"):
+        fit_bone_config(_setup(2), meas, executor=SwitchingPeak(), restarts=-1)

@@ -24,7 +24,10 @@ toe2-5) matches the measured peaks:
   bit), each probe (and each trial step within :data:`WARM_TRIAL_DEG` of the last base)
   continued from the state of the last converged base solve (its joint angles ramped from
   the base's, never a ramp from rest) and solved single-threaded (:data:`SEARCH_OPTIONS`), so its outcome depends on its
-  inputs only, not on the worker that ran it or on what that worker ran before.
+  inputs only, not on the worker that ran it or on what that worker ran before;
+* a search that converges with its RMS residual above the noise (a local minimum, or a
+  misfit) is run again from either side of its optimum along the direction the peaks see
+  least (:data:`RESTARTS`), and the lowest optimum is kept.
 
 The joint moments that hold the optimised angles are the joint chain's reactions of the
 final solve (``joint_moment_Nmm`` of the step summary).
@@ -434,7 +437,7 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
             out = _map_tasks(ex, setup, [x], warm["u"] if near else None)[0]
             count([out])
             if not out.ok and near:  # a poor warm start: once more from rest
-                out = _map_tasks(ex, setup, [x], None)[0]
+                out, near = _map_tasks(ex, setup, [x], None)[0], False
                 count([out])
             if not out.ok:
                 if not cache:
@@ -443,7 +446,8 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
             cache[key(x)] = out
             warm.update(u=out.u, x=np.array(x, dtype=float))
             say(f"solve {stats['solves']}: angles {np.round(x, 2).tolist()} deg, RMS "
-                f"{rms_kpa(out.peaks_kpa, meas):.1f} kPa")
+                f"{rms_kpa(out.peaks_kpa, meas):.1f} kPa ({out.newton} Newton iterations, "
+                f"{'continued' if near and not out.cold_fallback else 'cold'}, {out.cpu_s:.1f} s CPU)")
         return cache[key(x)]
 
     def residual(x):
@@ -477,7 +481,8 @@ def fit_bone_config(setup: BoneConfigSetup, measured_kpa, x0_deg=None, *, execut
                     raise ValueError(f"probe of {setup.joints[i]} fails both ways: {p.reason}")
                 probes[i] = p
         stats["sweeps"] += 1
-        say(f"{n} probes done ({stats['solves']} solves)")
+        say(f"{n} probes done ({stats['solves']} solves): Newton iterations "
+            f"{', '.join(str(p.newton) for p in probes)}, {sum(p.cpu_s for p in probes):.1f} s CPU")
         return np.column_stack([(p.peaks_kpa - b.peaks_kpa) / h[i] for i, p in enumerate(probes)])
 
     def jac(x):
