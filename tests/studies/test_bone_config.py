@@ -77,6 +77,25 @@ def test_twin_recovers_the_angles_its_identifiability_calls_determined(phantom):
     assert np.abs(early.angles_deg - truth)[idf.determined].max() > 0.5, early.angles_deg
 
 
+@pytest.mark.slow
+def test_twin_beside_a_switching_hallux_peak_is_restarted(phantom):
+    """6 mm, TMT1 = +2 (MT1 lifted), MTP1 = -3, TMT2 = -1 deg: the first search converges to a
+    local minimum (MTP1 -8.5 deg, RMS 4.1 kPa) where the hallux peak switches sensors; a restart
+    along the least-seen direction reaches the truth (docs/bone_config.md, session 10)."""
+    import re
+
+    setup = make_setup(phantom, joints=("TMT1", "MTP1", "TMT2"))
+    truth = np.array([2.0, -3.0, -1.0])
+    t = solve_angles((setup, np.radians(truth), None, False))
+    assert t.ok, t.reason
+    lines = []
+    res = fit_bone_config(setup, t.peaks_kpa, final=False, log=lines.append)
+    first = [float(m.group(1)) for m in map(re.compile(r"^restart 1 of \d+: RMS ([\d.]+) kPa").match, lines) if m]
+    assert first and first[0] > 3.0, lines  # the first search stopped above the noise
+    assert res.restarts >= 1 and np.abs(res.angles_deg - truth).max() < 0.5, (res.restarts, res.angles_deg)
+    assert res.identifiability.at_noise_floor, res.rms
+
+
 def test_serial_and_processes_searches_are_identical(twin):
     """The same search on 2 worker processes: every angle, peak and count equal to the bit
     (the probes are single-threaded and start from the base state, whichever worker runs them)."""
