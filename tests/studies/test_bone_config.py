@@ -185,6 +185,7 @@ def _footfe(*args):
     (("--phantom-twin", "TMT2=3", "--grf", "1,2"), "--grf"),
     (("--phantom-twin", "TMT2=3", "--jacobian", "exact"), "--jacobian must be one of fd, broyden"),
     (("--phantom-twin", "TMT2=3", "--noise", "0"), "--noise must be a positive number of kPa"),
+    (("--phantom-twin", "TMT2=3", "--restarts", "-1"), "--restarts must be 0 or more"),
 ])
 def test_cli_errors_are_one_line(args, words, tmp_path):
     r = _footfe(*args)

@@ -17,7 +17,7 @@ from typing import Optional
 
 import typer
 
-from ..studies.bone_config import JACOBIANS, STEP_DEG
+from ..studies.bone_config import JACOBIANS, RESTARTS, STEP_DEG
 from . import app
 from .options import pitch_option, pressure_format_option, side_option
 
@@ -59,6 +59,8 @@ def bone_config_cmd(
     noise: Optional[float] = typer.Option(None, help="Noise of a measured peak for the identifiability section, kPa "
                                                      "(default: the sensors' 5 kPa step or the RMS residual, the "
                                                      "larger)."),
+    restarts: int = typer.Option(RESTARTS, help="Searches started again when one converges above the noise (a local "
+                                                "minimum or a misfit), from beside its optimum; 0: none."),
     executor: str = typer.Option("serial", help="Where the probes run: serial, processes or dask."),
     workers: Optional[int] = typer.Option(None, help="Processes of the processes / dask executor."),
     scheduler: Optional[str] = typer.Option(None, help="dask scheduler address (with --executor dask)."),
@@ -79,6 +81,8 @@ def bone_config_cmd(
         positive(step, "--step", "deg")
         positive(max_iterations, "--max-iterations", "", integer=True)
         positive(noise, "--noise", "kPa")
+        if restarts < 0:
+            raise ValueError(f"--restarts must be 0 or more, got {restarts}")
         if jacobian not in JACOBIANS:
             raise ValueError(f"--jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
         if not 2.0 <= element_size <= 10.0:
@@ -146,7 +150,7 @@ def bone_config_cmd(
         con.print("measured peaks (kPa): " + ", ".join(f"{m} {v:.0f}" for m, v in zip(MASKS, measured)))
         with make_executor(executor, workers, scheduler) as ex:
             res = fit_bone_config(setup, measured, executor=ex, step_deg=step, max_iterations=max_iterations,
-                                  jacobian=jacobian, noise_kpa=noise, log=con.print)
+                                  jacobian=jacobian, noise_kpa=noise, restarts=restarts, log=con.print)
     except TaskFailed as exc:
         fail(CMD, f"a probe solve failed: {exc.error}", 1)
     except ValueError as exc:

@@ -57,8 +57,8 @@ from ..model.spec import STUDY_GRF_N, Floor
 from .bone_config_ident import PRESSURE_STEP_KPA, angle_identifiability
 from .bone_config_result import MASKS, BoneConfigResult, rms_kpa
 
-__all__ = ["MASKS", "JACOBIANS", "RESTARTS", "RESTART_MAX_DEG", "SEARCH_OPTIONS", "STEP_DEG", "WARM_TRIAL_DEG", "BoneConfigSetup", "BoneConfigResult",
-           "ProbeOutcome", "fit_bone_config",
+__all__ = ["MASKS", "JACOBIANS", "RESTARTS", "RESTART_MAX_DEG", "SEARCH_OPTIONS", "STEP_DEG", "WARM_TRIAL_DEG",
+           "BoneConfigSetup", "BoneConfigResult", "ProbeOutcome", "fit_bone_config",
            "broyden_update", "make_setup", "read_angles",
            "measured_peaks", "rms_kpa", "scale_to_phantom", "solve_angles"]
 
