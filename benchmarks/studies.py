@@ -150,7 +150,8 @@ def _bone_setup(mesh, joints):
     return make_setup(mesh, joints=None if joints is None else tuple(joints))
 
 
-def _bone_config(mesh, joints, workers: int, step: float, jacobian: str, max_iterations: int) -> dict:
+def _bone_config(mesh, joints, workers: int, step: float, jacobian: str, max_iterations: int,
+                 warm_trial_deg: float) -> dict:
     import numpy as np
 
     from footfe.analysis.executor import make_executor
@@ -164,7 +165,7 @@ def _bone_config(mesh, joints, workers: int, step: float, jacobian: str, max_ite
     t0 = time.perf_counter()
     with make_executor("processes" if workers > 1 else "serial", workers=workers if workers > 1 else None) as ex:
         res = fit_bone_config(setup, twin.peaks_kpa, executor=ex, step_deg=step, jacobian=jacobian,
-                              max_iterations=max_iterations, final=False,
+                              max_iterations=max_iterations, final=False, warm_trial_deg=warm_trial_deg,
                               log=lambda text: print(f"[{time.strftime('%H:%M:%S')}] {text}", file=sys.stderr,
                                                      flush=True))
     probes = res.fd_sweeps * len(setup.joints)
@@ -175,7 +176,8 @@ def _bone_config(mesh, joints, workers: int, step: float, jacobian: str, max_ite
             "max_angle_error_deg": float(np.abs(res.angles_deg - truth).max()), "rms_kPa": res.rms,
             "identifiability": {k: res.identifiability.to_dict()[k] for k in ("noise_kPa", "half_width_deg",
                                                                                "determined")},
-            "workers": workers, "step_deg": step, "jacobian": jacobian, "message": res.message}
+            "workers": workers, "step_deg": step, "jacobian": jacobian, "warm_trial_deg": warm_trial_deg,
+            "message": res.message}
 
 
 def _bone_config_solves(mesh, joints, step: float, workers: int, counts) -> dict:
@@ -235,6 +237,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--step", type=float, default=None, help="bone_config: finite-difference step, deg")
     ap.add_argument("--jacobian", default="fd", help="bone_config: fd or broyden")
     ap.add_argument("--max-iterations", type=int, default=15, help="bone_config: trial steps at most")
+    ap.add_argument("--warm-trial-deg", type=float, default=None,
+                    help="bone_config: a trial step moving no angle farther continues from the last base, deg "
+                         "(default WARM_TRIAL_DEG; inf: always)")
     ap.add_argument("--foam-moments", action="store_true",
                     help="foam_case: also the mat with the joints at the barefoot moments")
     ap.add_argument("--mat-reselect", action="store_true",
@@ -260,6 +265,12 @@ def main(argv=None) -> dict:
 
     if args.jacobian not in JACOBIANS:
         ap.error(f"--jacobian must be one of {', '.join(JACOBIANS)}")
+    from footfe.studies.bone_config import WARM_TRIAL_DEG
+
+    if args.warm_trial_deg is None:
+        args.warm_trial_deg = WARM_TRIAL_DEG
+    elif not args.warm_trial_deg >= 0:
+        ap.error("--warm-trial-deg must be >= 0 deg (inf: every trial step continues)")
     joints = None if args.joints is None else [j.strip() for j in args.joints.split(",") if j.strip()]
     size = args.element_size if args.element_size is not None else (None if args.full else 4.0)
     densities = ([int(c) for c in args.densities.split(",")] if args.densities
@@ -286,7 +297,7 @@ def main(argv=None) -> dict:
                  "plane_strain": lambda: _plane_strain(densities),
                  "foam_case": lambda: _foam_case(mesh, args.workers, args.foam_moments, args.mat_reselect),
                  "bone_config": lambda: _bone_config(mesh, joints, args.workers, step, args.jacobian,
-                                                     args.max_iterations),
+                                                     args.max_iterations, args.warm_trial_deg),
                  "bone_config_solves": lambda: _bone_config_solves(
                      mesh, joints, step, args.workers,
                      counts if counts is not None else ((doc["studies"]["bone_config"]["bases"],
