@@ -182,6 +182,11 @@ def solve_angles(task) -> ProbeOutcome:
         res = Job(problem, plugins, options=setup.options).run()
     except (SolveFailed, ValueError) as exc:
         return ProbeOutcome(False, wall_s=time.perf_counter() - t0, reason=str(exc), cpu_s=time.process_time() - c0)
+    finally:
+        # PARDISO keeps a factorization in MKL's memory until it is freed: a dropped problem
+        # would leak it (at 26k a search grew to 12 GB in ~20 solves; docs/bone_config.md)
+        for linear in problem.linear_solvers.values():
+            linear.release()
     rec = res.steps[0]
     name = next(iter(rec.contacts))
     cf = rec.contacts[name]
