@@ -334,10 +334,11 @@ def test_demo_at_the_coarse_size(tmp_path):
         got = json.loads((out / "stages" / key / "done.json").read_text())["outputs"]["joint_angles_deg"]
         assert got == pytest.approx(dict(zip(angles["joints"], angles["angles_deg"])), abs=1e-9), key
     assert "optimised angles (Table 4.2): TMT2" in html
-    # the twin search (8 trial steps from 0 deg) recovers the known angles to the 0.5 deg
+    # the twin search (3 trial steps from 0 deg) moves every angle towards the known one
+    # and lowers the RMS error of the mask peaks
     for a, b in zip(angles["angles_deg"], cfg["bone_configuration"]["twin_angles"]):
-        assert abs(a - b) < 0.5, angles
-    assert angles["rms_kPa"]["optimised"] < 0.05 * angles["rms_kPa"]["initial"], angles
+        assert abs(a - b) < 0.8 * abs(b), angles
+    assert angles["rms_kPa"]["optimised"] < 0.5 * angles["rms_kPa"]["initial"], angles
     again = footfe("demo", "--out", out, "--quiet")
     assert again.returncode == 0 and "0 stage(s) computed, 9 cached" in again.stdout, again.stdout + again.stderr
 

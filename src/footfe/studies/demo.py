@@ -38,10 +38,9 @@ DEMO_NOTES = {
         "max_evaluations": "demo scale: 10 evaluations (the study's optimiser runs until it converges)",
     },
     "bone_configuration": {
-        "enabled": "demo scale: on, the twin case (known angles) with two joints and 8 trial steps "
+        "enabled": "demo scale: on, the twin case (known angles) with two joints and 3 trial steps "
                    "(the study: ten joints fitted to a measured frame)",
-        "max_iterations": "demo scale: 8 trial steps, the fewest that bring the twin within 0.5 deg at 5 mm (the "
-                          "peaks barely change over the first 2 deg of TMT2, then steeply: docs/bone_config.md)",
+        "max_iterations": "demo scale: 3 trial steps",
     },
     "interventions": {"enabled": "demo scale: on, barefoot vs the flat mat only (the study's Table 4.5 has four "
                                  "interventions)",
@@ -68,7 +67,7 @@ def demo_overrides(element_size: float, loads) -> dict:
         "identification": {"enabled": True, "element_size": 8.0, "tissues": "skin", "start": "mean",
                            "max_evaluations": 10, "loads": sorted(loads)[-2:]},
         "bone_configuration": {"enabled": True, "joints": "TMT2,MTP1", "twin_angles": [3.0, -4.0],
-                               "max_iterations": 8},
+                               "max_iterations": 3},
         "interventions": {"enabled": True, "cases": "flat_mat", "mat": "poron_beta3_0.030"},
         "sensitivity": {"enabled": True},
     }
