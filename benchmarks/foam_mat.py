@@ -7,15 +7,19 @@ first increment ``1 / --increments``) is solved once per variant, one after the 
 * ``session7``: the default of session 7 (and of session 8) -- the penalty joint chain (double
   precision), a fixed 1 mm Newton step cap, the extrapolated predictor wherever it is
   admissible, the residual-norm line search (:data:`SESSION7_OPTIONS`);
-* ``default``: ``FoamMat()`` on today's defaults (the same as ``session7`` in session 8);
+* ``session9``: the default of session 9 -- the penalty joint chain (double precision),
+  the mat contact without the border rule / re-selection (``FoamMat(reselect=False)``),
+  :data:`footfe.analysis.job.FOAM_MAT_OPTIONS`;
+* ``default``: ``FoamMat()`` on today's defaults (since session 10: eliminated bones,
+  single precision, the border rule and re-selection);
+* ``noreselect``: the default with ``FoamMat(reselect=False)``;
 * ``descent``: eliminated bones (single precision) with
   :data:`footfe.analysis.job.FOAM_MAT_DESCENT_OPTIONS` (the predictor only where it lowers
   the residual, the stall cutback; opt-in);
-* ``eliminate``: eliminated bones (single precision) with the mat's default options
-  (:data:`footfe.analysis.job.FOAM_MAT_OPTIONS`: the predictor kept wherever admissible);
 * ``travel``: ``FoamMat(approach="travel")`` with its options;
-* ``reselect``: ``FoamMat(reselect=True)`` (the contact re-selects before an increment is
-  accepted), otherwise the default; also counts the re-selections that broke the balance.
+* ``reselect``: the penalty chain with ``FoamMat(reselect=True)`` (session 9's opt-in).
+
+Every run also counts the re-selections that broke the balance.
 
 Prints a JSON object per size and set: per run Newton iterations (per increment, and of
 the travel probe), factorizations, PARDISO analyses, step-capped iterations, line
@@ -25,8 +29,12 @@ peak nodal mat pressure and midfoot height; and ``ratio`` (each variant / the fi
 iterations, CPU and wall, with the relative change of the peak pressure and the largest
 nodal displacement difference (mm; friction makes the result depend on the load path).
 
-Usage: python benchmarks/foam_mat.py [--element-sizes 6,4] [--materials poron,poron_beta3_0.030]
-       [--increments 5] [--variants default,descent]
+Usage: python benchmarks/foam_mat.py [--element-sizes 6,4 | --n-cells 26000 --mesh-cache DIR]
+       [--materials poron,poron_beta3_0.030] [--increments 5] [--variants session9,default]
+
+``--n-cells`` with ``--mesh-cache`` takes the phantom from the folder of pickled meshes of
+``benchmarks/scaling.py`` (made there on first use) instead of meshing at
+``--element-sizes``; each object then also holds the process's peak RSS (MB).
 """
 
 from __future__ import annotations
@@ -41,7 +49,7 @@ import warnings
 
 #: The mat's solver options of session 7 (with ``rigid_bones="penalty"``), stated in full.
 SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "extrapolate": True, "stall_iterations": None}
-VARIANTS = ("session7", "default", "descent", "eliminate", "travel", "reselect")
+VARIANTS = ("session7", "session9", "default", "noreselect", "descent", "travel", "reselect")
 
 
 def solve(mesh, material: str, increments: int, variant: str) -> dict:
@@ -64,16 +72,17 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
             self.entries.append((round(float(entry["t"]), 4), int(entry["iterations"])))
 
     approach = "travel" if variant == "travel" else "force"
-    model = gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach, reselect=variant == "reselect"),
+    reselect = variant not in ("session7", "session9", "noreselect")
+    model = gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach, reselect=reselect),
                                increments=increments)
     if variant == "session7":
         model = dataclasses.replace(model, rigid_bones="penalty", solver=dict(SESSION7_OPTIONS))
+    elif variant in ("session9", "reselect"):
+        model = dataclasses.replace(model, rigid_bones="penalty")
     elif variant == "descent":
         from footfe.analysis.job import FOAM_MAT_DESCENT_OPTIONS
 
         model = dataclasses.replace(model, rigid_bones="eliminate", solver=dict(FOAM_MAT_DESCENT_OPTIONS))
-    elif variant == "eliminate":
-        model = dataclasses.replace(model, rigid_bones="eliminate")
     problem = compile(model)
     log = Increments()
     job = Job(problem, [log])
@@ -105,12 +114,23 @@ def main(argv=None) -> int:
     p.add_argument("--element-sizes", default="6,4", help="mm, comma-separated")
     p.add_argument("--materials", default="poron,poron_beta3_0.030")
     p.add_argument("--increments", type=int, default=5)
-    p.add_argument("--variants", default="default,descent", help=f"comma-separated, of {','.join(VARIANTS)}")
+    p.add_argument("--variants", default="session9,default", help=f"comma-separated, of {','.join(VARIANTS)}")
+    p.add_argument("--n-cells", type=int, default=None,
+                   help="the phantom at this many hexahedra, from --mesh-cache (instead of --element-sizes)")
+    p.add_argument("--mesh-cache", default=None, help="folder of pickled phantom meshes (benchmarks/scaling.py)")
     args = p.parse_args(argv)
     try:
         sizes = [float(s) for s in args.element_sizes.split(",")]
     except ValueError:
         p.error(f"--element-sizes must be numbers in mm separated by commas, got {args.element_sizes!r}")
+    if (args.n_cells is None) != (args.mesh_cache is None):
+        p.error("--n-cells and --mesh-cache go together")
+    if args.n_cells is not None:
+        if args.n_cells < 100:
+            p.error(f"--n-cells must be at least 100, got {args.n_cells}")
+        if not os.path.isdir(args.mesh_cache):
+            p.error(f"--mesh-cache {args.mesh_cache}: no such folder")
+        sizes = [None]
     variants = args.variants.split(",")
     if not variants or any(v not in VARIANTS for v in variants):
         p.error(f"--variants must be some of {', '.join(VARIANTS)} separated by commas, got {args.variants!r}")
@@ -119,11 +139,17 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     import numpy as np
 
+    from footfe.studies.benchmark import peak_rss_mb
     from footfe.studies.scenarios import default_mesh
 
     results = []
     for size in sizes:
-        mesh = default_mesh(element_size=size)
+        if size is None:
+            from scaling import cached_mesh  # the sibling benchmark's pickled meshes
+
+            mesh = cached_mesh(args.n_cells, args.mesh_cache)
+        else:
+            mesh = default_mesh(element_size=size)
         for material in args.materials.split(","):
             runs = [solve(mesh, material, args.increments, v) for v in variants]
             us = [r.pop("u", None) for r in runs]
@@ -137,6 +163,7 @@ def main(argv=None) -> int:
                         "cpu": run["cpu_s"] / first["cpu_s"], "wall": run["wall_s"] / first["wall_s"],
                         "peak_pressure_rel_change": run["peak_pressure_MPa"] / first["peak_pressure_MPa"] - 1,
                         "max_displacement_difference_mm": float(np.abs(u - us[0]).max())}
+            out["peak_rss_mb"] = peak_rss_mb()
             results.append(out)
             print(json.dumps(out), flush=True)
     print(json.dumps(results, indent=2))

@@ -258,7 +258,7 @@ class FoamMat:
     plug: SoftPlug | None = None
     contour: TotalContact | None = None
     approach: str = "force"
-    reselect: bool = False
+    reselect: bool = True
 
     def __post_init__(self):
         if self.approach not in ("travel", "force"):
@@ -441,11 +441,9 @@ class Model:
         penalty on a foam mat, elimination otherwise).
 
         >>> Model(mesh=None, materials={}).rigid_method(), Model(mesh=None, materials={}, contacts=[FoamMat()]).rigid_method()
-        ('eliminate', 'penalty')
+        ('eliminate', 'eliminate')
         """
-        if self.rigid_bones != "auto":
-            return self.rigid_bones
-        return "penalty" if any(isinstance(c, FoamMat) for c in self.contacts) else "eliminate"
+        return "eliminate" if self.rigid_bones == "auto" else self.rigid_bones
 
     def support(self):
         """The contact that carries the foot: its one :class:`Plate`, :class:`Floor` or
