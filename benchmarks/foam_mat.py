@@ -8,18 +8,20 @@ first increment ``1 / --increments``) is solved once per variant, one after the 
   precision), a fixed 1 mm Newton step cap, the extrapolated predictor wherever it is
   admissible, the residual-norm line search (:data:`SESSION7_OPTIONS`);
 * ``session9``: the default of session 9 -- the penalty joint chain (double precision),
-  the mat contact without the border rule / re-selection (``FoamMat(reselect=False)``),
+  the mat contact without the border rule (``FoamMat(border_rule=False)``),
   :data:`footfe.analysis.job.FOAM_MAT_OPTIONS`;
 * ``default``: ``FoamMat()`` on today's defaults (since session 10: eliminated bones,
-  single precision, the border rule and re-selection);
-* ``noreselect``: the default with ``FoamMat(reselect=False)``;
+  single precision, the border rule);
+* ``noborder``: the default with ``FoamMat(border_rule=False)``;
+* ``reselect``: the default with ``FoamMat(reselect=True)`` (the contact also re-selects
+  before an increment is accepted; counts the re-selections that broke the balance);
 * ``descent``: eliminated bones (single precision) with
   :data:`footfe.analysis.job.FOAM_MAT_DESCENT_OPTIONS` (the predictor only where it lowers
   the residual, the stall cutback; opt-in);
+* ``firstcap``: the default with the 1 mm Newton step cap in the first increment only
+  (``cap_first_increment_only``: first touch), none in the later increments;
+* ``nocap``: the default without any step cap;
 * ``travel``: ``FoamMat(approach="travel")`` with its options;
-* ``reselect``: the penalty chain with ``FoamMat(reselect=True)`` (session 9's opt-in).
-
-Every run also counts the re-selections that broke the balance.
 
 Prints a JSON object per size and set: per run Newton iterations (per increment, and of
 the travel probe), factorizations, PARDISO analyses, step-capped iterations, line
@@ -49,7 +51,7 @@ import warnings
 
 #: The mat's solver options of session 7 (with ``rigid_bones="penalty"``), stated in full.
 SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "extrapolate": True, "stall_iterations": None}
-VARIANTS = ("session7", "session9", "default", "noreselect", "descent", "travel", "reselect")
+VARIANTS = ("session7", "session9", "default", "noborder", "firstcap", "nocap", "descent", "travel", "reselect")
 
 
 def solve(mesh, material: str, increments: int, variant: str) -> dict:
@@ -72,13 +74,17 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
             self.entries.append((round(float(entry["t"]), 4), int(entry["iterations"])))
 
     approach = "travel" if variant == "travel" else "force"
-    reselect = variant not in ("session7", "session9", "noreselect")
-    model = gait_instant_model(mesh, mat=FoamMat(material=material, approach=approach, reselect=reselect),
-                               increments=increments)
+    mat = FoamMat(material=material, approach=approach, reselect=variant == "reselect",
+                  border_rule=variant not in ("session7", "session9", "noborder"))
+    model = gait_instant_model(mesh, mat=mat, increments=increments)
     if variant == "session7":
         model = dataclasses.replace(model, rigid_bones="penalty", solver=dict(SESSION7_OPTIONS))
-    elif variant in ("session9", "reselect"):
+    elif variant == "session9":
         model = dataclasses.replace(model, rigid_bones="penalty")
+    elif variant == "firstcap":
+        model = dataclasses.replace(model, solver={"cap_first_increment_only": True})
+    elif variant == "nocap":
+        model = dataclasses.replace(model, solver={"max_step": None})
     elif variant == "descent":
         from footfe.analysis.job import FOAM_MAT_DESCENT_OPTIONS
 

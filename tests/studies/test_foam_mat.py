@@ -174,12 +174,12 @@ def phantom4():
 def test_phantom_on_the_mat_converges_on_the_default_settings(phantom4, material, increments, seed):
     """The product case: the 4 mm phantom (~4k cells) at the study's GRF on the 12.7 mm
     mat, both Poron sets, first increment 1/3 and 1/5, with and without perturbed
-    round-off, converges on the defaults (eliminated bones, the border rule and
-    re-selection) and the mat carries the GRF (contact force on the skin and the reaction
+    round-off, converges on the defaults (eliminated bones, the border rule) and the mat
+    carries the GRF (contact force on the skin and the reaction
     at the mat's bonded bottom)."""
     problem, model, result, r = _solve(phantom4, material, increments, grf=(11.0, 13.0, 485.0), perturb=seed)
     _check_conservation(problem, model, result, r, rtol=1e-5)
-    assert model.rigid_method() == "eliminate" and model.contacts[0].reselect
+    assert model.rigid_method() == "eliminate" and model.contacts[0].border_rule
 
 
 def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
@@ -251,10 +251,10 @@ def test_converged_increment_on_the_mat_leaves_no_node_sunk_in_unresisted():
     two skin nodes were held ineligible for the whole last increment -- their closest
     point on the faceted mat lay on an inner edge (a fold), which was taken for the mat's
     border -- and sank into the mat unresisted: a selection made afresh at the accepted
-    state found them active (352 N out of balance). With ``FoamMat(reselect=True)`` (the
-    default since session 10) only the border of the master surface excludes a node:
-    every node a fresh selection finds touching carries force (with ``reselect=False``
-    this test fails, 2 nodes)."""
+    state found them active (352 N out of balance). With the border rule
+    (``FoamMat(border_rule=True)``, the default since session 10) only the border of the
+    master surface excludes a node: every node a fresh selection finds touching carries
+    force (with ``border_rule=False`` this test fails, 2 nodes)."""
     from footfe.studies.scenarios import default_mesh
 
     problem, model, result, r = _solve(default_mesh(element_size=8.0), "poron", 5, grf=(11.0, 13.0, 485.0))
@@ -264,12 +264,12 @@ def test_converged_increment_on_the_mat_leaves_no_node_sunk_in_unresisted():
 
 
 def test_reselecting_mat_contact_converges_and_leaves_no_node_unresisted(foot):
-    """``FoamMat(reselect=True)`` (the default): Newton re-selects the contact before
+    """``FoamMat(reselect=True)`` (opt-in): Newton re-selects the contact before
     accepting (at least once here: a change that broke the balance), and the accepted
     state conserves the GRF with every node a fresh selection finds touching carrying
     force."""
     problem, model, result, r = _solve(foot, "poron_beta3_0.030", 1, grf=(0.7, 0.8, 30.0), materials=dict(MATERIALS),
-                                       thickness=6.0, layers=3, margin=3.0)
+                                       thickness=6.0, layers=3, margin=3.0, reselect=True)
     _check_conservation(problem, model, result, r, rtol=1e-5)
     assert result.solver["timings"].get("reselections", 0) >= 1
     unresisted, fresh = _unresisted_after_reselection(problem)

@@ -316,7 +316,7 @@ def _contacts(model: Model, geo: _Geometry, bodies: TissueBodies, penalties: Pen
             _, top, bottom, slaves = geo.mat
             item = NodeToSurfaceContact(field_, slaves, top, friction=c.friction, multiplier=k, name=c.name,
                                         elastic_slip=5 * smooth if c.elastic_slip == "auto" else c.elastic_slip,
-                                        reselect_before_accepting=c.reselect)
+                                        reselect_before_accepting=c.reselect, border_only=c.border_rule)
             parts.boundaries[f"{c.name}:bottom"] = fem.Boundary(u0, mask=np.isin(idx, bottom))
             parts.symmetric = parts.symmetric and c.friction == 0
             parts.facets[c.name] = mesh0.surface_sets["plantar"]

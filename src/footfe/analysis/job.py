@@ -73,16 +73,16 @@ def default_precision(model) -> str:
     """The PARDISO factorization precision of a Job on ``model`` unless its ``solver`` dict
     or the Job's options say otherwise: ``"single"`` (float32 factors, 2 refinement steps
     against the double matrix; Newton's convergence is judged on the double residual), but
-    ``"double"`` for a joint chain held by the bone penalty, whose stiff penalty springs
-    make the system too ill-conditioned for float32 factors. On the scenarios with
-    eliminated or posed bones single precision takes the same Newton iterations to the
-    same state (1e-14 mm) with cheaper factorizations (docs/solve.md, "Precision and
-    matrix type").
+    ``"double"`` for a joint chain held by the bone penalty (``rigid_bones="penalty"``,
+    opt-in), whose stiff penalty springs make the system too ill-conditioned for float32
+    factors. On the scenarios with eliminated or posed bones single precision takes the
+    same Newton iterations to the same state (1e-14 mm) with cheaper factorizations
+    (docs/solve.md, "Precision and matrix type").
 
     >>> from footfe.model import FoamMat, Model
-    >>> default_precision(Model(mesh=None, materials={}, bones="joints"))
-    'single'
     >>> default_precision(Model(mesh=None, materials={}, bones="joints", contacts=[FoamMat()]))
+    'single'
+    >>> default_precision(Model(mesh=None, materials={}, bones="joints", rigid_bones="penalty"))
     'double'
     """
     return "double" if model.bones == "joints" and model.rigid_method() == "penalty" else "single"

@@ -233,15 +233,18 @@ class FoamMat:
         a third to a half of the Newton iterations, but on the small test foot at 60 N
         it failed, and with friction it ends in a different state (peak nodal mat
         pressure 23-38 % lower on the 4 mm phantom; docs/model.md).
+    border_rule : bool
+        True (the default since session 10): a skin node is kept off the mat only past the
+        mat's border, not where its closest point lies on an inner edge of the faceted top
+        (a node over or under a fold), which left nodes sunk into the mat unresisted
+        (docs/solve.md, "session 9: mat contact selection"). False: session 9's rule.
     reselect : bool
-        Opt-in: a skin node is kept off the mat only past the mat's border (not over or
-        under a fold of its faceted top), and before an increment is accepted the contact
+        Opt-in (implies ``border_rule``): before an increment is accepted the contact
         re-chooses each node's mat triangle and whether it may touch at the converged
         state; Newton goes on in the same increment where that changes a force
-        (:meth:`footfe.solve.items.NodeToSurfaceContact.reselect`): no node is left sunk
-        into the mat unresisted. Default off: the changed path failed the small test foot
-        on the printed set at 60 N in thirds (foam past its Drucker limit; docs/solve.md,
-        "session 9: mat contact selection").
+        (:meth:`footfe.solve.items.NodeToSurfaceContact.reselect`). Not the default: the
+        small test foot at 60 N on the corrected set then fails at 0.6-0.77 of the load
+        (docs/solve.md, "Session 10: the mat's defaults").
     name : str
     """
 
@@ -258,7 +261,8 @@ class FoamMat:
     plug: SoftPlug | None = None
     contour: TotalContact | None = None
     approach: str = "force"
-    reselect: bool = True
+    reselect: bool = False
+    border_rule: bool = True
 
     def __post_init__(self):
         if self.approach not in ("travel", "force"):
@@ -383,9 +387,9 @@ class Model:
         (:class:`footfe.solve.reduction.RigidElimination`: rigid to round-off, a smaller
         system, no penalty in the conditioning), or by the penalty ``bone_penalty``
         (measured against each other in docs/model.md). "auto" (the default, resolved by
-        :meth:`rigid_method`): elimination, except for a foot on a :class:`FoamMat`, which
-        keeps the penalty chain: with elimination the demo's flat mat stalled at 98.75 % of
-        the load (the foam's Newton creep takes another path; docs/model.md)
+        :meth:`rigid_method`): elimination, on a :class:`FoamMat` too since session 10
+        (the penalty chain had been kept there for a small test foot at a load past the
+        foam's stability limit; docs/model.md, "Session 10: the mat's defaults")
     bone_penalty : rigid-bone penalty factor times the mean nodal stiffness of the bone
         nodes with the compile-time materials (then fixed; bone rigidity it gives is
         measured in docs/model.md); used with ``rigid_bones="penalty"`` only

@@ -56,6 +56,9 @@ class NewtonSolver(Assembler):
     #: ``reselect()`` of :class:`~footfe.solve.items.NodeToSurfaceContact`) allowed in one
     #: increment before it is given up as not settling (the stepping cuts it back)
     max_reselections = 8
+    #: whether ``max_step`` applies to the next increment (the stepping clears it after a
+    #: step's first converged increment when ``cap_first_increment_only`` is set)
+    capping = True
 
     def _increment(self, boundaries, predictor=None, accept: float | None = None, search_first: bool = False) -> dict:
         """Solve one increment to the boundaries' and items' current values from the
@@ -115,7 +118,7 @@ class NewtonSolver(Assembler):
             du1 = self._apply_inverse(pairs, -g)
             if not np.all(np.isfinite(du1)):
                 raise Diverged("non-finite solution of the linear system")
-            if self.max_step is not None:
+            if self.max_step is not None and self.capping:
                 du1 = self._limit_step(du1, self.max_step)
             energy = abs(dot(du1, g))
             if energy0 is None:

@@ -100,6 +100,10 @@ class Solver(NewtonSolver):
         scaled down as a whole before the line search (None: no limit). For soft
         supports, where the first iterations of an increment would run single nodes far
         off (the foam mat).
+    cap_first_increment_only : bool
+        Apply ``max_step`` only until the step's first increment has converged (first
+        touch on a soft support), not in the later increments, where a capped step whose
+        direction is right crawls (docs/solve.md, "Session 10").
     extrapolate : bool or "descent"
         Start each increment from the linear extrapolation of the last converged one
         (scaled by the ratio of step fractions; across steps too), kept where it is
@@ -149,6 +153,7 @@ class Solver(NewtonSolver):
         max_updates: int = 15,
         line_search: int = 3,
         max_step: float | None = None,
+        cap_first_increment_only: bool = False,
         extrapolate: bool = True,
         grow_iterations: int = 8,
         reuse_factorization: bool = True,
@@ -191,6 +196,7 @@ class Solver(NewtonSolver):
         if max_step is not None and not max_step > 0:
             raise ValueError(f"max_step must be > 0 mm or None, got {max_step!r}")
         self.max_step = None if max_step is None else float(max_step)
+        self.cap_first_increment_only = bool(cap_first_increment_only)
         if extrapolate not in (True, False, "descent"):
             raise ValueError(f"extrapolate must be True, False or 'descent', got {extrapolate!r}")
         self.extrapolate = extrapolate if extrapolate == "descent" else bool(extrapolate)
@@ -375,6 +381,7 @@ class Solver(NewtonSolver):
                     starts, ramps = warm
                     dt = 1.0
             incs = []
+            self.capping = True  # the approach's probes are first touch too
             fallback = None  # the step's start, for a force ramp from it if the probes' rest fails
             if step.approach is not None and guess is None:
                 fallback = (self.checkpoint(), dict(starts))
@@ -388,6 +395,7 @@ class Solver(NewtonSolver):
                 predictor = None
                 if self.extrapolate and self._last_dx is not None:
                     predictor = (dt / self._last_dt) * self._last_dx
+                self.capping = not (self.cap_first_increment_only and t > 0.0)
                 try:
                     info = self._increment(boundaries, predictor)
                 except (Diverged, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:

@@ -147,16 +147,19 @@ class NodeToSurfaceContact:
         between stick and slip every Newton iteration, but did not make the increments
         converge faster, and it moved the peak nodal mat pressure by ~10 %.
     reselect_before_accepting : bool
-        Opt-in: only the master surface's border (not an inner edge of a fold) excludes a
-        slave, and :meth:`reselect` updates the increment's selection before Newton
-        accepts an increment (default False: the selection is kept until the increment
-        converged; measured in docs/solve.md, "session 9: mat contact selection").
+        Opt-in: :meth:`reselect` updates the increment's selection before Newton accepts
+        an increment (default False: the selection is kept until the increment converged;
+        measured in docs/solve.md, "session 9: mat contact selection"); implies
+        ``border_only``.
+    border_only : bool
+        Only the master surface's border (not an inner edge of a fold) excludes a slave
+        (default False: any closest point clamped to an edge does).
     name : str
     """
 
     def __init__(self, field, points, facets, friction=0.0, multiplier=1.0, multiplier_tangential=None,
                  search=None, smoothing=None, elastic_slip=None, slip_smoothing=0.0, name="surface",
-                 reselect_before_accepting=False):
+                 reselect_before_accepting=False, border_only=False):
         self.field = field
         self.mesh = field.region.mesh
         self.points = np.asarray(points, dtype=np.int64)
@@ -187,6 +190,7 @@ class NodeToSurfaceContact:
         self.multiplier_tangential = float(multiplier if multiplier_tangential is None else multiplier_tangential)
         self.name = name
         self.reselect_before_accepting = bool(reselect_before_accepting)
+        self.border_only = bool(border_only) or self.reselect_before_accepting
         X = self.mesh.points
         edge = np.linalg.norm(X[tris[:, 1]] - X[tris[:, 0]], axis=1).mean()
         self.search = 2.0 * edge if search is None else float(search)
@@ -235,7 +239,7 @@ class NodeToSurfaceContact:
     def _select(self, xs, xt):
         """Closest master triangle of each slave and whether the slave may touch it in
         this increment (its closest point is inside the master surface, not clamped to
-        its border, and within the search distance). With ``reselect_before_accepting``
+        its border, and within the search distance). With ``border_only``
         a closest point clamped to an inner edge or node of the faceted surface (a slave
         over a fold of the mat, or sunk under one) is not on the border: such a slave may
         touch; without, any clamped closest point excludes the slave."""
@@ -254,7 +258,7 @@ class NodeToSurfaceContact:
         nrm = self._normals(xt[tri])
         gap = np.einsum("ij,ij->i", xs - cp, nrm)
         off = np.linalg.norm((xs - cp) - gap[:, None] * nrm, axis=1) > 1e-6 * (1 + self.search)
-        if self.reselect_before_accepting and np.any(off):
+        if self.border_only and np.any(off):
             i = np.flatnonzero(off)
             t = self.triangles[tri[i]]
             w = _barycentric(cp[i], *(xt[tri[i], k] for k in range(3)))
