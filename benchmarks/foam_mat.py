@@ -8,18 +8,15 @@ first increment ``1 / --increments``) is solved once per variant, one after the 
   precision), a fixed 1 mm Newton step cap, the extrapolated predictor wherever it is
   admissible, the residual-norm line search (:data:`SESSION7_OPTIONS`);
 * ``session9``: the default of session 9 -- the penalty joint chain (double precision),
-  the mat contact without the border rule (``FoamMat(border_rule=False)``),
-  :data:`footfe.analysis.job.FOAM_MAT_OPTIONS`;
+  the mat contact without the border rule (``FoamMat(border_rule=False)``), the 1 mm
+  Newton step cap in every increment;
 * ``default``: ``FoamMat()`` on today's defaults (since session 10: eliminated bones,
-  single precision, the border rule);
+  single precision, the border rule, the step cap in the first increment only:
+  :data:`footfe.analysis.job.FOAM_MAT_OPTIONS`);
 * ``noborder``: the default with ``FoamMat(border_rule=False)``;
 * ``reselect``: the default with ``FoamMat(reselect=True)`` (the contact also re-selects
   before an increment is accepted; counts the re-selections that broke the balance);
-* ``descent``: eliminated bones (single precision) with
-  :data:`footfe.analysis.job.FOAM_MAT_DESCENT_OPTIONS` (the predictor only where it lowers
-  the residual, the stall cutback; opt-in);
-* ``firstcap``: the default with the 1 mm Newton step cap in the first increment only
-  (``cap_first_increment_only``: first touch), none in the later increments;
+* ``allcap``: the default with the 1 mm step cap in every increment (session 9's);
 * ``nocap``: the default without any step cap;
 * ``travel``: ``FoamMat(approach="travel")`` with its options;
 
@@ -50,8 +47,9 @@ import warnings
 
 
 #: The mat's solver options of session 7 (with ``rigid_bones="penalty"``), stated in full.
-SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "extrapolate": True, "stall_iterations": None}
-VARIANTS = ("session7", "session9", "default", "noborder", "firstcap", "nocap", "descent", "travel", "reselect")
+SESSION7_OPTIONS = {"max_step": 1.0, "max_iter": 50, "extrapolate": True, "stall_iterations": None,
+                    "cap_first_increment_only": False}
+VARIANTS = ("session7", "session9", "default", "noborder", "reselect", "allcap", "nocap", "descent", "travel")
 
 
 def solve(mesh, material: str, increments: int, variant: str) -> dict:
@@ -80,9 +78,9 @@ def solve(mesh, material: str, increments: int, variant: str) -> dict:
     if variant == "session7":
         model = dataclasses.replace(model, rigid_bones="penalty", solver=dict(SESSION7_OPTIONS))
     elif variant == "session9":
-        model = dataclasses.replace(model, rigid_bones="penalty")
-    elif variant == "firstcap":
-        model = dataclasses.replace(model, solver={"cap_first_increment_only": True})
+        model = dataclasses.replace(model, rigid_bones="penalty", solver={"cap_first_increment_only": False})
+    elif variant == "allcap":
+        model = dataclasses.replace(model, solver={"cap_first_increment_only": False})
     elif variant == "nocap":
         model = dataclasses.replace(model, solver={"max_step": None})
     elif variant == "descent":

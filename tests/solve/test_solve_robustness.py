@@ -251,3 +251,40 @@ def test_matrix_sum_equals_pairwise_sum_bit_for_bit():
             want = want + M
         got = s.add(ms)
         assert np.array_equal(got.toarray(), want.toarray())
+
+
+class LinearSpring:
+    """A FElupe-protocol item on one dof: r = k (u - target) (N), ``target`` ramped
+    through ``update`` (a prescribed rest length moving the dof, mm)."""
+
+    def __init__(self, field, dof, k=10.0):
+        self.field, self.dof, self.k, self.target = field, dof, k, 0.0
+        n = int(np.sum(field.fieldsizes))
+        self.results = SimpleNamespace()
+
+        def vector(field=None):
+            u = self.field[0].values.ravel()[dof]
+            return sp.csr_matrix(([self.k * (u - self.target)], ([dof], [0])), shape=(n, 1))
+
+        def matrix(field=None):
+            return sp.csr_matrix(([self.k], ([dof], [dof])), shape=(n, n))
+
+        self.assemble = SimpleNamespace(vector=vector, matrix=matrix)
+
+    def update(self, value):
+        self.target = float(value)
+
+
+@pytest.mark.parametrize("first_only", [False, True])
+def test_the_step_cap_can_be_limited_to_the_first_increment(first_only):
+    """A linear spring moved 2 mm in 2 increments with a 0.25 mm Newton step cap: a capped
+    step has the right direction, so an increment takes exactly 1 mm / 0.25 mm = 4
+    iterations under the cap and 1 without it; ``cap_first_increment_only`` leaves the cap
+    on the first increment (4 + 1 = 5 iterations, not 8), and both end at the spring's
+    target."""
+    field, _, bcs, free = _arctan_problem()
+    spring = LinearSpring(field, free)
+    s = Solver(field, [spring], bcs, max_step=0.25, extrapolate=False, cap_first_increment_only=first_only)
+    res = s.solve([RampStep("move", {spring: 2.0}, increments=2)])
+    assert [e["iterations"] for e in res.history if e.get("converged")] == ([4, 1] if first_only else [4, 4])
+    assert field[0].values.ravel()[free] == pytest.approx(2.0, abs=1e-12)

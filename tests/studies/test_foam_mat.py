@@ -106,14 +106,14 @@ def test_small_foot_at_60_N_past_the_foam_limit_converges_or_says_why(foot, mate
     the solve must end one of two ways: converged with the GRF carried by the mat, or a
     ``SolveFailed`` that names the foam and its stability limit. Every linear solution
     is off by a seeded relative 1e-12 (a path that converges only for one round-off
-    fails the same way). On the defaults except 2 cutbacks instead of 6, so a failure
-    costs 3 increments of 50 Newton iterations, not 7 (measured: 690 s under load)."""
+    fails the same way). On the defaults (a failure costs 7 increments of 50 Newton
+    iterations: ~70 s CPU)."""
     from footfe.analysis.mat_stability import mat_drucker_state
     from footfe.solve import SolveFailed
 
     try:
         problem, model, result, r = _solve(foot, material, increments, grf=(1.4, 1.6, 60.0), materials=dict(MATERIALS),
-                                           perturb=1, solver={"max_cutbacks": 2}, thickness=6.0, layers=3, margin=3.0)
+                                           perturb=1, thickness=6.0, layers=3, margin=3.0)
     except SolveFailed as exc:
         limit = UNIAXIAL_LIMIT_PERCENT[material]
         assert re.search(rf"the mat's foam '{re.escape(material)}' is past its Drucker stability limit "

@@ -48,20 +48,24 @@ __all__ = ["DEFAULT_OPTIONS", "FOAM_MAT_DESCENT_OPTIONS", "FOAM_MAT_OPTIONS", "F
 #: them: a force tolerance of 1e-6 of the reaction norm balances forces to ~1e-6 (the
 #: scenarios need 1e-3); 1e-8 costs one more Newton iteration per increment.
 DEFAULT_OPTIONS = {"rtol_force": 1e-6}
-#: Added for a model with a foam mat: on the soft mat the first Newton iterations of an
-#: increment would move single skin and mat nodes at the rim of the footprint by tens of
+#: Added for a model with a foam mat: at first touch on the soft mat the first Newton
+#: iterations would move single skin and mat nodes at the rim of the footprint by tens of
 #: mm and invert elements (cutbacks); a 1 mm cap on a Newton step keeps them admissible
-#: (docs/model.md). Here, not in one scenario, so every model on a mat gets it. Newton
-#: on the foam creeps for 15-30 iterations near the end of an increment, so 50 iterations
-#: before a cutback. The extrapolated predictor stays on: with it rejected where it does
-#: not lower the residual (:data:`FOAM_MAT_DESCENT_OPTIONS`) the small foot at 60 N in
-#: fifths failed (docs/solve.md, "The foot on the foam mat: the step cap as a trust region").
-FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50}
+#: (docs/model.md). Only in the step's first increment: in the later ones a capped step
+#: whose direction is right crawls (on the 4 mm phantom 20-51 capped iterations of 52-75;
+#: with the cap on the first increment only 46 iterations, CPU 0.46x, docs/solve.md,
+#: "Session 10"). Here, not in one scenario, so every model on a mat gets it. 50
+#: iterations before a cutback. The extrapolated predictor stays on: with it rejected
+#: where it does not lower the residual (:data:`FOAM_MAT_DESCENT_OPTIONS`) the small foot
+#: at 60 N in fifths failed (docs/solve.md, "The foot on the foam mat: the step cap as a
+#: trust region").
+FOAM_MAT_OPTIONS = {"max_step": 1.0, "max_iter": 50, "cap_first_increment_only": True}
 #: Opt-in (a model's ``solver`` dict, with ``rigid_bones="eliminate"``): the predictor only
 #: where it lowers the start's residual and a cutback after 10 iterations without a lower
 #: residual; on the 4 mm phantom 73 -> 52 Newton iterations, CPU 0.44x, the same state to
 #: 2e-7 mm, but the small foot at 60 N in fifths fails with it (docs/solve.md).
-FOAM_MAT_DESCENT_OPTIONS = {"max_step": 1.0, "extrapolate": "descent", "max_iter": 50, "stall_iterations": 10}
+FOAM_MAT_DESCENT_OPTIONS = {"max_step": 1.0, "extrapolate": "descent", "max_iter": 50, "stall_iterations": 10,
+                            "cap_first_increment_only": False}
 #: Instead, for a mat started by the travel probe (``FoamMat(approach="travel")``): no
 #: extrapolated predictor (the extrapolated sinking into the softening foam starts an
 #: increment far from balance) and a 0.5 mm cap (fewer iterations than 1 or 2 mm on the
