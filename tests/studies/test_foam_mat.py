@@ -193,11 +193,14 @@ def test_every_model_on_a_mat_gets_the_newton_step_cap(foot):
     floor = gait_instant_model(foot, grf_N=(0.7, 0.8, 30.0), materials=dict(MATERIALS))
     own = dataclasses.replace(on_mat, solver={"max_step": 3.0})
     assert Job(compile(by_hand)).options["max_step"] == FOAM_MAT_OPTIONS["max_step"]
+    # the cap at first touch only (session 10); the travel probe's mat keeps it everywhere
+    assert Job(compile(by_hand)).options["cap_first_increment_only"] is True
     assert "max_step" not in Job(compile(floor)).options
     # the travel probe's mat gets its own set (no predictor, 0.5 mm); the floor neither
     travel = dataclasses.replace(by_hand, contacts=[FoamMat(thickness=6.0, approach="travel")])
     assert {k: Job(compile(travel)).options[k] for k in FOAM_MAT_TRAVEL_OPTIONS} == FOAM_MAT_TRAVEL_OPTIONS
     assert "extrapolate" not in Job(compile(by_hand)).options and "extrapolate" not in Job(compile(floor)).options
+    assert "cap_first_increment_only" not in Job(compile(travel)).options
     assert Job(compile(own)).options["max_step"] == 3.0
 
 

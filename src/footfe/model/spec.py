@@ -243,8 +243,9 @@ class FoamMat:
         re-chooses each node's mat triangle and whether it may touch at the converged
         state; Newton goes on in the same increment where that changes a force
         (:meth:`footfe.solve.items.NodeToSurfaceContact.reselect`). Not the default: the
-        small test foot at 60 N on the corrected set then fails at 0.6-0.77 of the load
-        (docs/solve.md, "Session 10: the mat's defaults").
+        small test foot at 60 N on the corrected set then failed at 0.6-0.67 of the load,
+        where the foam was still stable, so the failure could not be explained
+        (docs/solve.md, "Session 10: the mat's defaults and the step cap").
     name : str
     """
 
