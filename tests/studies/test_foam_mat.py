@@ -97,7 +97,7 @@ UNIAXIAL_LIMIT_PERCENT = {"poron": 41, "poron_beta3_0.030": 51}
 
 
 @pytest.mark.parametrize("material", SETS)
-@pytest.mark.parametrize("increments", [3, 5])
+@pytest.mark.parametrize("increments", [3, pytest.param(5, marks=pytest.mark.slow)])
 def test_small_foot_at_60_N_past_the_foam_limit_converges_or_says_why(foot, material, increments):
     """60 N on the 6 mm mat is past both Poron sets' Drucker stability limit (session 9:
     the printed set's 3-increment state has 64 of 495 mat cells past it, volume ratio
@@ -107,7 +107,7 @@ def test_small_foot_at_60_N_past_the_foam_limit_converges_or_says_why(foot, mate
     ``SolveFailed`` that names the foam and its stability limit. Every linear solution
     is off by a seeded relative 1e-12 (a path that converges only for one round-off
     fails the same way). On the defaults (a failure costs 7 increments of 50 Newton
-    iterations: ~70 s CPU)."""
+    iterations: ~70 s CPU, so the fifths are in the slow set)."""
     from footfe.analysis.mat_stability import mat_drucker_state
     from footfe.solve import SolveFailed
 
@@ -214,11 +214,15 @@ def test_travel_approach_on_the_mat_reaches_the_force_path_state(foot, material)
     path's, not only against the GRF. Both with the travel set's solver options, as
     measured. With the bones eliminated (the default since) the printed set's peaks are
     2.6e-3 apart (the corrected set's 7.8e-4; midfoot heights 4e-5 / 9e-6 mm): beyond its ~40 % Drucker limit the printed
-    foam is sensitive to the path, so its bound is 5e-3."""
+    foam is sensitive to the path, so its bound is 5e-3. With the border rule (the default
+    since session 10: nodes over a fold of the mat touch it) the corrected set's two paths
+    end 2.7e-3 mm apart in midfoot height (0.24 % of its 1.12 mm sinking; 8.6e-6 mm
+    without the rule) and 2.0e-3 apart in peak: more nodes touch, and friction tells the
+    paths apart, so both bounds are 5e-3 (mm and relative)."""
     from footfe.analysis.job import FOAM_MAT_TRAVEL_OPTIONS
 
     kw = dict(grf=(0.7, 0.8, 30.0), materials=dict(MATERIALS), thickness=6.0, layers=3, margin=3.0,
-              solver=dict(FOAM_MAT_TRAVEL_OPTIONS))
+              solver=dict(FOAM_MAT_TRAVEL_OPTIONS, cap_first_increment_only=False))  # the travel Job's cap
     runs = {a: _solve(foot, material, 3, approach=a, **kw) for a in ("force", "travel")}
     for problem, model, result, r in runs.values():
         _check_conservation(problem, model, result, r, rtol=1e-5)
@@ -227,9 +231,9 @@ def test_travel_approach_on_the_mat_reaches_the_force_path_state(foot, material)
     assert pt.steps[0].approach.max_travel == pytest.approx(0.25 * 6.0)
     mid = pf.points["midfoot"]
     assert rf.steps[0].u[mid, 2] < -0.5  # the foot sinks into the mat (mm)
-    assert rt.steps[0].u[mid, 2] == pytest.approx(rf.steps[0].u[mid, 2], abs=1e-4)
+    assert rt.steps[0].u[mid, 2] == pytest.approx(rf.steps[0].u[mid, 2], abs=5e-3)
     peak = [r.steps[0].summary["contacts"]["mat"]["peak_pressure_MPa"] for r in (rf, rt)]
-    assert peak[1] == pytest.approx(peak[0], rel=5e-3 if material == "poron" else 2e-3)
+    assert peak[1] == pytest.approx(peak[0], rel=5e-3)
 
 
 def test_mat_approach_is_checked():
