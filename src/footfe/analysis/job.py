@@ -53,8 +53,8 @@ DEFAULT_OPTIONS = {"rtol_force": 1e-6}
 #: mm and invert elements (cutbacks); a 1 mm cap on a Newton step keeps them admissible
 #: (docs/model.md). Only in the step's first increment: in the later ones a capped step
 #: whose direction is right crawls (on the 4 mm phantom 20-51 capped iterations of 52-75;
-#: with the cap on the first increment only 46 iterations, CPU 0.46x, docs/solve.md,
-#: "Session 10"). Here, not in one scenario, so every model on a mat gets it. 50
+#: with the cap on the first increment only 46 iterations, CPU 0.46x; but 1.3-1.45x on
+#: the 5 mm demo mesh, docs/solve.md, "Session 10"). Here, not in one scenario, so every model on a mat gets it. 50
 #: iterations before a cutback. The extrapolated predictor stays on: with it rejected
 #: where it does not lower the residual (:data:`FOAM_MAT_DESCENT_OPTIONS`) the small foot
 #: at 60 N in fifths failed (docs/solve.md, "The foot on the foam mat: the step cap as a
