@@ -379,3 +379,24 @@ def test_pardiso_without_matching_solves_an_unsymmetric_system(precision):
         else:
             assert ip[10] == ip[12] == int(matching) and ("no matching" in lin.name) == (not matching)
         lin.release()
+
+
+def test_a_dropped_pardiso_solver_frees_every_kept_factorization():
+    """MKL keeps PARDISO's factors outside Python's heap: a solver that is dropped (a
+    probe's Problem going out of scope) must free each kept size's factors, or a search of
+    many solves grows without bound (docs/bone_config.md, session 10)."""
+    if not pardiso_available():
+        pytest.skip("PARDISO not available")
+    import gc
+
+    lin = LinearSolver("pardiso", symmetric=True, shapes=2)
+    for n in (30, 31):
+        lin.factorize(sp.csr_matrix(sp.eye(n) * 2.0 + sp.diags(np.ones(n - 1), 1) * 0.1 + sp.diags(np.ones(n - 1), -1) * 0.1))
+    handles = [h for h, _ in lin._slots.values()]
+    assert len(handles) == 2
+    freed = []
+    for h in handles:
+        h.free_memory = lambda everything=False, h=h: freed.append((id(h), everything))
+    del lin
+    gc.collect()
+    assert sorted(freed) == sorted((id(h), True) for h in handles)

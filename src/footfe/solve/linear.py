@@ -351,3 +351,13 @@ class LinearSolver:
                 handle.free_memory(everything=True)
         self._slots = {}
         self._pardiso = self._lu = self._A = None
+
+    def __del__(self):
+        # MKL holds PARDISO's factors outside Python's heap, so a solver dropped without
+        # release() kept them: a 26k bone-configuration search grew to 12 GB in ~20
+        # solves (docs/bone_config.md, session 10). Problems share their solvers, so this
+        # runs only once nothing can solve with them any more.
+        try:
+            self.release()
+        except Exception:  # interpreter shutdown: MKL may already be gone
+            pass
