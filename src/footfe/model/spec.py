@@ -442,8 +442,8 @@ class Model:
         return self.moment_controlled == "all" or joint in self.moment_controlled
 
     def rigid_method(self) -> str:
-        """How the joint chain's bones are held: ``rigid_bones`` resolved ("auto": the
-        penalty on a foam mat, elimination otherwise).
+        """How the joint chain's bones are held: ``rigid_bones`` resolved ("auto":
+        elimination, on a foam mat too).
 
         >>> Model(mesh=None, materials={}).rigid_method(), Model(mesh=None, materials={}, contacts=[FoamMat()]).rigid_method()
         ('eliminate', 'eliminate')
