@@ -41,6 +41,26 @@ def test_failed_task_is_named(kind):
     assert info.value.index == 2
 
 
+def _fails_to_converge(x):
+    from footfe.solve.steps import SolveFailed
+
+    if x == 1:
+        raise SolveFailed("step 'load' failed at fraction 0.5 after 6 cutbacks", "load", 3, 0.5, [{"t": 0.5}])
+    return x
+
+
+@pytest.mark.parametrize("kind", ["serial", "processes"])
+def test_a_solve_that_fails_in_a_worker_fails_its_task_not_the_pool(kind):
+    """A SolveFailed (custom ``__init__``) crosses the process boundary whole: before it
+    pickled only its message, the parent could not rebuild it and the pool broke
+    (BrokenProcessPool, the solve's reason lost)."""
+    with make_executor(kind, workers=2) as ex:
+        with pytest.raises(TaskFailed, match="task 2 failed: SolveFailed: step 'load' failed at fraction 0.5") as info:
+            ex.map(_fails_to_converge, [0, 1, 2])
+    err = info.value.error
+    assert (err.step, err.increment, err.fraction, err.history) == ("load", 3, 0.5, [{"t": 0.5}])
+
+
 def test_partial_tasks():
     with make_executor("processes", workers=2) as ex:
         assert ex.map(partial(operator.mul, 3), [1, 2]) == [3, 6]

@@ -43,6 +43,12 @@ class SolveFailed(RuntimeError):
         self.fraction = fraction
         self.history = history
 
+    def __reduce__(self):
+        # the default pickles only ``args`` (the message) and cannot call this __init__:
+        # a SolveFailed raised in a worker process then broke the whole process pool
+        # (BrokenProcessPool) instead of failing its task with this message
+        return (type(self), (str(self), self.step, self.increment, self.fraction, self.history))
+
 
 @dataclass
 class RampStep:
